@@ -1,0 +1,79 @@
+"""Benchmark: the twin's real-time factor on a 120 s run, and its overhead over bare mj_step.
+
+    python bench/bench_twin.py [--seconds 120] [--repeats 3]
+
+The twin run sends a new (v, w) command at 50 Hz and steps the physics with
+its drive, odometry and checks, reading ground truth at every tick. The bare
+loop steps the same compiled model the same number of steps, setting ctrl at
+50 Hz, with nothing else. Best of N repeats for each, in the same process.
+
+Two command profiles: "circle" (the paper's 0.1 m/s, 0.1 rad/s, terminal
+voltages about 1.5 V) and "sweep" (up to 0.5 m/s and 0.8 rad/s, voltages up to
+8 V, where chunks near the saturation band run step by step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import mujoco
+
+from twin.sim import Twin
+
+
+PROFILES = {
+    "circle": lambda t: (0.1 + 0.01 * math.sin(0.5 * t), 0.1 + 0.01 * math.cos(0.5 * t)),
+    "sweep": lambda t: (0.3 + 0.2 * math.sin(0.2 * t), 0.8 * math.sin(0.13 * t)),
+}
+
+
+def twin_run(twin: Twin, seconds: float, profile) -> float:
+    twin.reset()
+    n = int(round(seconds * 50))
+    start = time.perf_counter()
+    for k in range(n):
+        twin.command(*profile(k / 50))
+        twin.advance(0.02)
+        twin.ground_truth()
+    return time.perf_counter() - start
+
+
+def bare_run(twin: Twin, seconds: float, profile) -> float:
+    m = twin.mj
+    d = mujoco.MjData(m)
+    per = twin.steps_per_odometry
+    n = int(round(seconds * 50))
+    acts = twin.model.loop_actuators
+    start = time.perf_counter()
+    for k in range(n):
+        d.ctrl[acts[0]], d.ctrl[acts[1]] = profile(k / 50)
+        mujoco.mj_step(m, d, nstep=per)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=120.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    twin = Twin.load()
+    steps = int(round(args.seconds / twin.model.timestep_s))
+    report = {"simulated_s": args.seconds, "physics_steps": steps, "timestep_s": twin.model.timestep_s}
+    for name, profile in PROFILES.items():
+        twin.saturated_steps = 0
+        twin_s = min(twin_run(twin, args.seconds, profile) for _ in range(args.repeats))
+        bare_s = min(bare_run(twin, args.seconds, profile) for _ in range(args.repeats))
+        report[name] = {
+            "twin_wall_s": round(twin_s, 4),
+            "twin_real_time_factor": round(args.seconds / twin_s, 1),
+            "bare_mj_step_wall_s": round(bare_s, 4),
+            "ratio_twin_over_bare": round(twin_s / bare_s, 3),
+        }
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,145 @@
+<!--
+  TurtleBot 2: Kobuki base with the standard hexagon stack and a Kinect.
+
+  Every number here is derived, with its source, in models/README.md (the
+  numbered table; "[Pn]" below points at its row). Units are SI throughout.
+
+  Frame: the free body "base" is the Kobuki's base_link. Its origin lies on the
+  wheel axle, midway between the wheels, 10.2 mm above the floor [P3]; x points
+  forward, z up. This is the paper's point G: the tracked point of the robot.
+
+  What lives where:
+  - geometry, masses, reflected rotor inertia (joint armature) and viscous
+    bearing/gear friction (joint damping) are here, as MuJoCo attributes;
+  - the motor, battery, encoder and firmware constants are here too, as
+    <custom> numerics, so that the robot is described in one file;
+  - the drive (tendons for v and omega, the PD loop as actuators plus tendon
+    armature, back-EMF as extra joint damping) is added by twin/build.py from
+    those numerics, because its coefficients are derived quantities.
+-->
+<mujoco model="turtlebot2">
+  <compiler angle="radian" autolimits="true" inertiafromgeom="auto"/>
+
+  <!--
+    implicitfast: the drive adds large velocity feedback (the PD loop's P part
+      and back-EMF) and a large tendon armature (the D part); integrating the
+      velocity-dependent forces implicitly keeps the loop stable at a 2 ms step
+      where explicit Euler would need far smaller steps.
+    timestep 2 ms: 10 physics steps per 50 Hz odometry/control period; the
+      closed-loop time constants are ~0.2 s, and the contact settles well
+      within one step (measured in docs/model.md).
+    cone elliptic + impratio 10: a stiffer friction cone, which cuts the slow
+      creep of MuJoCo's soft contacts under the traction of the drive.
+    noslip_iterations 0: measured, noslip did not change the rolling speed
+      but broke the left/right symmetry (3e-6 rad of yaw drift in 3 s of
+      straight driving, against 1e-17 without it), and it costs time.
+  -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+
+  <custom>
+    <!-- [P16..P27] motor RP385-ST-2060 data sheet, Kobuki conversions, firmware -->
+    <numeric name="motor_torque_constant_N_m_per_A" data="0.010913"/>
+    <numeric name="motor_back_emf_V_s_per_rad" data="0.010913"/>
+    <numeric name="motor_resistance_ohm" data="1.5506"/>
+    <numeric name="gear_ratio" data="49.5833333333"/>
+    <numeric name="gearbox_efficiency" data="0.9"/>
+    <numeric name="encoder_ticks_per_motor_rev" data="52"/>
+    <numeric name="battery_V" data="14.8"/>
+    <numeric name="firmware_kPT_V_s_per_m" data="100"/>
+    <numeric name="firmware_kDT_V_s2_per_m" data="20"/>
+    <numeric name="firmware_kPR_V_s_per_rad" data="11.5"/>
+    <numeric name="firmware_kDR_V_s2_per_rad" data="2.3"/>
+    <numeric name="cmd_vel_timeout_s" data="0.6"/>
+    <numeric name="odometry_rate_Hz" data="50"/>
+  </custom>
+
+  <default>
+    <default class="turtlebot2">
+      <geom contype="0" conaffinity="0" group="2"/>
+      <default class="visual">
+        <geom contype="0" conaffinity="0" group="2" density="0"/>
+      </default>
+      <default class="wheel">
+        <!-- [P10] reflected rotor inertia; [P11] viscous friction at the wheel -->
+        <joint type="hinge" axis="0 1 0" armature="0.0017" damping="0.0054"/>
+        <default class="wheel_collision">
+          <!--
+            A sphere of the wheel's radius touches the floor at one point under
+            the axle. A cylinder touches at its two tread edges and scrubs on
+            every turn: measured, the steady yaw rate of a turn in place fell 28 %
+            short at 0.05 rad/s (docs/model.md). The sphere has no scrub.
+            solref 4 ms (twice the timestep, the stiffest MuJoCo allows) and a
+            high solimp cut the static sinkage from 0.15 to 0.07 mm, which is
+            what shortens the rolling radius: v falls 0.16 % short of v_d/delta3.
+          -->
+          <geom type="sphere" size="0.035" contype="1" conaffinity="1" group="3"
+                condim="3" friction="1 0.005 0.0001" density="0"
+                solref="0.004 1" solimp="0.95 0.99 0.001 0.5 2"/>
+        </default>
+      </default>
+      <default class="caster">
+        <!--
+          Frictionless: condim 1 and priority 1, so the caster's zero friction
+          wins over the floor's in MuJoCo's friction mixing.
+        -->
+        <geom type="sphere" size="0.017" contype="1" conaffinity="1" group="3"
+              condim="1" priority="1" friction="0 0 0" density="0"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="base" pos="0 0 0.0102" childclass="turtlebot2">
+      <freejoint name="root"/>
+      <!-- [P4,P5] Kobuki chassis less its two wheels; COM 10 mm ahead of the axle -->
+      <geom name="chassis" type="cylinder" size="0.175 0.045" pos="0.01 0 0.05949"
+            mass="2.2" rgba="0.15 0.15 0.15 1"/>
+      <geom name="bumper" class="visual" type="cylinder" size="0.178 0.0547"
+            pos="0 0 0.05949" rgba="0.3 0.3 0.3 0.35"/>
+      <!-- [P8] casters -->
+      <geom name="caster_front" class="caster" pos="0.115 0 0.007"/>
+      <geom name="caster_rear" class="caster" pos="-0.135 0 0.009"/>
+
+      <!-- [P12] hexagon stack: three plates and the poles between them -->
+      <geom name="plate_bottom" type="cylinder" size="0.16 0.003" pos="0 0 0.1306"
+            mass="0.52" rgba="0.45 0.35 0.25 1"/>
+      <geom name="plate_middle" type="cylinder" size="0.16 0.003" pos="0 0 0.1874"
+            mass="0.52" rgba="0.45 0.35 0.25 1"/>
+      <geom name="plate_top" type="cylinder" size="0.16 0.003" pos="0 0 0.3966"
+            mass="0.52" rgba="0.45 0.35 0.25 1"/>
+      <!-- 16 poles, 0.376 kg in all: 4 per gap, massed by length -->
+      <geom name="pole_0a" type="cylinder" size="0.006" fromto="0.12 0.07 0.1146 0.12 0.07 0.1306" mass="0.005333"/>
+      <geom name="pole_0b" type="cylinder" size="0.006" fromto="-0.12 0.07 0.1146 -0.12 0.07 0.1306" mass="0.005333"/>
+      <geom name="pole_0c" type="cylinder" size="0.006" fromto="0.12 -0.07 0.1146 0.12 -0.07 0.1306" mass="0.005333"/>
+      <geom name="pole_0d" type="cylinder" size="0.006" fromto="-0.12 -0.07 0.1146 -0.12 -0.07 0.1306" mass="0.005333"/>
+      <geom name="pole_1a" type="cylinder" size="0.006" fromto="0.12 0.07 0.1306 0.12 0.07 0.1874" mass="0.018933"/>
+      <geom name="pole_1b" type="cylinder" size="0.006" fromto="-0.12 0.07 0.1306 -0.12 0.07 0.1874" mass="0.018933"/>
+      <geom name="pole_1c" type="cylinder" size="0.006" fromto="0.12 -0.07 0.1306 0.12 -0.07 0.1874" mass="0.018933"/>
+      <geom name="pole_1d" type="cylinder" size="0.006" fromto="-0.12 -0.07 0.1306 -0.12 -0.07 0.1874" mass="0.018933"/>
+      <geom name="pole_2a" type="cylinder" size="0.006" fromto="0.12 0.07 0.1874 0.12 0.07 0.3966" mass="0.069733"/>
+      <geom name="pole_2b" type="cylinder" size="0.006" fromto="-0.12 0.07 0.1874 -0.12 0.07 0.3966" mass="0.069733"/>
+      <geom name="pole_2c" type="cylinder" size="0.006" fromto="0.12 -0.07 0.1874 0.12 -0.07 0.3966" mass="0.069733"/>
+      <geom name="pole_2d" type="cylinder" size="0.006" fromto="-0.12 -0.07 0.1874 -0.12 -0.07 0.3966" mass="0.069733"/>
+      <!-- [P13] Kinect on the middle plate -->
+      <geom name="kinect" type="box" size="0.0365 0.14 0.0365" pos="-0.087 0 0.2285"
+            mass="0.564" rgba="0.05 0.05 0.05 1"/>
+      <site name="top_plate" pos="0 0 0.3996" size="0.005" group="4"/>
+
+      <!-- [P1..P3,P9] drive wheels on the axle at y = +/- half track -->
+      <body name="wheel_left" pos="0 0.115 0.025">
+        <joint name="wheel_left" class="wheel"/>
+        <inertial pos="0 0 0" mass="0.1" diaginertia="3.42e-5 6.125e-5 3.42e-5"/>
+        <geom name="wheel_left" class="wheel_collision"/>
+        <geom name="wheel_left_visual" class="visual" type="cylinder" size="0.035 0.0103"
+              zaxis="0 1 0" rgba="0.1 0.1 0.1 1"/>
+      </body>
+      <body name="wheel_right" pos="0 -0.115 0.025">
+        <joint name="wheel_right" class="wheel"/>
+        <inertial pos="0 0 0" mass="0.1" diaginertia="3.42e-5 6.125e-5 3.42e-5"/>
+        <geom name="wheel_right" class="wheel_collision"/>
+        <geom name="wheel_right_visual" class="visual" type="cylinder" size="0.035 0.0103"
+              zaxis="0 1 0" rgba="0.1 0.1 0.1 1"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,43 @@
+"""twin: a MuJoCo digital twin of the TurtleBot 2 for the method of Siwek et al. (2022).
+
+The notebook API:
+
+    from twin import Twin, load_twin
+    tw = Twin.load()                 # models/scene.xml, drive from its <custom> numerics
+    tw.model.delta                   # analytic delta1..delta4
+    tw.command(0.2, 0.1); tw.advance(2.0)
+    tw.ground_truth(), tw.odometry(), tw.drive_state()
+
+Imports are lazy so that ``import twin`` (and ``twin --help``) stays fast.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "Twin": "twin.sim",
+    "GroundTruth": "twin.sim",
+    "DriveState": "twin.sim",
+    "load_twin": "twin.build",
+    "TwinModel": "twin.build",
+    "Delta": "twin.reduced",
+    "ReducedPlant": "twin.reduced",
+    "PAPER_TABLE2_DELTA": "twin.reduced",
+    "analytic_delta": "twin.delta",
+    "PlantParams": "twin.params",
+    "DriveParams": "twin.params",
+    "TwinError": "twin.errors",
+    "ConfigError": "twin.errors",
+    "PhysicsError": "twin.errors",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'twin' has no attribute {name!r}")
