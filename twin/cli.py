@@ -26,6 +26,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", metavar="PATH", help="MJCF scene (default: models/scene.xml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(handler=_cmd_model)
+
+    p = sub.add_parser("identify", help="identify delta1..delta4 by Levenberg-Marquardt (the paper's Table 2)",
+                       description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
+                                   "random starts, from an excitation run on the twin or from a CSV of "
+                                   "recorded data (columns t,v_cmd,omega_cmd,v,omega in s, m/s, rad/s).")
+    p.add_argument("--model", metavar="PATH", help="MJCF scene (default: models/scene.xml)")
+    p.add_argument("--data", metavar="FILE.csv", help="identify from this CSV instead of the twin")
+    p.add_argument("--starts", type=int, default=4, metavar="N", help="random starts (default 4, as in the paper)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the starts and the excitation")
+    p.add_argument("--duration", type=float, default=60.0, metavar="SECONDS",
+                   help="length of each twin excitation (default 60)")
+    p.add_argument("--signal", default="multisine", choices=["steps", "prbs", "multisine", "chirp"],
+                   help="excitation to fit on (default multisine)")
+    p.add_argument("--validation-signal", default="steps", choices=["steps", "prbs", "multisine", "chirp"],
+                   help="held-out excitation, with seed S+1 (default steps)")
+    p.add_argument("--measurement", default="mean", choices=["mean", "instant"],
+                   help="how v, omega were measured: 'mean' over the last period, as odometry "
+                        "reports them (default), or 'instant'")
+    p.add_argument("--save", metavar="PATH.yaml",
+                   help="write the identified delta here (default recordings/identified_delta.yaml)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.set_defaults(handler=_cmd_identify)
     return parser
 
 
@@ -35,6 +57,36 @@ def _cmd_model(args) -> int:
 
     summary = model_summary(load_twin(args.model))
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
+    return 0
+
+
+def _cmd_identify(args) -> int:
+    from twin.data_io import save_delta
+    from twin.errors import ConfigError
+    from twin.identification import format_comparison, format_table2, identify_data, identify_twin
+
+    if args.starts < 1:
+        raise ConfigError(f"--starts: must be >= 1, got {args.starts}")
+    if not args.duration > 0:
+        raise ConfigError(f"--duration: must be > 0 s, got {args.duration}")
+    if args.data:
+        report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement)
+    else:
+        report = identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
+                               signal=args.signal, validation_signal=args.validation_signal,
+                               measurement=args.measurement)
+    save = args.save or "recordings/identified_delta.yaml"
+    path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
+                      validation=report.validation.as_dict())
+    if args.json:
+        out = report.as_dict()
+        out["outputs"] = [str(path)]
+        print(json.dumps(out, indent=2))
+    else:
+        print(format_table2(report))
+        print()
+        print(format_comparison(report))
+        print(f"\nsaved: {path}")
     return 0
 
 

@@ -1,0 +1,171 @@
+"""Identification on the twin, from CSV files, and the CLI's bad-input handling."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import assert_one_line_error, run_cli
+from twin.data_io import load_delta, read_velocity_csv, save_delta
+from twin.identification import identify_data, identify_twin
+from twin.sim import Twin
+
+
+@pytest.fixture(scope="module")
+def twin_report(nominal_model):
+    return identify_twin(twin=Twin(nominal_model), starts=4, seed=0, duration_s=60.0)
+
+
+def test_identified_delta_agree_with_physics(twin_report):
+    """delta3 and delta1/delta3 within 2 % (the issue's bound).
+
+    delta2 and delta4 are held to the same 2 %: with sphere wheel contacts there
+    is no turning scrub (docs/model.md), and odometry reads the wheels' rim
+    speed, so the 0.16 % tyre sinkage does not reach the identified gain either.
+    Measured: all four within 0.15 % of the analytic values.
+    """
+    got, want = twin_report.result.delta, twin_report.delta_analytic
+    assert got.delta3 == pytest.approx(want.delta3, rel=0.02)
+    assert got.time_constant_v_s == pytest.approx(want.time_constant_v_s, rel=0.02)
+    assert got.delta4 == pytest.approx(want.delta4, rel=0.02)
+    assert got.time_constant_omega_s == pytest.approx(want.time_constant_omega_s, rel=0.02)
+    assert not twin_report.result.warnings
+
+
+def test_held_out_fit_on_the_twin(twin_report):
+    assert twin_report.validation.fit_v_percent >= 98.0
+    assert twin_report.validation.fit_omega_percent >= 98.0
+    assert twin_report.source["validation_excitation"] != twin_report.source["excitation"]
+
+
+def test_starts_converge_on_twin_data(twin_report):
+    values = np.array([s.identified.as_array() for s in twin_report.result.starts])
+    assert np.max(np.abs(values / values.mean(axis=0) - 1)) < 1e-6
+
+
+def test_ground_truth_is_kept_beside_the_record_not_in_it(twin_report):
+    run = twin_report.excitation_runs["fit"]
+    # odometry (what was fitted) and MuJoCo's velocity differ by quantisation and sinkage
+    assert not np.array_equal(run.record.v, run.truth_v)
+    assert np.max(np.abs(run.record.v[1:] - run.truth_v[1:])) < 0.05
+
+
+def _write_csv(path, record, keep=None):
+    keep = np.arange(record.n) if keep is None else keep
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["t", "v_cmd", "omega_cmd", "v", "omega", "note"])
+        for k in keep:
+            writer.writerow([repr(float(record.t[k])), repr(float(record.v_cmd[k])), repr(float(record.omega_cmd[k])),
+                             repr(float(record.v[k])), repr(float(record.omega[k])), "x"])
+
+
+def test_csv_from_a_robot_with_uneven_sampling(tmp_path, twin_report):
+    """Drop a random 30 % of the twin's rows: uneven sampling, as lost messages make it.
+
+    The file no longer says what happened between kept rows (a dropped row's
+    command is lost, and each kept v is still a 20 ms odometry mean), so the
+    model is wrong there: measured, delta3 moves by +1.0 % and delta1 by -8 %.
+    Only the gain is held, to 5 %. Exact uneven sampling is tested on synthetic
+    data in test_identify.py.
+    """
+    run = twin_report.excitation_runs["fit"]
+    path = tmp_path / "robot.csv"
+    rng = np.random.default_rng(0)
+    keep = np.sort(np.r_[0, rng.choice(np.arange(1, run.record.n), size=int(0.7 * run.record.n), replace=False)])
+    _write_csv(path, run.record)  # first, evenly sampled: exact agreement with the in-memory record
+    report = identify_data(path, starts=2)
+    np.testing.assert_allclose(report.result.delta.as_array(), twin_report.result.delta.as_array(), rtol=0.05)
+    _write_csv(path, run.record, keep)
+    uneven = read_velocity_csv(path)
+    assert np.ptp(np.diff(uneven.t)) > 0.01
+    report = identify_data(path, starts=2)
+    assert report.result.delta.delta3 == pytest.approx(twin_report.delta_analytic.delta3, rel=0.05)
+
+
+def test_delta_file_round_trip(tmp_path, twin_report):
+    path = save_delta(tmp_path / "d.yaml", twin_report.result.delta, source=twin_report.source,
+                      ci95=twin_report.result.ci95)
+    assert load_delta(path) == twin_report.result.delta
+    doc = yaml.safe_load(path.read_text())
+    assert {"model", "excitation", "seed", "date"} <= set(doc["source"])
+    assert not list(tmp_path.glob(".*part"))
+
+
+def test_cli_identify_json(tmp_path):
+    out = tmp_path / "delta.yaml"
+    proc = run_cli("identify", "--json", "--duration", "20", "--starts", "3", "--save", str(out))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert set(doc["delta_analytic"]) == {"delta1", "delta2", "delta3", "delta4"}
+    assert len(doc["starts"]) == 3
+    for start in doc["starts"]:
+        assert set(start) >= {"start", "identified", "cost", "iterations", "seconds"}
+        assert all(0 < v < 1 for v in start["start"].values())
+    assert set(doc["ci95"]["delta1"]) and len(doc["ci95"]["delta1"]) == 2
+    assert set(doc["validation"]) == {"fit_v_percent", "fit_omega_percent"}
+    assert load_delta(out).delta3 == pytest.approx(doc["mean"]["delta3"])
+
+
+# ------------------------------------------------------------------ bad input
+def _csv(tmp_path, rows, header="t,v_cmd,omega_cmd,v,omega"):
+    path = tmp_path / "data.csv"
+    path.write_text(header + "\n" + "\n".join(",".join(str(x) for x in row) for row in rows) + "\n")
+    return path
+
+
+def _good_rows(n=50):
+    t = np.arange(n) * 0.02
+    return [[t[k], 0.1 * (k // 10 % 2), 0.2 * (k // 7 % 2), 0.05 * (k // 10 % 2), 0.1 * (k // 7 % 2)] for k in range(n)]
+
+
+def test_bad_csv_missing_file(tmp_path):
+    assert_one_line_error(run_cli("identify", "--data", str(tmp_path / "none.csv")), "none.csv", "not found")
+
+
+def test_bad_csv_missing_column(tmp_path):
+    path = _csv(tmp_path, [row[:4] for row in _good_rows()], header="t,v_cmd,omega_cmd,v")
+    assert_one_line_error(run_cli("identify", "--data", str(path)), "column omega is missing")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf"])
+def test_bad_csv_non_finite(tmp_path, value):
+    rows = _good_rows()
+    rows[20][3] = value
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "column v", "non-finite", "row 21")
+
+
+def test_bad_csv_time_not_increasing(tmp_path):
+    rows = _good_rows()
+    rows[30][0] = rows[29][0]
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "column t must increase", "row 31")
+
+
+def test_bad_csv_too_few_samples(tmp_path):
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, _good_rows()[:6]))), "too few", "4 parameters"[2:])
+
+
+def test_bad_csv_constant_command(tmp_path):
+    rows = _good_rows()
+    for row in rows:
+        row[1] = 0.2
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "v_cmd is constant", "cannot be told")
+
+
+def test_bad_csv_non_positive_delta(tmp_path):
+    rows = _good_rows(200)
+    for row in rows:
+        row[4] = -row[4]
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "delta4", "non-positive")
+
+
+def test_bad_csv_not_a_number(tmp_path):
+    rows = _good_rows()
+    rows[5][2] = "fast"
+    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "line 7", "omega_cmd", "not a number")
+
+
+def test_bad_starts():
+    assert_one_line_error(run_cli("identify", "--starts", "0"), "--starts")
