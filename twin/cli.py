@@ -48,6 +48,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="write the identified delta here (default recordings/identified_delta.yaml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(handler=_cmd_identify)
+
+    p = sub.add_parser("run", help="run a tracking scenario on the twin and the reduced model",
+                       description="Run a scenario (scenarios/*.yaml): the paper's kinematic and dynamic "
+                                   "controllers drive the MuJoCo twin and the reduced model in the same run. "
+                                   "Prints both plants' tracking metrics beside the paper's.")
+    p.add_argument("scenario", metavar="SCENARIO.yaml")
+    p.add_argument("--out", metavar="DIR", help="output folder (default recordings/)")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help="override the scenario's duration_s")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(handler=_cmd_run)
     return parser
 
 
@@ -87,6 +97,23 @@ def _cmd_identify(args) -> int:
         print()
         print(format_comparison(report))
         print(f"\nsaved: {path}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from twin.metrics import format_metrics_table
+    from twin.run import run_scenario
+
+    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration)
+    if args.json:
+        print(json.dumps(outputs.as_dict(), indent=2))
+        return 0
+    r = outputs.result
+    print(f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
+          f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
+    print(format_metrics_table(r.results_dict()))
+    for path in outputs.paths:
+        print(f"wrote {path}")
     return 0
 
 

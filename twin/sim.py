@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from twin.build import WHEELS as WHEEL_NAMES
 from twin.build import TwinModel, load_twin
 from twin.errors import ConfigError, PhysicsError
 from twin.odometry import OdometryState, WheelOdometry
@@ -76,7 +77,11 @@ class Twin:
     >>> twin.ground_truth().v   # about 0.2 / delta3
     """
 
-    def __init__(self, model: TwinModel, *, odometry_radii_m: tuple[float, float] | None = None):
+    def __init__(self, model: TwinModel, *, odometry_radii_m: tuple[float, float] | str | None = None):
+        """``odometry_radii_m``: the wheel radii the odometry assumes. None or "nominal": the
+        model's geometric radii (what the Kobuki driver uses); "calibrated": the rolling radii
+        measured on the settled robot (geometric radius less the contact's sinkage), as a
+        careful odometry calibration would find; or a (left, right) pair in metres."""
         self.model = model
         m = model.mj
         self.mj = m
@@ -90,8 +95,7 @@ class Twin:
                               f"number of {dt} s physics steps")
         self.steps_per_odometry = int(round(steps))
         self.timeout_steps = int(round(drive.cmd_vel_timeout_s / dt))
-        radii = odometry_radii_m or (model.wheels.radius_left_m, model.wheels.radius_right_m)
-        self.odometry_model = WheelOdometry(drive.rad_per_tick, radii[0], radii[1], model.plant.half_track_m)
+        odometry_radii = odometry_radii_m
 
         self._ka_over_R = drive.torque_per_volt_N_m_per_V
         self._kv = m.actuator_gainprm[list(model.loop_actuators), 0].copy()
@@ -112,12 +116,28 @@ class Twin:
         self._native = False
         self._saved = np.empty(mujoco.mj_stateSize(m, self._state_spec))
         self._settled = self._settle()
+        nominal = (model.wheels.radius_left_m, model.wheels.radius_right_m)
+        self.odometry_model = WheelOdometry(drive.rad_per_tick, nominal[0], nominal[1], model.plant.half_track_m)
+        if odometry_radii is None or odometry_radii == "nominal":
+            radii = nominal
+        elif odometry_radii == "calibrated":
+            radii = self._calibrate_rolling_radii()
+        elif isinstance(odometry_radii, str):
+            raise ConfigError(f"odometry radii: must be nominal, calibrated or (left, right) in m, got {odometry_radii!r}")
+        else:
+            radii = tuple(float(r) for r in odometry_radii)
+            if len(radii) != 2 or min(radii) <= 0:
+                raise ConfigError(f"odometry radii: need two radii > 0 m, got {odometry_radii!r}")
+        self.odometry_model = WheelOdometry(drive.rad_per_tick, radii[0], radii[1], model.plant.half_track_m)
+        self.odometry_radii_m = radii
         self.reset()
 
     @classmethod
-    def load(cls, path=None, **kwargs) -> "Twin":
-        """Compile the model at ``path`` (default models/scene.xml) and make a twin of it."""
-        return cls(load_twin(path, **kwargs))
+    def load(cls, path=None, *, odometry_radii_m=None, **kwargs) -> "Twin":
+        """Compile the model at ``path`` (default models/scene.xml) and make a twin of it.
+
+        Keyword arguments other than ``odometry_radii_m`` go to :func:`twin.build.load_twin`."""
+        return cls(load_twin(path, **kwargs), odometry_radii_m=odometry_radii_m)
 
     # ------------------------------------------------------------------ state
     def _settle(self) -> np.ndarray:
@@ -131,6 +151,29 @@ class Twin:
         settled = np.empty_like(self._saved)
         mujoco.mj_getState(m, d, settled, self._state_spec)
         return settled
+
+    def _calibrate_rolling_radii(self) -> tuple[float, float]:
+        """Each wheel's rolling radius, measured as its centre's ground speed over its spin rate
+        during 2 s of straight driving at 0.2 m/s (a careful odometry calibration)."""
+        m, d = self.mj, self.data
+        self.reset()
+        samples = []
+        vel = np.zeros(6)
+        for k in range(100):
+            self.command(0.2, 0.0)
+            self.advance(0.02)
+            if k < 50:
+                continue
+            row = []
+            for side, name in enumerate(WHEEL_NAMES):
+                body = m.body(name).id
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
+                heading = d.xmat[self.model.base_body].reshape(3, 3)[:, 0]
+                row.append(float(vel[3:] @ heading) / float(d.qvel[self.model.wheel_dof[side]]))
+            samples.append(row)
+        radii = np.mean(samples, axis=0)
+        self.reset()
+        return float(radii[0]), float(radii[1])
 
     def reset(self, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> None:
         """Put the settled robot at (x, y) with heading theta, at rest, at time zero."""

@@ -1,0 +1,225 @@
+"""Trajectories, controllers and the two-plant tracking loop."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import assert_one_line_error, run_cli
+from twin.controllers import InverseDynamics, Klancar, Measured, robot_frame_errors
+from twin.reduced import Delta, ReducedPlant, ReducedState
+from twin.scenario import load_scenario, parse_scenario
+from twin.sim import Twin
+from twin.tracking import run_tracking
+from twin.trajectory import Circle, Eq12, FigureEight, Line
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def calibrated_twin():
+    return Twin.load(odometry_radii_m="calibrated")
+
+
+def _run(name, twin, duration=60.0):
+    return run_tracking(load_scenario(SCENARIOS / f"{name}.yaml"), duration_s=duration, twin=twin,
+                        record_bodies=False)
+
+
+@pytest.mark.parametrize("curve", [Eq12(), Circle(), FigureEight(), Line(0.2, 0.3), Circle(reverse=True),
+                                   Eq12(reverse=True)], ids=lambda c: f"{type(c).__name__}{'-rev' if c.reverse else ''}")
+def test_reference_derivatives_are_consistent(curve):
+    """theta' = w, v' and w' match central differences of the analytic v and w; the pose moves as a unicycle."""
+    t = np.linspace(2.0, 40.0, 3801)
+    h = t[1] - t[0]
+    s = curve.sample_many(t)
+    inner = slice(1, -1)
+    np.testing.assert_allclose(np.gradient(s[:, 2], h)[inner], s[inner, 4], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s[:, 3], h)[inner], s[inner, 5], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s[:, 4], h)[inner], s[inner, 6], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s[:, 0], h)[inner], (s[:, 3] * np.cos(s[:, 2]))[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s[:, 1], h)[inner], (s[:, 3] * np.sin(s[:, 2]))[inner], atol=2e-4)
+    if curve.reverse:
+        assert np.all(s[:, 3] < 0)
+
+
+def test_circle_is_the_one_the_text_describes():
+    ref = Circle(radius_m=1.0, omega_rad_s=0.1)
+    pts = ref.sample_many(np.linspace(0, 62.8, 200))
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1] - 1.0), 1.0, atol=1e-12)
+    np.testing.assert_allclose(pts[:, 3], 0.1)
+    np.testing.assert_allclose(pts[:, 4], 0.1)
+
+
+def test_klancar_on_the_reference_is_pure_feed_forward():
+    ref = Circle().sample(3.0)
+    out = Klancar(0.9, 800)(ref, Measured(ref.x, ref.y, ref.theta, ref.v, ref.omega))
+    assert (out.v, out.omega) == pytest.approx((ref.v, ref.omega), abs=1e-12)
+    assert (out.v_dot, out.omega_dot) == pytest.approx((ref.v_dot, ref.omega_dot), abs=1e-12)
+
+
+def test_kinematic_output_rate_is_its_true_derivative():
+    """Along a moving robot, d/dt of (u_kv, u_kw) by central differences equals the analytic rate."""
+    law, curve = Klancar(0.7, 50), FigureEight()
+    def at(t):
+        # a robot on a known smooth path near the reference
+        x, y = 0.05 * math.sin(t), -0.03 + 0.02 * t
+        dx, dy = 0.05 * math.cos(t), 0.02
+        return Measured(x, y, math.atan2(dy, dx), math.hypot(dx, dy), (-0.05 * math.sin(t) * 0.02) / (dx * dx + dy * dy) * -1)
+    for t in (1.0, 2.5, 4.0):
+        h = 1e-5
+        m = at(t)
+        # omega must be the heading rate of the measured path for the chain rule to hold
+        th = lambda s: at(s).theta
+        m = Measured(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
+        out = law(curve.sample(t), m)
+        plus, minus = law(curve.sample(t + h), at(t + h)), law(curve.sample(t - h), at(t - h))
+        assert out.v_dot == pytest.approx((plus.v - minus.v) / (2 * h), rel=1e-4, abs=1e-7)
+        assert out.omega_dot == pytest.approx((plus.omega - minus.omega) / (2 * h), rel=1e-4, abs=1e-7)
+
+
+def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
+    delta = Delta(0.5, 0.3, 1.2, 1.1)
+    plant = ReducedPlant(delta, ReducedState(v=0.0, omega=0.0), substep_s=1e-4)
+    ctrl = InverseDynamics(delta, k_v=4.0, k_omega=4.0)
+    from twin.controllers import KinematicOutput
+    target = KinematicOutput(0.2, 0.3, 0.0, 0.0)
+    s = plant.state
+    for _ in range(100):  # 1 ms control, 0.1 s
+        cmd = ctrl(target, Measured(s.x, s.y, s.theta, s.v, s.omega))
+        plant.advance(*cmd, 0.001)
+    # continuous-time prediction exp(-k t), sampled control adds O(k h) = 0.4 %
+    assert 0.2 - s.v == pytest.approx(0.2 * math.exp(-0.4), rel=0.01)
+    assert 0.3 - s.omega == pytest.approx(0.3 * math.exp(-0.4), rel=0.01)
+
+
+def test_robot_frame_errors():
+    ref = Circle().sample(0.0)
+    e1, e2, e3 = robot_frame_errors(ref, Measured(0.0, -0.05, 0.0, 0, 0))
+    assert (e1, e2, e3) == pytest.approx((0.0, 0.05, 0.0))
+
+
+def test_reduced_plant_converges_with_its_own_delta(calibrated_twin):
+    r = _run("paper_circle", calibrated_twin)
+    reduced = r.plants["reduced"].metrics["settled"]
+    assert reduced["max_position_error_m"] < 1e-4
+    assert r.delta_used == calibrated_twin.model.delta
+
+
+def test_paper_circle_on_the_twin(calibrated_twin):
+    """Settled (second half of a 60 s run): position <= 5 mm, heading <= 0.01 rad (measured 0.9 mm, 1.1 mrad)."""
+    m = _run("paper_circle", calibrated_twin).plants["twin"].metrics
+    assert m["settled"]["max_position_error_m"] <= 0.005
+    assert m["settled"]["max_abs"]["e_theta_rad"] <= 0.01
+    assert m["regulated"] and m["regulation_time_s"] < 10.0
+
+
+def test_kinematic_only_is_worse_where_delta3_is_not_one(calibrated_twin):
+    dyn = _run("paper_circle", calibrated_twin)
+    kin = _run("kinematic_only", calibrated_twin)
+    assert calibrated_twin.model.delta.delta3 > 1.1
+    for plant in ("twin", "reduced"):
+        assert kin.plants[plant].metrics["settled"]["max_position_error_m"] > \
+            2 * dyn.plants[plant].metrics["settled"]["max_position_error_m"]
+    # The kinematic-only reduced plant lags: its steady speed is v_d/delta3 unless the loop closes the gap.
+    assert kin.plants["reduced"].metrics["mean_position_error_m"] > 1e-3
+
+
+def test_paper_mode_and_paper_delta_run_and_report(calibrated_twin):
+    """No claim that they match the paper: as printed, eq. (9)'s signs do not track at all."""
+    printed = _run("paper_as_printed", calibrated_twin, duration=30.0)
+    for plant in ("twin", "reduced"):
+        m = printed.plants[plant].metrics
+        assert not m["regulated"]
+        assert all(math.isfinite(v) for v in m["max_abs"].values())
+    table2 = _run("paper_table2_delta", calibrated_twin, duration=30.0)
+    assert table2.delta_used == Delta(3.47, 4.58, 0.87, 0.25)
+    assert all(math.isfinite(v) for v in table2.plants["twin"].metrics["max_abs"].values())
+
+
+def test_backward_driving_tracks(calibrated_twin):
+    r = _run("reverse", calibrated_twin)
+    assert np.all(r.reference[:, 3] < 0)
+    twin = r.plants["twin"]
+    assert np.all(twin.velocity[r.t > 5, 0] < 0)
+    assert twin.metrics["settled"]["max_position_error_m"] <= 0.005
+    assert r.plants["reduced"].metrics["settled"]["max_position_error_m"] < 1e-4
+
+
+def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
+    a = _run("figure8", calibrated_twin, duration=20.0)
+    b = _run("figure8", Twin(calibrated_twin.model, odometry_radii_m="calibrated"), duration=20.0)
+    assert json.dumps(a.results_dict()) == json.dumps(b.results_dict())
+    assert np.array_equal(a.plants["twin"].pose, b.plants["twin"].pose)
+
+
+def test_every_scenario_parses():
+    files = sorted(SCENARIOS.glob("*.yaml"))
+    names = {f.stem for f in files}
+    assert {"paper_eq12", "paper_circle", "paper_as_printed", "paper_table2_delta", "kinematic_only",
+            "figure8", "reverse"} <= names
+    for f in files:
+        assert f.read_text().startswith("#"), f"{f.name} needs a comment saying what it shows"
+        load_scenario(f)
+
+
+def test_cli_run_json(tmp_path):
+    proc = run_cli("run", str(SCENARIOS / "paper_circle.yaml"), "--duration", "10", "--json", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["scenario"] == "paper_circle"
+    for plant in ("twin", "reduced"):
+        res = doc["results"][plant]
+        assert set(res["max_abs"]) == {"e_x_m", "e_y_m", "e_theta_rad", "e_v_m_s", "e_omega_rad_s"}
+        assert set(res["rms"]) == set(res["max_abs"])
+        assert "mean_position_error_m" in res and "regulation_time_s" in res
+    assert set(doc["delta_used"]) == {"delta1", "delta2", "delta3", "delta4"}
+    assert all(Path(p).is_file() for p in doc["outputs"])
+    from twin.results_io import load_npz
+    run = load_npz(next(p for p in doc["outputs"] if p.endswith(".npz")))
+    assert run["twin/pose"].shape == (501, 3)
+
+
+# ------------------------------------------------------------------ bad input
+BASE = """
+duration_s: 10
+trajectory: {type: circle}
+controller:
+  kinematic: {mode: klancar, zeta: 0.9, b: 800}
+  dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: analytic}}
+"""
+
+
+def _scenario(tmp_path, text):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("old,new,fragments", [
+    ("zeta: 0.9", "zetta: 0.9", ("controller.kinematic.zetta", "unknown key")),
+    ("duration_s: 10", "duration_s: ten", ("duration_s", "must be a number")),
+    ("zeta: 0.9", "zeta: 1.5", ("controller.kinematic.zeta: must be in (0, 1), got 1.5",)),
+    ("k_v: 5", "k_v: -1", ("controller.dynamic.k_v", "must be > 0")),
+    ("{source: analytic}", "{source: file, path: nowhere.yaml}", ("controller.dynamic.delta.path", "nowhere.yaml", "not found")),
+    ("duration_s: 10", "duration_s: 0", ("duration_s: must be > 0",)),
+    ("controller:\n", "controller:\n  rate_Hz: 1000\n", ("controller.rate_Hz", "above the physics rate")),
+    ("type: circle", "type: spiral", ("trajectory.type", "must be one of")),
+    ("enabled: true", "enabled: yes please", ("controller.dynamic.enabled", "true or false")),
+])
+def test_bad_scenarios(tmp_path, old, new, fragments):
+    assert old in BASE
+    assert_one_line_error(run_cli("run", str(_scenario(tmp_path, BASE.replace(old, new, 1))), "--out", str(tmp_path)),
+                          *fragments)
+    assert not list(tmp_path.glob("*.npz"))
+
+
+def test_bad_duration_override(tmp_path):
+    assert_one_line_error(run_cli("run", str(_scenario(tmp_path, BASE)), "--duration", "-3", "--out", str(tmp_path)),
+                          "--duration")
+
+
+def test_missing_scenario(tmp_path):
+    assert_one_line_error(run_cli("run", str(tmp_path / "nope.yaml")), "nope.yaml", "not found")

@@ -1,0 +1,134 @@
+"""Reference trajectories with analytic derivatives. Pure numerics.
+
+Each reference is a planar curve p(t) with p', p'', p''' in closed form. From
+them, without numerical differencing:
+
+    theta_r = atan2(y', x') + k pi            (k = 1: driving backwards)
+    v_r     = +/- |p'|                        (negative backwards)
+    w_r     = (x' y'' - y' x'') / |p'|^2
+    dv_r/dt = +/- (x' x'' + y' y'') / |p'|
+    dw_r/dt = ((x' y''' - y' x''') |p'|^2 - 2 (x' y'' - y' x'')(x' x'' + y' y'')) / |p'|^4
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The reference at one instant: pose [m, m, rad], velocities [m/s, rad/s], their rates."""
+
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    v_dot: float
+    omega_dot: float
+
+
+class Curve:
+    """A planar curve with analytic derivatives; subclasses give p and its first three derivatives."""
+
+    reverse: bool = False
+
+    def derivatives(self, t: float) -> tuple[tuple[float, float], ...]:
+        raise NotImplementedError
+
+    def sample(self, t: float) -> Reference:
+        (x, y), (dx, dy), (ddx, ddy), (d3x, d3y) = self.derivatives(t)
+        speed2 = dx * dx + dy * dy
+        if speed2 < 1e-18:
+            raise ValueError(f"the reference stops at t = {t} s: heading undefined")
+        speed = math.sqrt(speed2)
+        cross = dx * ddy - dy * ddx
+        dot = dx * ddx + dy * ddy
+        sign = -1.0 if self.reverse else 1.0
+        theta = math.atan2(dy, dx) + (math.pi if self.reverse else 0.0)
+        omega = cross / speed2
+        omega_dot = ((dx * d3y - dy * d3x) * speed2 - 2.0 * cross * dot) / (speed2 * speed2)
+        return Reference(x, y, theta, sign * speed, omega, sign * dot / speed, omega_dot)
+
+    def sample_many(self, t: np.ndarray) -> np.ndarray:
+        """(n, 7): x, y, theta (unwrapped), v, omega, v_dot, omega_dot."""
+        out = np.array([[*vars(self.sample(float(tk))).values()] for tk in t])
+        out[:, 2] = np.unwrap(out[:, 2])
+        return out
+
+
+@dataclass(frozen=True)
+class Eq12(Curve):
+    """The paper's eq. (12) exactly as printed: x = x0 + R sin(w t), y = y0 + 2 w t. Not a circle."""
+
+    radius_m: float = 1.0
+    omega_rad_s: float = 0.1
+    x0_m: float = 0.0
+    y0_m: float = 0.0
+    reverse: bool = False
+
+    def derivatives(self, t):
+        R, w = self.radius_m, self.omega_rad_s
+        s, c = math.sin(w * t), math.cos(w * t)
+        return ((self.x0_m + R * s, self.y0_m + 2 * w * t), (R * w * c, 2 * w), (-R * w * w * s, 0.0),
+                (-R * w**3 * c, 0.0))
+
+
+@dataclass(frozen=True)
+class Circle(Curve):
+    """The circle the text describes: x = x0 + R sin(w t), y = y0 + R (1 - cos(w t)).
+
+    Starts at (x0, y0) heading +x and turns left (w > 0) at speed R w.
+    """
+
+    radius_m: float = 1.0
+    omega_rad_s: float = 0.1
+    x0_m: float = 0.0
+    y0_m: float = 0.0
+    reverse: bool = False
+
+    def derivatives(self, t):
+        R, w = self.radius_m, self.omega_rad_s
+        s, c = math.sin(w * t), math.cos(w * t)
+        return ((self.x0_m + R * s, self.y0_m + R * (1 - c)), (R * w * c, R * w * s), (-R * w * w * s, R * w * w * c),
+                (-R * w**3 * c, -R * w**3 * s))
+
+
+@dataclass(frozen=True)
+class FigureEight(Curve):
+    """x = x0 + r sin(2 w t), y = y0 + r (cos(w t) - 1) (the Martins toolbox's benchmark)."""
+
+    radius_m: float = 1.0
+    omega_rad_s: float = 0.1
+    x0_m: float = 0.0
+    y0_m: float = 0.0
+    reverse: bool = False
+
+    def derivatives(self, t):
+        r, w = self.radius_m, self.omega_rad_s
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        return ((self.x0_m + r * s2, self.y0_m + r * (c1 - 1)), (2 * r * w * c2, -r * w * s1),
+                (-4 * r * w * w * s2, -r * w * w * c1), (-8 * r * w**3 * c2, r * w**3 * s1))
+
+
+@dataclass(frozen=True)
+class Line(Curve):
+    """A straight line from (x0, y0) along heading_rad at speed_m_s."""
+
+    speed_m_s: float = 0.2
+    heading_rad: float = 0.0
+    x0_m: float = 0.0
+    y0_m: float = 0.0
+    reverse: bool = False
+
+    def derivatives(self, t):
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        v = self.speed_m_s
+        return ((self.x0_m + v * t * c, self.y0_m + v * t * s), (v * c, v * s), (0.0, 0.0), (0.0, 0.0))
+
+
+TRAJECTORIES = {"eq12": Eq12, "circle": Circle, "figure8": FigureEight, "line": Line}
