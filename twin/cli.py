@@ -47,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--save", metavar="PATH.yaml",
                    help="write the identified delta here (default recordings/identified_delta.yaml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_identify)
 
     p = sub.add_parser("run", help="run a tracking scenario on the twin and the reduced model",
@@ -57,7 +58,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default recordings/)")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="override the scenario's duration_s")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
+
+    p = sub.add_parser("view", help="open a recording in the Rerun viewer",
+                       description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
+    p.add_argument("recording", nargs="?", metavar="RECORDING", help="a .rrd file (default: the newest in recordings/)")
+    p.set_defaults(handler=_cmd_view)
+
+    p = sub.add_parser("snapshot", help="render a recording to a PNG, headless, in Rerun's own viewer",
+                       description="Render a recording's default layout to a PNG with Rerun's viewer running headless "
+                                   "on software Vulkan (Debian: mesa-vulkan-drivers), bound to 127.0.0.1.")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--at", type=float, metavar="SECONDS", help="time to show (default: the end of the run)")
+    p.add_argument("--out", required=True, metavar="PNG")
+    p.set_defaults(handler=_cmd_snapshot)
+
+    p = sub.add_parser("figures", help="paper-style figures (PNG) of a run, with matplotlib",
+                       description="Write the paths, pose errors and velocity errors of a saved run (.npz from "
+                                   "`twin run`) as PNG figures like the paper's Figs. 5-6.")
+    p.add_argument("result", metavar="RESULT.npz")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(handler=_cmd_figures)
     return parser
 
 
@@ -88,15 +110,25 @@ def _cmd_identify(args) -> int:
     save = args.save or "recordings/identified_delta.yaml"
     path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
                       validation=report.validation.as_dict())
+    outputs = [path]
+    if not args.no_record:
+        from pathlib import Path
+
+        from twin.recording import write_identification_recording
+        from twin.run import utc_stamp
+
+        folder = Path(save).parent
+        outputs += write_identification_recording(report, folder / f"identify-{utc_stamp()}.rrd")
     if args.json:
         out = report.as_dict()
-        out["outputs"] = [str(path)]
+        out["outputs"] = [str(p) for p in outputs]
         print(json.dumps(out, indent=2))
     else:
         print(format_table2(report))
         print()
         print(format_comparison(report))
-        print(f"\nsaved: {path}")
+        for p in outputs:
+            print(f"wrote {p}")
     return 0
 
 
@@ -104,7 +136,12 @@ def _cmd_run(args) -> int:
     from twin.metrics import format_metrics_table
     from twin.run import run_scenario
 
-    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration)
+    recorders = ()
+    if not args.no_record:
+        from twin.recording import write_tracking_recording
+
+        recorders = (lambda result, stem: write_tracking_recording(result, stem.with_suffix(".rrd")),)
+    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders)
     if args.json:
         print(json.dumps(outputs.as_dict(), indent=2))
         return 0
@@ -113,6 +150,29 @@ def _cmd_run(args) -> int:
           f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
     print(format_metrics_table(r.results_dict()))
     for path in outputs.paths:
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_view(args) -> int:
+    from twin.viewer import latest_recording, view
+
+    view(args.recording or latest_recording())
+    return 0
+
+
+def _cmd_snapshot(args) -> int:
+    from twin.viewer import snapshot
+
+    out = snapshot(args.recording, args.out, at_s=args.at)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_figures(args) -> int:
+    from twin.figures import write_figures
+
+    for path in write_figures(args.result, args.out):
         print(f"wrote {path}")
     return 0
 
