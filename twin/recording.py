@@ -319,31 +319,20 @@ def write_identification_recording(report, path: str | Path, name: str = "identi
 
 def check_recording(path: str | Path) -> Path:
     """Refuse a missing, non-.rrd or incomplete file with a one-line reason."""
+    import subprocess
+
+    from twin.viewer import rerun_executable
+
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"{path}: recording not found")
     if path.suffix != ".rrd":
         raise ConfigError(f"{path}: not a Rerun recording (expected a .rrd file)")
-    try:
-        from rerun.chunk import RrdReader
-
-        reader = RrdReader(str(path))
-        chunks = reader.stream().to_chunks()
-    except Exception as exc:
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{path}: recording is incomplete or corrupt ({message})") from None
-    if not _has_footer(path):
-        raise ConfigError(f"{path}: recording is incomplete (no footer: the run that wrote it did not finish)")
-    if not chunks:
-        raise ConfigError(f"{path}: recording is empty")
-    return path
-
-
-def _has_footer(path: Path) -> bool:
-    """An .rrd written to the end carries a footer; `rerun rrd verify` checks the same thing."""
-    import subprocess
-
-    from twin.viewer import rerun_executable
-
+    # `rerun rrd verify` decodes every message and needs the footer that a
+    # closed stream writes: a killed or truncated run fails it.
     proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True)
-    return proc.returncode == 0
+    if proc.returncode != 0:
+        lines = [line.strip() for line in (proc.stderr or proc.stdout).splitlines() if line.strip()]
+        reason = lines[-1] if lines else f"exit code {proc.returncode}"
+        raise ConfigError(f"{path}: recording is incomplete or corrupt: the run that wrote it did not finish ({reason[:160]})")
+    return path

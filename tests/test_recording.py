@@ -1,0 +1,207 @@
+"""Rerun recordings: contents read back, values, atomicity, viewer commands, snapshot, figures."""
+
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from conftest import assert_one_line_error, run_cli
+from twin.recording import write_identification_recording, write_tracking_recording
+from twin.scenario import load_scenario
+from twin.sim import Twin
+from twin.tracking import run_tracking
+from twin.viewer import rerun_executable, vulkan_available
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+#: Documented in docs/recording.md: a 120 s run records to about 6.6 MB.
+MAX_BYTES_120_S = 10_000_000
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rec")
+    twin = Twin.load(odometry_radii_m="calibrated")
+    result = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), duration_s=20.0, twin=twin)
+    paths = write_tracking_recording(result, folder / "paper_circle-test.rrd", twin.mj)
+    return result, paths[0], folder
+
+
+def scalars(path, entity):
+    """(times [s], values) of a scalar entity, read back with RrdReader."""
+    chunks = RrdReader(str(path)).stream().filter(content=entity, is_static=False).to_chunks()
+    times, values = [], []
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        if "Scalars:scalars" not in batch.schema.names:
+            continue
+        times.append(batch.column("sim_time").cast(pa.int64()).to_numpy())
+        values.append(np.array([v[0] for v in batch.column("Scalars:scalars").to_pylist()]))
+    t, v = np.concatenate(times), np.concatenate(values)
+    order = np.argsort(t, kind="stable")
+    return t[order] / 1e9, v[order]
+
+
+ENTITIES = ([f"/state/{p}/{k}" for p in ("reference", "twin", "reduced") for k in ("x", "y", "theta")]
+            + [f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta", "e_v", "e_omega")]
+            + [f"/velocity/{p}/{k}" for p in ("command", "twin", "reduced") for k in ("v", "omega")]
+            + [f"/drive/{s}/{k}" for s in ("left", "right") for k in ("voltage", "torque", "wheel_speed")])
+
+
+def test_entities_present_with_one_sample_per_instant(recorded):
+    result, path, _ = recorded
+    for entity in ENTITIES:
+        t, _ = scalars(path, entity)
+        assert t.size == result.t.size, entity
+        np.testing.assert_allclose(t, result.t, atol=1e-9)
+
+
+def test_values_equal_the_in_memory_result(recorded):
+    result, path, _ = recorded
+    twin, reduced = result.plants["twin"], result.plants["reduced"]
+    assert np.array_equal(scalars(path, "/state/twin/x")[1], twin.pose[:, 0])
+    assert np.array_equal(scalars(path, "/state/reduced/theta")[1], reduced.pose[:, 2])
+    assert np.array_equal(scalars(path, "/errors/twin/e_theta")[1], twin.errors[:, 2])
+    assert np.array_equal(scalars(path, "/velocity/command/omega")[1], twin.command[:, 1])
+    assert np.array_equal(scalars(path, "/drive/right/voltage")[1], twin.drive[:, 1])
+
+
+def test_static_text_and_robot_geometry(recorded):
+    _, path, _ = recorded
+    static = RrdReader(str(path)).stream().filter(is_static=True).to_chunks()
+    entities = {c.entity_path for c in static}
+    assert {"/info/scenario", "/info/delta", "/info/metrics", "/world/paths/reference"} <= entities
+    assert any(e.startswith("/world/twin/base/") for e in entities)  # chassis, plates, casters ...
+    assert any(e.startswith("/world/twin/wheel_left/") for e in entities)
+
+
+def test_rrd_verify_passes(recorded):
+    _, path, _ = recorded
+    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (path.parent / "paper_circle-latest.rrd").resolve() == path.resolve()
+
+
+def test_a_killed_run_leaves_no_file_under_the_final_name(recorded, tmp_path):
+    result, good, _ = recorded
+    script = textwrap.dedent(f"""
+        import os, signal
+        import twin.recording as recording
+        from twin.scenario import load_scenario
+        from twin.tracking import run_tracking
+        calls = 0
+        real = recording._series
+        def dying(*args, **kwargs):
+            global calls
+            calls += 1
+            real(*args, **kwargs)
+            if calls == 10:
+                os.kill(os.getpid(), signal.SIGKILL)
+        recording._series = dying
+        result = run_tracking(load_scenario({str(SCENARIOS / 'paper_circle.yaml')!r}), duration_s=5.0, record_bodies=False)
+        recording.write_tracking_recording(result, {str(tmp_path / 'killed.rrd')!r})
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == -9, proc.stderr
+    assert not (tmp_path / "killed.rrd").exists()
+    assert not (tmp_path / "paper_circle-latest.rrd").exists()
+    leftovers = list(tmp_path.glob(".killed.rrd.*"))
+    assert leftovers  # the partial file, under its temporary name
+    partial = tmp_path / "partial.rrd"
+    shutil.copyfile(leftovers[0], partial)
+    assert_one_line_error(run_cli("snapshot", str(partial), "--out", str(tmp_path / "x.png")), "incomplete")
+
+
+def test_truncated_recording_is_refused(recorded, tmp_path):
+    _, good, _ = recorded
+    cut = tmp_path / "cut.rrd"
+    data = good.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    assert_one_line_error(run_cli("snapshot", str(cut), "--out", str(tmp_path / "x.png")), "cut.rrd", "incomplete")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_bad_recording_arguments(tmp_path):
+    assert_one_line_error(run_cli("snapshot", str(tmp_path / "none.rrd"), "--out", str(tmp_path / "x.png")),
+                          "none.rrd", "not found")
+    text = tmp_path / "notes.txt"
+    text.write_text("hello")
+    assert_one_line_error(run_cli("view", str(text)), "notes.txt", "not a Rerun recording")
+
+
+def test_view_needs_a_display(recorded, monkeypatch):
+    _, path, _ = recorded
+    proc = subprocess.run([sys.executable, "-m", "twin.cli", "view", str(path)], capture_output=True, text=True,
+                          env={k: v for k, v in __import__("os").environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
+    assert_one_line_error(proc, "no display")
+
+
+def test_120_s_recording_size(tmp_path):
+    twin = Twin.load(odometry_radii_m="calibrated")
+    result = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), twin=twin)
+    path = write_tracking_recording(result, tmp_path / "full.rrd", twin.mj, link_latest=False)[0]
+    assert path.stat().st_size < MAX_BYTES_120_S
+
+
+def test_identification_recording(tmp_path):
+    from twin.identification import identify_twin
+
+    report = identify_twin(starts=1, duration_s=10.0)
+    path = write_identification_recording(report, tmp_path / "id.rrd")[0]
+    t, v = scalars(path, "/identification/fit/measured/v")
+    assert np.array_equal(v, report.fit_record.v)
+    t, v = scalars(path, "/identification/validation/predicted/omega")
+    assert v.size == report.validation_record.n - 1
+
+
+def test_figures(recorded, tmp_path):
+    from twin.results_io import save_npz
+
+    result, _, _ = recorded
+    npz = save_npz(result, tmp_path / "run.npz")
+    proc = run_cli("figures", str(npz), "--out", str(tmp_path / "fig"))
+    assert proc.returncode == 0, proc.stderr
+    from PIL import Image
+
+    pngs = sorted((tmp_path / "fig").glob("*.png"))
+    assert [p.name for p in pngs] == ["paper_circle-paths.png", "paper_circle-pose-errors.png",
+                                      "paper_circle-velocity-errors.png"]
+    for p in pngs:
+        assert np.asarray(Image.open(p)).std() > 5
+
+
+@pytest.mark.skipif(not vulkan_available(), reason="no Vulkan driver (Debian: apt-get install mesa-vulkan-drivers); "
+                                                    "CI installs it")
+def test_snapshot_renders_the_expected_view(recorded, tmp_path):
+    from PIL import Image
+
+    _, path, _ = recorded
+    out = tmp_path / "shot.png"
+    proc = run_cli("snapshot", str(path), "--at", "15", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    image = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert image.shape[0] >= 800 and image.shape[1] >= 1400
+    assert image.std() > 10  # not blank
+    h, w, _ = image.shape
+
+    def share(region, test):
+        r, g, b = region[..., 0], region[..., 1], region[..., 2]
+        return float(np.mean(test(r, g, b)))
+
+    blue = lambda r, g, b: (b > r + 80) & (b > g + 40)             # the reduced plant's path (60, 140, 255)
+    grey = lambda r, g, b: (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 130)  # the reference
+    brown = lambda r, g, b: (r > b + 25) & (g > b + 10) & (r > g) & (r > 60)        # plates (0.45 0.35 0.25)
+    top_view = image[int(0.06 * h):int(0.58 * h), int(0.38 * w):int(0.74 * w)]
+    # thresholds at about half of what a 20 s run draws (measured 0.0035 blue, 0.0027 grey)
+    assert share(top_view, blue) > 0.0015
+    assert share(top_view, grey) > 0.0012
+    robot_view = image[int(0.06 * h):int(0.58 * h), : int(0.37 * w)]
+    assert share(robot_view, brown) > 0.001
+    # and the pose-error plot (bottom left) has drawn lines, not just its frame
+    plot = image[int(0.64 * h):int(0.94 * h), int(0.03 * w):int(0.33 * w)]
+    assert share(plot, lambda r, g, b: (r > 150) & (g > 80) & (b < 80)) > 0.001  # the twin's orange series
