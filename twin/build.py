@@ -61,6 +61,8 @@ class TwinModel:
     drive: DriveParams
     wheels: WheelGeometry
     delta: Delta
+    firmware_radius_m: float = 0.0
+    """The wheel radius the firmware and the odometry assume (the MJCF's, before any wear)."""
 
     # Indices, resolved by name once.
     base_body: int = -1
@@ -171,11 +173,16 @@ def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams
     return plant, WheelGeometry(radius_left_m=radii[0], radius_right_m=radii[1])
 
 
-def add_drive(spec: mujoco.MjSpec, plant: PlantParams, wheels: WheelGeometry, drive: DriveParams) -> None:
-    """Add tendons, loop actuators and voltage actuators; fold back-EMF into joint damping."""
+def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float, drive: DriveParams) -> None:
+    """Add tendons, loop actuators and voltage actuators; fold back-EMF into joint damping.
+
+    The tendons measure v and w as the firmware does: from wheel angular speed
+    times the radius it assumes (``firmware_radius_m``), not the true one, so a
+    worn wheel really does travel less for the same encoder rate.
+    """
     d = plant.half_track_m
     ka_over_R = drive.torque_per_volt_N_m_per_V
-    rl, rr = wheels.radius_left_m, wheels.radius_right_m
+    rl = rr = firmware_radius_m
     for name in WHEELS:
         joint = spec.joint(name)
         joint.damping[0] = joint.damping[0] + drive.back_emf_damping_N_m_s
@@ -191,7 +198,7 @@ def add_drive(spec: mujoco.MjSpec, plant: PlantParams, wheels: WheelGeometry, dr
     # the wanted wheel torque k_a/R k_PT (v_d - v) needs kv = 2 k_a k_PT / (R r);
     # with coef = r/(2d) (turn) it needs kv = 2 d k_a k_PR / (R r). The D gains
     # become tendon armature by the same mapping.
-    r = plant.wheel_radius_m
+    r = firmware_radius_m
     kv_forward = 2.0 * ka_over_R * drive.kPT / r
     kv_turn = 2.0 * d * ka_over_R * drive.kPR / r
     forward.armature = 2.0 * ka_over_R * drive.kDT / r
@@ -223,6 +230,7 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     path = Path(path) if path is not None else DEFAULT_MODEL
     spec = _read_spec(path)
     _require(spec, path)
+    firmware_radius = float(np.mean([spec.geom(name).size[0] for name in WHEELS]))
     if edit is not None:
         edit(spec)
     _check_physical(spec, path)
@@ -239,12 +247,12 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     physical = _compile(spec, path)
     plant, wheels = read_plant(physical, viscous)
     plant.validate(str(path))
-    delta = analytic_delta(plant, drive)
+    delta = analytic_delta(plant, drive, firmware_radius)
 
-    add_drive(spec, plant, wheels, drive)
+    add_drive(spec, plant, firmware_radius, drive)
     mj = _compile(spec, path)
     return TwinModel(
-        path=path, mj=mj, plant=plant, drive=drive, wheels=wheels, delta=delta,
+        path=path, mj=mj, plant=plant, drive=drive, wheels=wheels, delta=delta, firmware_radius_m=firmware_radius,
         base_body=mj.body(BASE_BODY).id,
         wheel_qpos=tuple(int(mj.jnt_qposadr[mj.joint(n).id]) for n in WHEELS),
         wheel_dof=tuple(int(mj.jnt_dofadr[mj.joint(n).id]) for n in WHEELS),

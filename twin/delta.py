@@ -11,6 +11,13 @@ give, with K_v = k_a r k_PT / R_a and K_w = k_a r k_PR / (R_a d):
     delta4 = 1 + (B_e + k_a k_b / R_a)  R_a d / (k_a r k_PR)
 
 Every physical term is positive, so delta3 > 1 and delta4 > 1.
+
+When the firmware's assumed wheel radius r_f differs from the true rolling
+radius r (worn tyres), the loop regulates r_f/r times the true speed: with
+rho = r_f / r the P and D terms act on rho v, so delta1 gains rho k_DT/k_PT in
+place of k_DT/k_PT and delta3 = rho + (B_e + k_a k_b/R_a)/K_v (likewise for the
+yaw channel). With unequal wear the two channels couple; the reduced model
+then uses the mean radius (an approximation, docs/perturbation.md).
 """
 
 from __future__ import annotations
@@ -31,18 +38,22 @@ def yaw_inertia_at_wheel_kg_m2(plant: PlantParams) -> float:
     return plant.wheel_inertia_kg_m2 + r**2 * plant.yaw_inertia_kg_m2 / (2.0 * d**2)
 
 
-def analytic_delta(plant: PlantParams, drive: DriveParams) -> Delta:
-    """delta1..delta4 implied by the plant and the drive. Raises ConfigError if the loop is unstable."""
+def analytic_delta(plant: PlantParams, drive: DriveParams, firmware_radius_m: float | None = None) -> Delta:
+    """delta1..delta4 implied by the plant and the drive. Raises ConfigError if the loop is unstable.
+
+    ``firmware_radius_m``: the wheel radius the firmware converts encoder speed with
+    (default: the true radius, rho = 1)."""
     r, d = plant.wheel_radius_m, plant.half_track_m
+    rho = 1.0 if firmware_radius_m is None else firmware_radius_m / r
     ka_over_R = drive.torque_per_volt_N_m_per_V
     damping = plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s
     gain_v = ka_over_R * r * drive.kPT          # wheel torque per (m/s) of speed error
     gain_w = ka_over_R * r * drive.kPR / d      # wheel torque per (rad/s) of yaw-rate error
     delta = Delta(
-        delta1=forward_inertia_kg_m2(plant) / gain_v + drive.kDT / drive.kPT,
-        delta2=yaw_inertia_at_wheel_kg_m2(plant) / gain_w + drive.kDR / drive.kPR,
-        delta3=1.0 + damping / gain_v,
-        delta4=1.0 + damping / gain_w,
+        delta1=forward_inertia_kg_m2(plant) / gain_v + rho * drive.kDT / drive.kPT,
+        delta2=yaw_inertia_at_wheel_kg_m2(plant) / gain_w + rho * drive.kDR / drive.kPR,
+        delta3=rho + damping / gain_v,
+        delta4=rho + damping / gain_w,
     )
     for key, gain in (("delta1", "kDT"), ("delta2", "kDR")):
         if getattr(delta, key) <= 0.0:

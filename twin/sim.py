@@ -101,7 +101,9 @@ class Twin:
         self._kv = m.actuator_gainprm[list(model.loop_actuators), 0].copy()
         self._tendon_armature = m.tendon_armature[list(model.tendons)].copy()
         self._rotor_armature = m.dof_armature[list(model.wheel_dof)].copy()
-        r_l, r_r, d = model.wheels.radius_left_m, model.wheels.radius_right_m, model.plant.half_track_m
+        # The firmware computes v and w from encoder rates with the radius it assumes.
+        r_l = r_r = model.firmware_radius_m
+        d = model.plant.half_track_m
         # v = a_v . qdot_wheels, w = a_w . qdot_wheels  (left, right)
         self._a_v = np.array([0.5 * r_l, 0.5 * r_r])
         self._a_w = np.array([-0.5 * r_l / d, 0.5 * r_r / d])
@@ -116,7 +118,7 @@ class Twin:
         self._native = False
         self._saved = np.empty(mujoco.mj_stateSize(m, self._state_spec))
         self._settled = self._settle()
-        nominal = (model.wheels.radius_left_m, model.wheels.radius_right_m)
+        nominal = (model.firmware_radius_m, model.firmware_radius_m)
         self.odometry_model = WheelOdometry(drive.rad_per_tick, nominal[0], nominal[1], model.plant.half_track_m)
         if odometry_radii is None or odometry_radii == "nominal":
             radii = nominal
@@ -285,9 +287,12 @@ class Twin:
                     self._voltage = (vl, vr)
                     return
                 mujoco.mj_setState(m, d, self._saved, self._state_spec)
-        for _ in range(k):
-            self._saturated = self._step_exact()
-        self._set_native()
+        try:
+            for _ in range(k):
+                self._saturated = self._step_exact()
+        finally:
+            # Also on a PhysicsError: the model may be shared with other twins.
+            self._set_native()
 
     def _demanded_voltage(self) -> tuple[float, float]:
         """Terminal voltages (left, right) the PD law asks for at the current velocities and qacc."""
