@@ -122,6 +122,16 @@ class PaperAsPrinted:
 KINEMATIC_MODES = {"klancar": Klancar, "paper": PaperAsPrinted}
 
 
+def regressors(u: KinematicOutput, m: Measured, k_v: float, k_omega: float) -> tuple[float, float]:
+    """The theta terms of eq. (11): sigma = du_k/dt + k (u_k - measured)."""
+    return u.v_dot + k_v * (u.v - m.v), u.omega_dot + k_omega * (u.omega - m.omega)
+
+
+def inverse_dynamics(delta: Delta, sigma_v: float, sigma_w: float, m: Measured) -> tuple[float, float]:
+    """Eq. (11): u_v = delta1 sigma_v + delta3 v, u_w = delta2 sigma_w + delta4 w."""
+    return delta.delta1 * sigma_v + delta.delta3 * m.v, delta.delta2 * sigma_w + delta.delta4 * m.omega
+
+
 @dataclass(frozen=True)
 class InverseDynamics:
     """Eq. (11): u_v = delta1 (du_kv/dt + k_v (u_kv - v)) + delta3 v, and likewise for w.
@@ -136,6 +146,4 @@ class InverseDynamics:
     k_omega: float
 
     def __call__(self, u: KinematicOutput, m: Measured) -> tuple[float, float]:
-        d = self.delta
-        return (d.delta1 * (u.v_dot + self.k_v * (u.v - m.v)) + d.delta3 * m.v,
-                d.delta2 * (u.omega_dot + self.k_omega * (u.omega - m.omega)) + d.delta4 * m.omega)
+        return inverse_dynamics(self.delta, *regressors(u, m, self.k_v, self.k_omega), m)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.controllers import KINEMATIC_MODES, InverseDynamics, Measured
+from twin.controllers import KINEMATIC_MODES, Measured, inverse_dynamics, regressors
 from twin.errors import ConfigError
 from twin.metrics import plant_metrics, tracking_errors
 from twin.reduced import Delta, ReducedPlant, ReducedState
@@ -36,6 +36,7 @@ class PlantTrace:
     kinematic: np.ndarray     # (n+1, 2) u_kv, u_kw (last row repeats: no command at the end)
     command: np.ndarray       # (n+1, 2) v_d, w_d sent, after the limits
     drive: np.ndarray | None = None  # (n+1, 6) voltage l/r [V], torque l/r [N m], wheel speed l/r [rad/s]
+    delta_estimates: np.ndarray | None = None  # (n+1, 4) the delta the dynamic law used at each tick
     errors: np.ndarray | None = None  # (n+1, 5) e_x, e_y, e_theta, e_v, e_omega
     metrics: dict = field(default_factory=dict)
 
@@ -94,8 +95,17 @@ class _ReducedPlant:
 
 
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=None,
-                 record_bodies: bool = True) -> TrackingResult:
-    """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model."""
+                 record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None
+                 ) -> TrackingResult:
+    """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model.
+
+    ``adapter(plant_name, initial_delta, period_s)`` makes a per-plant delta estimator
+    (twin.adaptive) that the dynamic law then uses tick by tick; by default delta is
+    fixed. ``events`` are (time_s, callable(twin)) run once at the first tick at or
+    after their time (a payload added mid-run, say). ``controller_delta`` overrides
+    the scenario's delta source (a sweep's stale or re-identified delta).
+    """
+    from twin.adaptive import FixedDelta
     from twin.sim import Twin
 
     tic = time.perf_counter()
@@ -113,7 +123,10 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     if abs(period / dt_phys - round(period / dt_phys)) > 1e-6:
         raise ConfigError(f"controller.rate_Hz: its period {period:g} s is not a whole number of "
                           f"{dt_phys:g} s physics steps")
-    delta, delta_source = scenario.resolve_delta(twin.model.delta)
+    if controller_delta is not None:
+        delta, delta_source = controller_delta, "given"
+    else:
+        delta, delta_source = scenario.resolve_delta(twin.model.delta)
     n = int(round(duration * spec.rate_Hz))
     t = np.arange(n + 1) * period
 
@@ -122,7 +135,9 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     reduced = ReducedPlant(delta, ReducedState(x0, y0, th0), substep_s=dt_phys)
     plants = {"twin": _TwinPlant(twin, spec.pose_source), "reduced": _ReducedPlant(reduced)}
     kinematic = KINEMATIC_MODES[spec.kinematic_mode](spec.zeta, spec.b)
-    dynamic = InverseDynamics(delta, spec.k_v, spec.k_omega) if spec.dynamic else None
+    estimators = {name: (adapter(name, delta, period) if adapter is not None else FixedDelta(delta)) for name in PLANTS}
+    delta_log = {name: np.zeros((n + 1, 4)) for name in PLANTS}
+    pending = sorted(events, key=lambda e: e[0])
 
     reference = scenario.trajectory.sample_many(t)
     buffers = {name: {key: np.zeros((n + 1, width)) for key, width in
@@ -139,6 +154,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
 
     for k in range(n + 1):
         ref = ref_rows[k]
+        while pending and pending[0][0] <= t[k] + 1e-12:
+            pending.pop(0)[1](twin)
         for name, plant in plants.items():
             meas, pose, vel = plant.measure()
             buf = buffers[name]
@@ -149,9 +166,20 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
             if k == n:
                 buf["kinematic"][k] = buf["kinematic"][k - 1]
                 buf["command"][k] = buf["command"][k - 1]
+                delta_log[name][k] = delta_log[name][k - 1]
                 continue
             u = kinematic(ref, meas)
-            v_cmd, w_cmd = dynamic(u, meas) if dynamic is not None else (u.v, u.omega)
+            if spec.dynamic:
+                sigma_v, sigma_w = regressors(u, meas, spec.k_v, spec.k_omega)
+                prev = buf["command"][k - 1] if k > 0 else (0.0, 0.0)
+                estimator = estimators[name]
+                estimator.update(float(t[k]), meas.v, meas.omega, float(prev[0]), float(prev[1]), sigma_v, sigma_w,
+                                 u.v - meas.v, u.omega - meas.omega)
+                d = estimator.current()
+                delta_log[name][k] = (d.delta1, d.delta2, d.delta3, d.delta4)
+                v_cmd, w_cmd = inverse_dynamics(d, sigma_v, sigma_w, meas)
+            else:
+                v_cmd, w_cmd = u.v, u.omega
             if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
                 raise ConfigError(f"the controller produced a non-finite command at t = {t[k]:.2f} s")
             v_cmd = min(max(v_cmd, -v_max), v_max)
@@ -172,7 +200,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     traces = {}
     for name in PLANTS:
         buf = buffers[name]
-        trace = PlantTrace(**buf, drive=drive if name == "twin" else None)
+        trace = PlantTrace(**buf, drive=drive if name == "twin" else None,
+                           delta_estimates=delta_log[name] if spec.dynamic else None)
         trace.pose[:, 2] = np.unwrap(trace.pose[:, 2])
         trace.errors = tracking_errors(reference, trace.pose, trace.velocity)
         trace.metrics = plant_metrics(t, trace.errors, scenario.regulation_band_m, scenario.regulation_band_rad)
