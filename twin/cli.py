@@ -61,6 +61,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
 
+    p = sub.add_parser("sweep", help="perturbation sweep: delta and tracking against payload, wear, motors...",
+                       description="Run a perturbation sweep (scenarios/sweeps/*.yaml): for each variant, the "
+                                   "analytic and re-identified delta, and tracking with (a) the nominal delta, "
+                                   "(b) re-identified delta, (c) on-line adaptation. Resumable.")
+    p.add_argument("sweep", metavar="SWEEP.yaml")
+    p.add_argument("--workers", type=int, metavar="N", help="parallel variants (default: every core)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local process pool (default) or a Ray cluster")
+    p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")
+    p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
+    p.add_argument("--out", metavar="DIR", help="output folder (default recordings/sweeps/<name>)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
+    p.set_defaults(handler=_cmd_sweep)
+
     p = sub.add_parser("view", help="open a recording in the Rerun viewer",
                        description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
     p.add_argument("recording", nargs="?", metavar="RECORDING", help="a .rrd file (default: the newest in recordings/)")
@@ -150,6 +164,26 @@ def _cmd_run(args) -> int:
           f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
     print(format_metrics_table(r.results_dict()))
     for path in outputs.paths:
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from twin.sweep import run_sweep
+    from twin.sweep_report import format_summary
+    from twin.sweep_spec import load_sweep
+
+    spec = load_sweep(args.sweep)
+    out = args.out or f"recordings/sweeps/{spec.name}"
+    outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                        resume=args.resume, progress=not args.json and sys.stderr.isatty())
+    if args.json:
+        print(json.dumps(outcome.as_dict(), indent=2))
+        return 0
+    print(f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already done) "
+          f"in {outcome.wall_s:.1f} s")
+    print(format_summary(spec, outcome.rows))
+    for path in outcome.outputs:
         print(f"wrote {path}")
     return 0
 
