@@ -154,12 +154,11 @@ def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams
     radii = [float(mj.geom(name).size[0]) for name in WHEELS]
     ys = [float(mj.body(name).pos[1]) for name in WHEELS]
     wheel_dofs = [mj.jnt_dofadr[mj.joint(name).id] for name in WHEELS]
+    wheel_inertia = float(np.mean([_spin_inertia(mj, name) for name in WHEELS]))
     # The free joint's 6th dof is yaw about the base frame's z axis, whose origin
     # is the axle midpoint: its diagonal entry is the composite yaw inertia
     # (wheel masses at +/-d included, wheel spin not, since spin is about y).
     yaw_inertia = float(full[root_dof + 5, root_dof + 5])
-    # A wheel dof's diagonal is its spin inertia plus armature (reflected rotor).
-    wheel_inertia = float(np.mean([full[dof, dof] for dof in wheel_dofs]))
     com_local = data.xmat[base].reshape(3, 3).T @ (data.subtree_com[base] - data.xpos[base])
     plant = PlantParams(
         mass_kg=float(mj.body_subtreemass[base]),
@@ -171,6 +170,20 @@ def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams
         com_offset_m=float(com_local[0]),
     )
     return plant, WheelGeometry(radius_left_m=radii[0], radius_right_m=radii[1])
+
+
+def _spin_inertia(mj: mujoco.MjModel, wheel: str) -> float:
+    """Everything that spins with a wheel about its axle: the wheel body's inertia about the hinge
+    axis plus the joint's armature (reflected rotor). Read from the model fields, not from the mass
+    matrix, which on a driven model also holds the D gain's tendon armature."""
+    joint = mj.joint(wheel)
+    body = mj.body(wheel)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, body.iquat)
+    rot = rot.reshape(3, 3)
+    axis = joint.axis
+    inertia = rot @ np.diag(body.inertia) @ rot.T
+    return float(axis @ inertia @ axis + mj.dof_armature[mj.jnt_dofadr[joint.id]])
 
 
 def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float, drive: DriveParams) -> None:

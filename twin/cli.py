@@ -149,6 +149,10 @@ def _cmd_identify(args) -> int:
 def _cmd_run(args) -> int:
     from twin.metrics import format_metrics_table
     from twin.run import run_scenario
+    from twin.scenario import load_scenario
+
+    if load_scenario(args.scenario).payload_step is not None:
+        return _run_payload_study(args)
 
     recorders = ()
     if not args.no_record:
@@ -185,6 +189,27 @@ def _cmd_sweep(args) -> int:
     print(format_summary(spec, outcome.rows))
     for path in outcome.outputs:
         print(f"wrote {path}")
+    return 0
+
+
+def _run_payload_study(args) -> int:
+    from pathlib import Path
+
+    from twin.atomic import write_text
+    from twin.payload_study import format_payload_study, run_payload_study
+    from twin.run import utc_stamp
+    from twin.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    study = run_payload_study(scenario, duration_s=args.duration)
+    out = Path(args.out or "recordings") / f"{scenario.name}-{utc_stamp()}.json"
+    doc = {"scenario": scenario.name, "payload_study": study.as_dict(), "outputs": [str(out)]}
+    write_text(out, json.dumps(doc, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(format_payload_study(study))
+        print(f"wrote {out}")
     return 0
 
 

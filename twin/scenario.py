@@ -114,6 +114,16 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
+class PayloadStep:
+    """A payload put on the top plate while the robot drives (the study of twin/payload_study.py)."""
+
+    time_s: float
+    payload_kg: float
+    x_m: float = 0.0
+    y_m: float = 0.0
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     path: Path | None
@@ -128,6 +138,7 @@ class Scenario:
     regulation_band_m: float
     regulation_band_rad: float
     raw: dict
+    payload_step: PayloadStep | None = None
 
     def resolve_delta(self, analytic: Delta) -> tuple[Delta, str]:
         """The delta the controller and the reduced plant use, and a description of where it came from."""
@@ -248,13 +259,23 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
     else:
         raise ConfigError(f"odometry.wheel_radius: must be nominal, calibrated or a radius > 0 in m, got {radius_raw!r}")
     odo.done()
+    step = None
+    if "payload_step" in root.data:
+        sec = root.section("payload_step")
+        step = PayloadStep(sec.positive("time_s"), sec.positive("payload_kg"), sec.get("x_m", 0.0), sec.get("y_m", 0.0))
+        sec.done()
+        from twin.perturb import Perturbation
+
+        Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m).validate("payload_step")
+        if step.time_s >= duration:
+            raise ConfigError(f"payload_step.time_s: must be before the end of the run ({duration:g} s), got {step.time_s:g}")
     metrics = root.section("metrics")
     band = metrics.positive("regulation_band_m", 0.01)
     band_rad = metrics.positive("regulation_band_rad", 0.02)
     metrics.done()
     root.done()
     return Scenario(scenario_name, path, description, duration, trajectory, traj_spec, initial, controller, model,
-                    radius, band, band_rad, dict(data))
+                    radius, band, band_rad, dict(data), step)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -38,7 +38,7 @@ def field_column(name: str) -> str:
 
 
 def columns(spec: SweepSpec) -> list[str]:
-    cols = ["variant"] + [field_column(f) for f in spec.swept_fields]
+    cols = ["variant"] + [field_column(f) for f in spec.swept_fields + spec.fixed_fields]
     cols += [f"{k}_analytic" for k in DELTA_KEYS] + [f"{k}_identified" for k in DELTA_KEYS]
     cols += ["fit_v_percent", "fit_omega_percent"]
     cols += [f"{s}_{m}" for s in STUDIES for m in METRIC_COLUMNS]
@@ -307,6 +307,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     sidecar = {
         "sweep": spec.name, "file": str(spec.path) if spec.path else None, "raw": spec.raw,
         "scenario": str(spec.scenario_path), "swept_fields": {f: FIELD_UNITS[f] for f in spec.swept_fields},
+        "fixed_fields": {f: FIELD_UNITS[f] for f in spec.fixed_fields},
         "variants": len(spec.variants), "nominal_delta": nominal.as_dict(), "backend": backend, "workers": workers,
         "columns": cols, "column_docs": COLUMN_DOCS,
     }

@@ -43,6 +43,7 @@ class SweepSpec:
     variants: list[dict]
     """Each: the perturbation fields of one variant (fixed fields included)."""
     swept_fields: list[str]
+    fixed_fields: list[str] = field(default_factory=list)
     record_variants: bool = False
     raw: dict = field(default_factory=dict)
 
@@ -145,8 +146,9 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
     record_variants = root.get("record_variants", False, kind=bool)
     root.done()
     swept = names
-    return SweepSpec(name, path, scenario_path, duration, settings, adaptation, variants, swept, record_variants,
-                     dict(data) if isinstance(data, dict) else {})
+    fixed = [f for f in fixed_raw if f not in swept]
+    return SweepSpec(name, path, scenario_path, duration, settings, adaptation, variants, swept, fixed,
+                     record_variants, dict(data) if isinstance(data, dict) else {})
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
