@@ -101,16 +101,18 @@ def run_variant(task: VariantTask) -> dict:
         model = perturbed_twin_model(perturbation)
         for k, v in model.delta.as_dict().items():
             row[f"{k}_analytic"] = v
+        scenario = load_scenario(task.scenario_path)
+        radii = odometry_radii(perturbation, scenario.odometry_radius)
         ident = task.identification
-        report = identify_twin(twin=Twin(model), starts=ident["starts"], seed=ident["seed"],
+        # Re-identification sees the robot through its own odometry, mis-calibrated or not.
+        report = identify_twin(twin=Twin(model, odometry_radii_m=odometry_radii(perturbation)),
+                               starts=ident["starts"], seed=ident["seed"],
                                duration_s=ident["duration_s"], signal=ident["signal"],
                                validation_signal=ident["validation_signal"])
         for k, v in report.result.delta.as_dict().items():
             row[f"{k}_identified"] = v
         row["fit_v_percent"] = report.validation.fit_v_percent
         row["fit_omega_percent"] = report.validation.fit_omega_percent
-        scenario = load_scenario(task.scenario_path)
-        radii = odometry_radii(perturbation, scenario.odometry_radius)
         twin = Twin(model, odometry_radii_m=radii if isinstance(radii, (str, tuple)) else (radii,) * 2)
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
