@@ -215,6 +215,11 @@ def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
         raise ConfigError(f"--ray-address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
 
 
+#: One BLAS thread per worker: the pool already uses every core, and OpenBLAS's
+#: own threads would oversubscribe them (measured: 2-worker speed-up 1.49 -> 1.55).
+_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def _run_local(tasks, workers, on_row):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     import multiprocessing
@@ -223,11 +228,24 @@ def _run_local(tasks, workers, on_row):
         for task in tasks:
             on_row(run_variant(task))
         return
-    ctx = multiprocessing.get_context("spawn")  # no MuJoCo state crosses a fork
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_variant, t) for t in tasks]
-        for future in as_completed(futures):
-            on_row(future.result())
+    # forkserver: workers fork from a clean server that has imported the heavy
+    # modules once, so they start fast, and no state of this (threaded) process
+    # crosses a fork.
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["twin.sweep", "twin.identification", "twin.tracking", "twin.sim"])
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)  # inherited by the fork server, which starts at the first submit
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = [pool.submit(run_variant, t) for t in tasks]
+            for future in as_completed(futures):
+                on_row(future.result())
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _run_ray(tasks, workers, address, on_row):
@@ -239,7 +257,8 @@ def _run_ray(tasks, workers, address, on_row):
         _check_ray_address(address)
     started = False
     if not ray.is_initialized():
-        kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                      runtime_env={"env_vars": dict(_WORKER_ENV)})
         if address:
             ray.init(address=address, **kwargs)
         else:
