@@ -10,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from twin.atomic import write_text
+from twin.config import read_yaml
 from twin.errors import ConfigError
 from twin.reduced import Delta
 from twin.velocity_record import COLUMNS, VelocityRecord
@@ -66,12 +67,10 @@ def save_delta(path: str | Path, delta: Delta, *, source: dict, ci95: dict | Non
 
 def load_delta(path: str | Path, where: str = "delta file") -> Delta:
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{where}: {path}: delta file not found")
     try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{where}: {path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        doc = read_yaml(path, "delta")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     if not isinstance(doc, dict) or "delta" not in doc:
         raise ConfigError(f"{where}: {path}: expected a mapping with a 'delta' key (a `twin identify --save` file)")
     delta = Delta.from_mapping(doc["delta"], where=f"{path}: delta")

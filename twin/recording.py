@@ -23,6 +23,7 @@ Quaternions: MuJoCo stores wxyz, Rerun wants xyzw; converted here.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import uuid
 from pathlib import Path
@@ -156,9 +157,16 @@ def log_robot_geometry(rec: rr.RecordingStream, mj: mujoco.MjModel, root: str = 
     return paths
 
 
-def _open(path: Path):
-    rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
-    return rec
+@contextlib.contextmanager
+def recording_stream(path: Path, blueprint: rrb.Blueprint, recording_id: str | None = None):
+    """A RecordingStream saving to a temporary name beside ``path``; renamed onto it only after
+    ``disconnect()`` has written the footer, so a kill never leaves a complete-looking file."""
+    with atomic_path(path, suffix=".rrd.part") as tmp:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
+        rec.save(str(tmp), default_blueprint=blueprint)
+        yield rec
+        rec.flush()
+        rec.disconnect()
 
 
 def _link_latest(final: Path, latest: Path) -> Path:
@@ -208,10 +216,7 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
     if mj is None:
         mj = load_twin(result.scenario.model).mj
     t = result.t
-    with atomic_path(path, suffix=".rrd.part") as tmp:
-        rec = _open(path)
-        rec.save(str(tmp), default_blueprint=tracking_blueprint())
-        rec.send_recording_name(f"{result.scenario.name}") if hasattr(rec, "send_recording_name") else None
+    with recording_stream(path, tracking_blueprint()) as rec:
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
         # --- static text
         rec.log("info/scenario", rr.TextDocument("# Scenario\n\n```yaml\n" + yaml.safe_dump(result.scenario.raw, sort_keys=False)
@@ -278,8 +283,6 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
                 for j, key in enumerate(("voltage", "torque", "wheel_speed")):
                     _series(rec, f"drive/{side}/{key}", t, drive[:, 2 * j + offset], f"{side} {key} [{UNITS[key]}]",
                             COLORS["twin"] if side == "left" else COLORS["reduced"])
-        rec.flush()
-        rec.disconnect()
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{result.scenario.name}-latest.rrd")))
@@ -293,9 +296,7 @@ def write_identification_recording(report, path: str | Path, name: str = "identi
     from twin.identify import predict
 
     path = Path(path)
-    with atomic_path(path, suffix=".rrd.part") as tmp:
-        rec = _open(path)
-        rec.save(str(tmp), default_blueprint=identification_blueprint())
+    with recording_stream(path, identification_blueprint()) as rec:
         text = ("# Identification\n\n```\n" + format_table2(report) + "\n\n" + format_comparison(report) + "\n```\n\n"
                 + "source: `" + yaml.safe_dump(report.source, default_flow_style=True).strip() + "`\n")
         rec.log("info/identification", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
@@ -309,8 +310,6 @@ def write_identification_recording(report, path: str | Path, name: str = "identi
                 _series(rec, f"identification/{part}/command/{key}", t, cmd, f"command {key} [{unit}]", COLORS["command"])
                 _series(rec, f"identification/{part}/predicted/{key}", t[1:], pred, f"predicted {key} [{unit}]",
                         COLORS["reduced"])
-        rec.flush()
-        rec.disconnect()
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{name}-latest.rrd")))

@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from twin.config import Section, read_yaml
 from twin.errors import ConfigError
 from twin.reduced import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.trajectory import TRAJECTORIES, Curve
@@ -21,73 +20,6 @@ from twin.trajectory import TRAJECTORIES, Curve
 DELTA_SOURCES = ("analytic", "file", "paper_table2", "inline")
 POSE_SOURCES = ("odometry", "ground_truth")
 ODOMETRY_RADII = ("nominal", "calibrated")
-
-
-# ----------------------------------------------------------------- helpers
-class _Section:
-    """Reads one mapping, key by key, and refuses what is left over."""
-
-    def __init__(self, data: Any, path: str):
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise ConfigError(f"{path or 'scenario'}: must be a mapping, got {type(data).__name__}")
-        self.data = dict(data)
-        self.path = path
-        self.used: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
-
-    def get(self, name: str, default: Any = ..., kind: type | tuple = float) -> Any:
-        self.used.add(name)
-        if name not in self.data:
-            if default is ...:
-                raise ConfigError(f"{self.key(name)}: missing")
-            return default
-        value = self.data[name]
-        if kind is float:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{self.key(name)}: must be a number, got {value!r}")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ConfigError(f"{self.key(name)}: must be finite, got {value}")
-            return value
-        if kind is bool:
-            if not isinstance(value, bool):
-                raise ConfigError(f"{self.key(name)}: must be true or false, got {value!r}")
-            return value
-        if kind is str:
-            if not isinstance(value, str):
-                raise ConfigError(f"{self.key(name)}: must be a string, got {value!r}")
-            return value
-        if kind is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"{self.key(name)}: must be an integer, got {value!r}")
-            return value
-        return value
-
-    def positive(self, name: str, default: Any = ...) -> float:
-        value = self.get(name, default)
-        if not value > 0:
-            raise ConfigError(f"{self.key(name)}: must be > 0, got {value:g}")
-        return value
-
-    def choice(self, name: str, choices, default: Any = ...) -> str:
-        value = self.get(name, default, kind=str)
-        if value not in choices:
-            raise ConfigError(f"{self.key(name)}: must be one of {', '.join(choices)}, got {value!r}")
-        return value
-
-    def section(self, name: str) -> "_Section":
-        self.used.add(name)
-        return _Section(self.data.get(name), self.key(name))
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            expected = ", ".join(sorted(self.used))
-            raise ConfigError(f"{self.key(unknown[0])}: unknown key (expected one of: {expected})")
 
 
 # ------------------------------------------------------------------ schema
@@ -162,7 +94,7 @@ _TRAJECTORY_FIELDS = {
 }
 
 
-def _trajectory(sec: _Section) -> tuple[Curve, dict]:
+def _trajectory(sec: Section) -> tuple[Curve, dict]:
     kind = sec.choice("type", tuple(TRAJECTORIES))
     cls = TRAJECTORIES[kind]
     values: dict[str, Any] = {"reverse": sec.get("reverse", False, kind=bool)}
@@ -176,7 +108,7 @@ def _trajectory(sec: _Section) -> tuple[Curve, dict]:
     return cls(**values), {"type": kind, **values}
 
 
-def _delta_source(sec: _Section, base: Path) -> DeltaSource:
+def _delta_source(sec: Section, base: Path) -> DeltaSource:
     source = sec.choice("source", DELTA_SOURCES, "analytic")
     if source == "file":
         raw = sec.get("path", kind=str)
@@ -198,7 +130,7 @@ def _delta_source(sec: _Section, base: Path) -> DeltaSource:
     return DeltaSource(source)
 
 
-def _controller(sec: _Section, base: Path) -> ControllerSpec:
+def _controller(sec: Section, base: Path) -> ControllerSpec:
     rate = sec.positive("rate_Hz", 50.0)
     pose = sec.choice("pose_source", POSE_SOURCES, "odometry")
     kin = sec.section("kinematic")
@@ -229,7 +161,7 @@ def _controller(sec: _Section, base: Path) -> ControllerSpec:
 
 def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = None) -> Scenario:
     base = path.parent if path is not None else Path.cwd()
-    root = _Section(data, "")
+    root = Section(data, "")
     scenario_name = root.get("name", name, kind=str)
     description = root.get("description", "", kind=str)
     duration = root.get("duration_s")
@@ -280,12 +212,7 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
 
 def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: scenario file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path, "scenario")
     try:
         return parse_scenario(data, name=path.stem, path=path)
     except ConfigError as exc:

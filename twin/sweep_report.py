@@ -85,7 +85,7 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from twin.recording import APP_ID, TIMELINE
+    from twin.recording import TIMELINE, recording_stream
 
     traces = [(r, out / TRACE_DIR / f"{r['variant']}.npz") for r in rows if r.get("status") == "ok"]
     traces = [(r, p) for r, p in traces if p.exists()]
@@ -97,9 +97,7 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
         rrb.Vertical(*(rrb.TimeSeriesView(name=f"{STUDY_LABELS[s]}: position error", origin=f"errors/{s}")
                        for s in STUDIES)),
     ), collapse_panels=True)
-    with atomic_path(target, suffix=".rrd.part") as tmp:
-        rec = rr.RecordingStream(APP_ID, recording_id=f"sweep-{spec.name}")
-        rec.save(str(tmp), default_blueprint=blueprint)
+    with recording_stream(target, blueprint, recording_id=f"sweep-{spec.name}") as rec:
         first = True
         for row, path in traces:
             label = ", ".join(f"{f}={_f(row, f):g}" for f in spec.swept_fields)
@@ -119,6 +117,4 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
                     if study == "a_stale":
                         rec.log(f"top_view/{row['variant']}", rr.LineStrips2D([np.column_stack([pose[:, 0], -pose[:, 1]])],
                                                                              labels=[label]), static=True)
-        rec.flush()
-        rec.disconnect()
     return [target]

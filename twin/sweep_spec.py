@@ -10,11 +10,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from twin.errors import ConfigError
 from twin.perturb import Perturbation
-from twin.scenario import _Section
+from twin.config import Section, read_yaml
 
 FIELD_UNITS = {
     "payload_kg": "kg", "payload_x_m": "m", "payload_y_m": "m", "wheel_wear_left_mm": "mm",
@@ -58,7 +57,7 @@ class SweepSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _values(sec: _Section, name: str) -> list[float]:
+def _values(sec: Section, name: str) -> list[float]:
     raw = sec.get(name, kind=list)
     if not isinstance(raw, list) or not raw:
         raise ConfigError(f"{sec.key(name)}: must be a non-empty list of numbers")
@@ -72,7 +71,7 @@ def _values(sec: _Section, name: str) -> list[float]:
 
 def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
     base = path.parent if path is not None else Path.cwd()
-    root = _Section(data, "")
+    root = Section(data, "")
     name = root.get("name", path.stem if path else "sweep", kind=str)
     scenario_raw = root.get("scenario", kind=str)
     scenario_path = base / scenario_raw if not Path(scenario_raw).is_absolute() else Path(scenario_raw)
@@ -153,12 +152,7 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: sweep file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path, "sweep")
     try:
         return parse_sweep(data, path=path)
     except ConfigError as exc:

@@ -61,14 +61,19 @@ class Curve:
 
 
 @dataclass(frozen=True)
-class Eq12(Curve):
-    """The paper's eq. (12) exactly as printed: x = x0 + R sin(w t), y = y0 + 2 w t. Not a circle."""
+class _Periodic(Curve):
+    """The fields the paper's curves share: a size, an angular rate and an origin."""
 
     radius_m: float = 1.0
     omega_rad_s: float = 0.1
     x0_m: float = 0.0
     y0_m: float = 0.0
     reverse: bool = False
+
+
+@dataclass(frozen=True)
+class Eq12(_Periodic):
+    """The paper's eq. (12) exactly as printed: x = x0 + R sin(w t), y = y0 + 2 w t. Not a circle."""
 
     def derivatives(self, t):
         R, w = self.radius_m, self.omega_rad_s
@@ -78,17 +83,11 @@ class Eq12(Curve):
 
 
 @dataclass(frozen=True)
-class Circle(Curve):
+class Circle(_Periodic):
     """The circle the text describes: x = x0 + R sin(w t), y = y0 + R (1 - cos(w t)).
 
     Starts at (x0, y0) heading +x and turns left (w > 0) at speed R w.
     """
-
-    radius_m: float = 1.0
-    omega_rad_s: float = 0.1
-    x0_m: float = 0.0
-    y0_m: float = 0.0
-    reverse: bool = False
 
     def derivatives(self, t):
         R, w = self.radius_m, self.omega_rad_s
@@ -98,14 +97,8 @@ class Circle(Curve):
 
 
 @dataclass(frozen=True)
-class FigureEight(Curve):
+class FigureEight(_Periodic):
     """x = x0 + r sin(2 w t), y = y0 + r (cos(w t) - 1) (the Martins toolbox's benchmark)."""
-
-    radius_m: float = 1.0
-    omega_rad_s: float = 0.1
-    x0_m: float = 0.0
-    y0_m: float = 0.0
-    reverse: bool = False
 
     def derivatives(self, t):
         r, w = self.radius_m, self.omega_rad_s
