@@ -153,7 +153,6 @@ def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams
     root_dof = mj.body_dofadr[base]
     radii = [float(mj.geom(name).size[0]) for name in WHEELS]
     ys = [float(mj.body(name).pos[1]) for name in WHEELS]
-    wheel_dofs = [mj.jnt_dofadr[mj.joint(name).id] for name in WHEELS]
     wheel_inertia = float(np.mean([_spin_inertia(mj, name) for name in WHEELS]))
     # The free joint's 6th dof is yaw about the base frame's z axis, whose origin
     # is the axle midpoint: its diagonal entry is the composite yaw inertia

@@ -19,7 +19,6 @@ the value falls in (0, 1).
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -298,5 +297,3 @@ def relative_difference(a: Delta, b: Delta) -> dict[str, float]:
 
 __all__ = ["identify", "validate", "paper_starts", "equation_error", "fit_percent", "predict",
            "IdentificationResult", "StartResult", "Validation", "relative_difference"]
-
-warnings.filterwarnings("ignore", message="Number of calls to function has reached maxfev")

@@ -21,6 +21,7 @@ from twin.errors import ConfigError
 from twin.metrics import plant_metrics, tracking_errors
 from twin.reduced import Delta, ReducedPlant, ReducedState
 from twin.scenario import Scenario
+from twin.trajectory import stack as stack_references
 
 PLANTS = ("twin", "reduced")
 
@@ -139,7 +140,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     delta_log = {name: np.zeros((n + 1, 4)) for name in PLANTS}
     pending = sorted(events, key=lambda e: e[0])
 
-    reference = scenario.trajectory.sample_many(t)
+    ref_rows = [scenario.trajectory.sample(float(tk)) for tk in t]
+    reference = stack_references(ref_rows)
     buffers = {name: {key: np.zeros((n + 1, width)) for key, width in
                       (("pose", 3), ("velocity", 2), ("measured_pose", 3), ("measured_velocity", 2),
                        ("kinematic", 2), ("command", 2))} for name in PLANTS}
@@ -149,7 +151,6 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     if record_bodies:
         body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)]
         bodies = {name: np.zeros((n + 1, 7)) for name, _ in body_ids}
-    ref_rows = [scenario.trajectory.sample(float(tk)) for tk in t]
     v_max, w_max = spec.v_max_m_s, spec.omega_max_rad_s
 
     for k in range(n + 1):

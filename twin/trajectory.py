@@ -55,9 +55,14 @@ class Curve:
 
     def sample_many(self, t: np.ndarray) -> np.ndarray:
         """(n, 7): x, y, theta (unwrapped), v, omega, v_dot, omega_dot."""
-        out = np.array([[*vars(self.sample(float(tk))).values()] for tk in t])
-        out[:, 2] = np.unwrap(out[:, 2])
-        return out
+        return stack([self.sample(float(tk)) for tk in t])
+
+
+def stack(samples: list[Reference]) -> np.ndarray:
+    """References as an (n, 7) array, heading unwrapped."""
+    out = np.array([[s.x, s.y, s.theta, s.v, s.omega, s.v_dot, s.omega_dot] for s in samples])
+    out[:, 2] = np.unwrap(out[:, 2])
+    return out
 
 
 @dataclass(frozen=True)
