@@ -251,6 +251,20 @@ def test_bad_sweeps(tmp_path, body, fragments):
     assert not (tmp_path / "o" / RESULTS).exists()
 
 
+def test_per_variant_recordings_on_request(tmp_path):
+    outcome = run_sweep(tiny_sweep({"payload_kg": [2.0]}, record_variants=True, tracking_duration_s=4.0), tmp_path,
+                        workers=1, plots=False, record=False)
+    key = outcome.rows[0]["variant"]
+    assert sorted(p.name for p in (tmp_path / "variants").glob("*.rrd")) == [
+        f"{key}-a_stale.rrd", f"{key}-b_reidentified.rrd", f"{key}-c_online.rrd"]
+
+
+def test_ray_address_needs_the_ray_backend(tmp_path):
+    path = _sweep_file(tmp_path, "grid: {payload_kg: [0]}\n")
+    assert_one_line_error(run_cli("sweep", str(path), "--ray-address", "127.0.0.1:1", "--out", str(tmp_path / "o")),
+                          "--ray-address", "--backend ray")
+
+
 def test_ray_address_that_does_not_answer(tmp_path):
     import socket
 

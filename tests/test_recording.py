@@ -134,6 +134,17 @@ def test_bad_recording_arguments(tmp_path):
     assert_one_line_error(run_cli("view", str(text)), "notes.txt", "not a Rerun recording")
 
 
+def test_snapshot_without_a_vulkan_driver(recorded, tmp_path, monkeypatch):
+    import twin.viewer as viewer
+    from twin.errors import ConfigError
+
+    _, path, _ = recorded
+    monkeypatch.setattr(viewer, "vulkan_available", lambda: False)
+    with pytest.raises(ConfigError, match="no Vulkan driver"):
+        viewer.snapshot(path, tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_view_needs_a_display(recorded, monkeypatch):
     _, path, _ = recorded
     proc = subprocess.run([sys.executable, "-m", "twin.cli", "view", str(path)], capture_output=True, text=True,

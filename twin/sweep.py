@@ -75,6 +75,8 @@ class VariantTask:
     adaptation: str
     nominal_delta: tuple[float, float, float, float]
     trace_path: str | None
+    recording_dir: str | None = None
+    """Where to write this variant's own recordings of (a), (b), (c), when the sweep asks for them."""
 
 
 def _tracking_metrics(result) -> dict:
@@ -116,15 +118,22 @@ def run_variant(task: VariantTask) -> dict:
         twin = Twin(model, odometry_radii_m=radii if isinstance(radii, (str, tuple)) else (radii,) * 2)
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
+        bodies = task.recording_dir is not None
         runs = {
-            "a_stale": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=False,
+            "a_stale": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
                                     controller_delta=nominal),
             "b_reidentified": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin,
-                                           record_bodies=False, controller_delta=report.result.delta),
-            "c_online": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=False,
+                                           record_bodies=bodies, controller_delta=report.result.delta),
+            "c_online": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
                                      controller_delta=nominal,
                                      adapter=lambda name, d, period: estimator(d, period)),
         }
+        if task.recording_dir is not None:
+            from twin.recording import write_tracking_recording
+
+            for study, result in runs.items():
+                write_tracking_recording(result, Path(task.recording_dir) / f"{task.key}-{study}.rrd", twin.mj,
+                                         link_latest=False)
         for study, result in runs.items():
             for metric, value in _tracking_metrics(result).items():
                 row[f"{study}_{metric}"] = value
@@ -305,6 +314,8 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         raise ConfigError(f"--workers: must be >= 1, got {workers}")
     if backend not in ("local", "ray"):
         raise ConfigError(f"--backend: must be local or ray, got {backend!r}")
+    if ray_address and backend != "ray":
+        raise ConfigError("--ray-address: only with --backend ray")
     if backend == "ray" and ray_address:
         _check_ray_address(ray_address)
     cols = columns(spec)
@@ -322,8 +333,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         if key in done:
             continue
         trace = str(out / TRACE_DIR / f"{key}.npz") if record else None
+        recordings = str(out / "variants") if spec.record_variants else None
         tasks.append(VariantTask(key, variant, str(spec.scenario_path), spec.tracking_duration_s,
-                                 spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), trace))
+                                 spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), trace,
+                                 recordings))
     table.start()
     sidecar = {
         "sweep": spec.name, "file": str(spec.path) if spec.path else None, "raw": spec.raw,
