@@ -110,10 +110,9 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     def event(twin):
         after["delta"] = add_payload_live(twin, step.payload_kg)
 
-    odometry = scenario.odometry_radius if isinstance(scenario.odometry_radius, str) else (scenario.odometry_radius,) * 2
     runs = {}
     for study in STUDIES:
-        twin = Twin(model, odometry_radii_m=odometry)
+        twin = Twin(model, odometry_radii_m=scenario.odometry_radii)
         adapter = {"a_fixed": None,
                    "b_reidentified": lambda name, d, h: ScheduledDelta(nominal, reidentified, step.time_s),
                    "c_online": lambda name, d, h: RecursiveLeastSquares(d, h)}[study]

@@ -165,8 +165,8 @@ def perturbed_twin_model(perturbation: Perturbation, model_path=None) -> TwinMod
     return load_twin(path, edit=perturbation.edit_spec, drive_overrides=perturbation.drive_overrides(base_drive) or None)
 
 
-def odometry_radii(perturbation: Perturbation, default="nominal"):
-    """What to tell the Twin about its odometry radii."""
+def odometry_radii(perturbation: Perturbation, default: str | tuple[float, float] = "nominal"):
+    """What to tell the Twin about its odometry radii: the mis-calibration if there is one, else ``default``."""
     if perturbation.odometry_wheel_radius_m is not None:
         return (perturbation.odometry_wheel_radius_m,) * 2
     return default

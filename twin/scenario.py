@@ -72,6 +72,12 @@ class Scenario:
     raw: dict
     payload_step: PayloadStep | None = None
 
+    @property
+    def odometry_radii(self) -> str | tuple[float, float]:
+        """What twin.sim.Twin takes as odometry_radii_m: "nominal", "calibrated" or (left, right) [m]."""
+        r = self.odometry_radius
+        return r if isinstance(r, str) else (r, r)
+
     def resolve_delta(self, analytic: Delta) -> tuple[Delta, str]:
         """The delta the controller and the reduced plant use, and a description of where it came from."""
         from twin.data_io import load_delta

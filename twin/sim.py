@@ -404,9 +404,19 @@ class Twin:
         # Free joint: linear velocity in the world frame, angular in the body frame;
         # the yaw rate is the world-z component of the latter.
         v = vx * math.cos(yaw) + vy * math.sin(yaw)
-        r20, r21, r22 = d.xmat[self.model.base_body, 6:9].tolist()
+        # world z row of the rotation of the current quaternion (d.xmat is one step old)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         x, y = d.qpos[adr:adr + 2].tolist()
         return GroundTruth(self.step_count * self._dt, x, y, theta, v, r20 * wx + r21 * wy + r22 * wz)
+
+    def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (nbody, 3) and quaternions wxyz (nbody, 4) of every body at the current state.
+
+        mj_step leaves xpos/xquat at the start of its last step; kinematics brings them to qpos."""
+        mujoco.mj_kinematics(self.mj, self.data)
+        return self.data.xpos.copy(), self.data.xquat.copy()
 
     def odometry(self) -> OdometryState:
         """The pose and twist the base last reported (updated at the odometry rate)."""

@@ -104,7 +104,7 @@ def run_variant(task: VariantTask) -> dict:
         for k, v in model.delta.as_dict().items():
             row[f"{k}_analytic"] = v
         scenario = load_scenario(task.scenario_path)
-        radii = odometry_radii(perturbation, scenario.odometry_radius)
+        radii = odometry_radii(perturbation, scenario.odometry_radii)
         ident = task.identification
         # Re-identification sees the robot through its own odometry, mis-calibrated or not.
         report = identify_twin(twin=Twin(model, odometry_radii_m=odometry_radii(perturbation)),
@@ -115,7 +115,7 @@ def run_variant(task: VariantTask) -> dict:
             row[f"{k}_identified"] = v
         row["fit_v_percent"] = report.validation.fit_v_percent
         row["fit_omega_percent"] = report.validation.fit_omega_percent
-        twin = Twin(model, odometry_radii_m=radii if isinstance(radii, (str, tuple)) else (radii,) * 2)
+        twin = Twin(model, odometry_radii_m=radii)
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
         bodies = task.recording_dir is not None

@@ -115,8 +115,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     if not duration > 0:
         raise ConfigError(f"--duration: must be > 0 s, got {duration}")
     if twin is None:
-        twin = Twin.load(scenario.model, odometry_radii_m=scenario.odometry_radius
-                         if isinstance(scenario.odometry_radius, str) else (scenario.odometry_radius,) * 2)
+        twin = Twin.load(scenario.model, odometry_radii_m=scenario.odometry_radii)
     dt_phys = twin.model.timestep_s
     period = 1.0 / spec.rate_Hz
     if period < dt_phys - 1e-12:
@@ -191,9 +190,11 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
         ds = twin.drive_state()
         drive[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
                     ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
-        for name, i in body_ids:
-            bodies[name][k, :3] = twin.data.xpos[i]
-            bodies[name][k, 3:] = twin.data.xquat[i]
+        if body_ids:
+            xpos, xquat = twin.body_poses()
+            for name, i in body_ids:
+                bodies[name][k, :3] = xpos[i]
+                bodies[name][k, 3:] = xquat[i]
         if k < n:
             for plant in plants.values():
                 plant.advance(period)
