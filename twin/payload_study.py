@@ -99,7 +99,12 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     from twin.sim import Twin
     from twin.tracking import run_tracking
 
+    from twin.errors import ConfigError
+
     step = scenario.payload_step
+    duration = scenario.duration_s if duration_s is None else duration_s
+    if not duration > step.time_s:
+        raise ConfigError(f"--duration: {duration:g} s ends before the payload step at {step.time_s:g} s")
     model = load_twin(scenario.model, edit=_edit(step))
     nominal = model.delta
     loaded = perturbed_twin_model(Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m),
@@ -130,7 +135,9 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
         err = np.hypot(result.plants["twin"].errors[:, 0], result.plants["twin"].errors[:, 1])
         spans = {"before": (step.time_s - 10.0, step.time_s), "during": (step.time_s, step.time_s + 10.0),
                  "after": (step.time_s + 10.0, t[-1] + 1e-9)}
-        windows[study] = {name: float(np.max(err[(t >= lo) & (t < hi)])) for name, (lo, hi) in spans.items()}
+        # A window the run does not reach is reported as None.
+        windows[study] = {name: (float(np.max(err[sel])) if (sel := (t >= lo) & (t < hi)).any() else None)
+                          for name, (lo, hi) in spans.items()}
     online = runs["c_online"]
     est = online.plants["twin"].delta_estimates
     convergence = {f"{tol:g}": _convergence(online.t, est, after["delta"], step.time_s, tol) for tol in (0.05, 0.01)}
@@ -147,7 +154,8 @@ def format_payload_study(study: PayloadStudy) -> str:
              f"{'max |e_xy| [mm]':<22}{'10 s before':>14}{'10 s after':>14}{'later':>14}"]
     for name in STUDIES:
         w = study.windows[name]
-        lines.append(f"{name:<22}{1e3 * w['before']:>14.4f}{1e3 * w['during']:>14.4f}{1e3 * w['after']:>14.4f}")
+        cells = "".join(f"{'-':>14}" if w[k] is None else f"{1e3 * w[k]:>14.4f}" for k in ("before", "during", "after"))
+        lines.append(f"{name:<22}{cells}")
     for tol, value in study.convergence_s.items():
         text = "never" if value is None else f"{value:.2f} s"
         lines.append(f"on-line delta within {float(tol) * 100:g} % of the new analytic delta: {text} after the step")
