@@ -79,9 +79,9 @@ class Twin:
 
     def __init__(self, model: TwinModel, *, odometry_radii_m: tuple[float, float] | str | None = None):
         """``odometry_radii_m``: the wheel radii the odometry assumes. None or "nominal": the
-        model's geometric radii (what the Kobuki driver uses); "calibrated": the rolling radii
-        measured on the settled robot (geometric radius less the contact's sinkage), as a
-        careful odometry calibration would find; or a (left, right) pair in metres."""
+        radius the firmware assumes (the MJCF's, what the Kobuki driver uses); "calibrated":
+        each wheel's rolling radius measured in 2 s of straight driving when the twin is
+        built, as a careful odometry calibration would find; or a (left, right) pair in m."""
         self.model = model
         m = model.mj
         self.mj = m
@@ -95,7 +95,6 @@ class Twin:
                               f"number of {dt} s physics steps")
         self.steps_per_odometry = int(round(steps))
         self.timeout_steps = int(round(drive.cmd_vel_timeout_s / dt))
-        odometry_radii = odometry_radii_m
 
         self._ka_over_R = drive.torque_per_volt_N_m_per_V
         self._kv = m.actuator_gainprm[list(model.loop_actuators), 0].copy()
@@ -110,7 +109,7 @@ class Twin:
         self._a_v_scalars = (float(self._a_v[0]), float(self._a_v[1]))
         self._a_w_scalars = (float(self._a_w[0]), float(self._a_w[1]))
         self._dofs = (int(model.wheel_dof[0]), int(model.wheel_dof[1]))
-        # Demanded voltage V_i = sign_u * u_v +/- u_w: right = u_v + u_w, left = u_v - u_w.
+        # Demanded voltages (eq. 17): left = u_v - u_w, right = u_v + u_w.
         self._w_sign = np.array([-1.0, 1.0])
         # D part per wheel: V_i -= sum_j dcoef[i, j] * qacc_j
         self._dcoef = drive.kDT * self._a_v[None, :] + (self._w_sign[:, None] * drive.kDR) * self._a_w[None, :]
@@ -120,16 +119,16 @@ class Twin:
         self._settled = self._settle()
         nominal = (model.firmware_radius_m, model.firmware_radius_m)
         self.odometry_model = WheelOdometry(drive.rad_per_tick, nominal[0], nominal[1], model.plant.half_track_m)
-        if odometry_radii is None or odometry_radii == "nominal":
+        if odometry_radii_m is None or odometry_radii_m == "nominal":
             radii = nominal
-        elif odometry_radii == "calibrated":
+        elif odometry_radii_m == "calibrated":
             radii = self._calibrate_rolling_radii()
-        elif isinstance(odometry_radii, str):
-            raise ConfigError(f"odometry radii: must be nominal, calibrated or (left, right) in m, got {odometry_radii!r}")
+        elif isinstance(odometry_radii_m, str):
+            raise ConfigError(f"odometry radii: must be nominal, calibrated or (left, right) in m, got {odometry_radii_m!r}")
         else:
-            radii = tuple(float(r) for r in odometry_radii)
+            radii = tuple(float(r) for r in odometry_radii_m)
             if len(radii) != 2 or min(radii) <= 0:
-                raise ConfigError(f"odometry radii: need two radii > 0 m, got {odometry_radii!r}")
+                raise ConfigError(f"odometry radii: need two radii > 0 m, got {odometry_radii_m!r}")
         self.odometry_model = WheelOdometry(drive.rad_per_tick, radii[0], radii[1], model.plant.half_track_m)
         self.odometry_radii_m = radii
         self.reset()
