@@ -5,7 +5,9 @@
 The twin run sends a new (v, w) command at 50 Hz and steps the physics with
 its drive, odometry and checks, reading ground truth at every tick. The bare
 loop steps the same compiled model the same number of steps, setting ctrl at
-50 Hz, with nothing else. Best of N repeats for each, in the same process.
+50 Hz, with nothing else. The two alternate, N pairs in the same process; this
+machine's speed drifts by 20 % from run to run, so the ratio is taken per
+pair and reported as the median and range over the pairs.
 
 Two command profiles: "circle" (the paper's 0.1 m/s, 0.1 rad/s, terminal
 voltages about 1.5 V) and "sweep" (up to 0.5 m/s and 0.8 rad/s, voltages up to
@@ -57,20 +59,22 @@ def bare_run(twin: Twin, seconds: float, profile) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=120.0)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=9)
     args = parser.parse_args()
     twin = Twin.load()
     steps = int(round(args.seconds / twin.model.timestep_s))
     report = {"simulated_s": args.seconds, "physics_steps": steps, "timestep_s": twin.model.timestep_s}
     for name, profile in PROFILES.items():
-        twin.saturated_steps = 0
-        twin_s = min(twin_run(twin, args.seconds, profile) for _ in range(args.repeats))
-        bare_s = min(bare_run(twin, args.seconds, profile) for _ in range(args.repeats))
+        pairs = [(twin_run(twin, args.seconds, profile), bare_run(twin, args.seconds, profile))
+                 for _ in range(args.repeats)]
+        ratios = sorted(t / b for t, b in pairs)
+        twin_s = min(t for t, _ in pairs)
         report[name] = {
-            "twin_wall_s": round(twin_s, 4),
-            "twin_real_time_factor": round(args.seconds / twin_s, 1),
-            "bare_mj_step_wall_s": round(bare_s, 4),
-            "ratio_twin_over_bare": round(twin_s / bare_s, 3),
+            "twin_wall_s_best": round(twin_s, 4),
+            "twin_real_time_factor_best": round(args.seconds / twin_s, 1),
+            "bare_mj_step_wall_s_best": round(min(b for _, b in pairs), 4),
+            "ratio_twin_over_bare_median": round(ratios[len(ratios) // 2], 3),
+            "ratio_range": [round(ratios[0], 3), round(ratios[-1], 3)],
         }
     print(json.dumps(report, indent=2))
 

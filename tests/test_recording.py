@@ -186,6 +186,20 @@ def test_figures(recorded, tmp_path):
         assert np.asarray(Image.open(p)).std() > 5
 
 
+def _headless_viewers() -> set[int]:
+    """PIDs of running headless Rerun viewers (Linux /proc)."""
+    pids = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmd = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if any(part.endswith(b"rerun") for part in cmd[:1]) and b"--headless" in cmd:
+                pids.add(int(entry.name))
+    return pids
+
+
 @pytest.mark.skipif(not vulkan_available(), reason="no Vulkan driver (Debian: apt-get install mesa-vulkan-drivers); "
                                                     "CI installs it")
 def test_snapshot_renders_the_expected_view(recorded, tmp_path):
@@ -193,8 +207,10 @@ def test_snapshot_renders_the_expected_view(recorded, tmp_path):
 
     _, path, _ = recorded
     out = tmp_path / "shot.png"
+    before = _headless_viewers()
     proc = run_cli("snapshot", str(path), "--at", "15", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
+    assert _headless_viewers() <= before  # the viewer and its launcher are both gone
     image = np.asarray(Image.open(out).convert("RGB")).astype(int)
     assert image.shape[0] >= 800 and image.shape[1] >= 1400
     assert image.std() > 10  # not blank

@@ -274,8 +274,7 @@ class Twin:
             mujoco.mj_forward(m, d)
             vl, vr = self._demanded_voltage()
             if max(abs(vl), abs(vr)) < near:
-                # A non-finite qacc here shows up in qvel, which _check() reads.
-                mujoco.mj_implicit(m, d)
+                mujoco.mj_implicit(m, d)  # a non-finite qacc ends up in qvel, which _check() reads
                 if k > 1:
                     mujoco.mj_step(m, d, nstep=k - 1)
                 # The loop is first order between commands, so apart from contact
@@ -382,8 +381,10 @@ class Twin:
             which = int(np.flatnonzero(counts)[0])
             name = mujoco.mjtWarning(which).name
             raise PhysicsError(f"MuJoCo warning {name} at t = {d.time:.3f} s: the run was stopped")
-        # One reduction each: a NaN or inf anywhere makes the sum non-finite.
-        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
+        # mj_step's own checks turn a NaN into a BADQPOS/BADQVEL/BADQACC warning, caught
+        # above; a chunk of one step (mj_forward + mj_implicit only) has no mj_step, and a
+        # bad acceleration there ends up in qvel: one reduction finds it.
+        if not math.isfinite(d.qvel.sum()):
             raise PhysicsError(f"physics diverged at t = {d.time:.3f} s (non-finite state)")
 
     # ---------------------------------------------------------------- readout

@@ -74,9 +74,13 @@ def snapshot(path: str | Path, out: str | Path, *, at_s: float | None = None, wi
         raise ConfigError("no Vulkan driver for the headless viewer (install Debian's mesa-vulkan-drivers)")
     port = _free_port()
     env = dict(os.environ, WGPU_BACKEND="vulkan", RERUN_ANALYTICS="0")
+    # A session of its own: `rerun` is a launcher that starts the viewer binary as a
+    # child, and only killing the whole group stops both (terminating the launcher
+    # alone left the viewer running, measured).
     proc = subprocess.Popen([rerun_executable(), "--headless", "--bind", "127.0.0.1", "--port", str(port),
                              "--window-size", f"{width}x{height}", "--hide-welcome-screen"],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         client = None
         deadline = time.monotonic() + timeout_s
@@ -108,11 +112,26 @@ def snapshot(path: str | Path, out: str | Path, *, at_s: float | None = None, wi
             tmp.write_bytes(png)
         return Path(out)
     finally:
-        proc.terminate()
+        _stop_group(proc)
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """SIGTERM the viewer's process group, then SIGKILL what is left after 10 s."""
+    import signal
+
+    for sig, wait in ((signal.SIGTERM, 10.0), (signal.SIGKILL, 5.0)):
         try:
-            proc.wait(10)
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait)
+            # the launcher is gone; make sure its children are too
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return
         except subprocess.TimeoutExpired:
-            proc.kill()
+            continue
 
 
 def _end_time(path: Path) -> float:
