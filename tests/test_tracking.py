@@ -10,7 +10,7 @@ import pytest
 from conftest import assert_one_line_error, run_cli
 from twin.controllers import InverseDynamics, Klancar, Measured, robot_frame_errors
 from twin.reduced import Delta, ReducedPlant, ReducedState
-from twin.scenario import load_scenario, parse_scenario
+from twin.scenario import load_scenario
 from twin.sim import Twin
 from twin.tracking import run_tracking
 from twin.trajectory import Circle, Eq12, FigureEight, Line

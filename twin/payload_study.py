@@ -49,7 +49,7 @@ def _edit(step):
 
 def add_payload_live(twin, mass_kg: float) -> Delta:
     """Put mass_kg into the payload body of the running twin; return the new analytic delta."""
-    m, d = twin.mj, twin.data
+    m = twin.mj
     body = m.body("payload").id
     m.body_mass[body] = mass_kg
     m.body_inertia[body] = _box_inertia(mass_kg)
