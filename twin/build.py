@@ -81,14 +81,19 @@ def default_model_path() -> Path:
     return DEFAULT_MODEL
 
 
+def _first_line(exc: Exception) -> str:
+    """MuJoCo's errors run over several lines; the first says what went wrong."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def _read_spec(path: Path) -> mujoco.MjSpec:
     if not path.is_file():
         raise ConfigError(f"{path}: model file not found")
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with a multi-line parser message
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{path}: malformed MJCF: {first}") from None
+        raise ConfigError(f"{path}: malformed MJCF: {_first_line(exc)}") from None
 
 
 def _numeric(spec: mujoco.MjSpec, name: str, path: Path) -> float:
@@ -139,8 +144,7 @@ def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
     try:
         return spec.compile()
     except Exception as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{path}: MJCF does not compile: {first}") from None
+        raise ConfigError(f"{path}: MJCF does not compile: {_first_line(exc)}") from None
 
 
 def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams, WheelGeometry]:

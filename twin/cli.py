@@ -37,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the starts and the excitation")
     p.add_argument("--duration", type=float, default=60.0, metavar="SECONDS",
                    help="length of each twin excitation (default 60)")
+    # twin.excitation.KINDS, written out: importing it (scipy) would slow `twin --help`.
     p.add_argument("--signal", default="multisine", choices=["steps", "prbs", "multisine", "chirp"],
                    help="excitation to fit on (default multisine)")
     p.add_argument("--validation-signal", default="steps", choices=["steps", "prbs", "multisine", "chirp"],

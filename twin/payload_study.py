@@ -23,28 +23,17 @@ import numpy as np
 from twin.adaptive import RecursiveLeastSquares, ScheduledDelta
 from twin.build import read_plant
 from twin.delta import analytic_delta
+from twin.perturb import PAYLOAD_HALF_SIZE_M, Perturbation
 from twin.reduced import Delta
 
-_HALF = (0.06, 0.06, 0.03)  # payload box half sizes [m], as in twin/perturb.py
 _NEGLIGIBLE_KG = 1e-6
 STUDIES = ("a_fixed", "b_reidentified", "c_online")
 
 
 def _box_inertia(mass: float) -> np.ndarray:
-    a, b, c = (2 * h for h in _HALF)
+    """Principal inertia of the payload box of twin/perturb.py [kg m^2]."""
+    a, b, c = (2 * h for h in PAYLOAD_HALF_SIZE_M)
     return mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
-
-
-def _edit(step):
-    def edit(spec: mujoco.MjSpec) -> None:
-        top = spec.geom("plate_top")
-        z = top.pos[2] + top.size[1] + _HALF[2]
-        body = spec.body("base").add_body(name="payload", pos=[step.x_m, step.y_m, z], mass=_NEGLIGIBLE_KG,
-                                          inertia=list(_box_inertia(_NEGLIGIBLE_KG)))
-        body.explicitinertial = True
-        body.add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_HALF), density=0,
-                      rgba=[0.8, 0.2, 0.2, 0.3], contype=0, conaffinity=0)
-    return edit
 
 
 def add_payload_live(twin, mass_kg: float) -> Delta:
@@ -95,7 +84,7 @@ def _convergence(t, estimates, target: Delta, t_step: float, tolerance: float) -
 def run_payload_study(scenario, *, duration_s: float | None = None, identification_s: float = 30.0) -> PayloadStudy:
     from twin.build import load_twin
     from twin.identification import identify_twin
-    from twin.perturb import Perturbation, perturbed_twin_model
+    from twin.perturb import perturbed_twin_model
     from twin.sim import Twin
     from twin.tracking import run_tracking
 
@@ -105,7 +94,9 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     duration = scenario.duration_s if duration_s is None else duration_s
     if not duration > step.time_s:
         raise ConfigError(f"--duration: {duration:g} s ends before the payload step at {step.time_s:g} s")
-    model = load_twin(scenario.model, edit=_edit(step))
+    # The payload body the perturbations add, with a negligible mass until the step.
+    placeholder = Perturbation(payload_kg=_NEGLIGIBLE_KG, payload_x_m=step.x_m, payload_y_m=step.y_m)
+    model = load_twin(scenario.model, edit=placeholder.edit_spec)
     nominal = model.delta
     loaded = perturbed_twin_model(Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m),
                                   scenario.model)

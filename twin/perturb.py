@@ -24,7 +24,7 @@ PAYLOAD_LIMIT_KG = 5.0
 HUB_RADIUS_M = 0.030
 #: Radius of the top plate [m] (the model's plate_top), where a payload can sit.
 TOP_PLATE_RADIUS_M = 0.16
-_PAYLOAD_SIZE_M = (0.06, 0.06, 0.03)  # half sizes of the payload box
+PAYLOAD_HALF_SIZE_M = (0.06, 0.06, 0.03)  # half sizes of the payload box
 
 
 @dataclass(frozen=True)
@@ -117,9 +117,9 @@ class Perturbation:
         """Change the robot in the spec: payload body, worn wheels, tyre friction, bearing friction."""
         if self.payload_kg > 0:
             top = spec.geom("plate_top")
-            z = top.pos[2] + top.size[1] + _PAYLOAD_SIZE_M[2]
+            z = top.pos[2] + top.size[1] + PAYLOAD_HALF_SIZE_M[2]
             body = spec.body("base").add_body(name="payload", pos=[self.payload_x_m, self.payload_y_m, z])
-            body.add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_PAYLOAD_SIZE_M),
+            body.add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAYLOAD_HALF_SIZE_M),
                           mass=self.payload_kg, rgba=[0.8, 0.2, 0.2, 1], contype=0, conaffinity=0)
         for name, wear_mm in zip(WHEELS, (self.wheel_wear_left_mm, self.wheel_wear_right_mm)):
             if wear_mm:

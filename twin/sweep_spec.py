@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import ConfigError
+from twin.excitation import KINDS
 from twin.perturb import Perturbation
 from twin.config import Section, read_yaml
 
@@ -82,8 +83,8 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         raise ConfigError(f"tracking_duration_s: must be > 0, got {duration:g}")
     ident = root.section("identification")
     settings = IdentificationSettings(
-        signal=ident.choice("signal", ("steps", "prbs", "multisine", "chirp"), "multisine"),
-        validation_signal=ident.choice("validation_signal", ("steps", "prbs", "multisine", "chirp"), "steps"),
+        signal=ident.choice("signal", KINDS, "multisine"),
+        validation_signal=ident.choice("validation_signal", KINDS, "steps"),
         duration_s=ident.positive("duration_s", 30.0),
         starts=ident.get("starts", 2, kind=int),
         seed=ident.get("seed", 0, kind=int),
