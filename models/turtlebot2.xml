@@ -5,8 +5,10 @@
   numbered table; "[Pn]" below points at its row). Units are SI throughout.
 
   Frame: the free body "base" is the Kobuki's base_link. Its origin lies on the
-  wheel axle, midway between the wheels, 10.2 mm above the floor [P3]; x points
-  forward, z up. This is the paper's point G: the tracked point of the robot.
+  vertical through the wheel-axle midpoint, 25 mm below the axle and 10.2 mm
+  above the floor [P3, P9]; x points forward, z up. Its vertical is the paper's
+  point G, the tracked point of the robot: the yaw axis passes through the axle
+  midpoint, and the planar pose (x, y, theta) is the same at any height on it.
 
   What lives where:
   - geometry, masses, reflected rotor inertia (joint armature) and viscous

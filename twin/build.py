@@ -158,8 +158,8 @@ def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams
     radii = [float(mj.geom(name).size[0]) for name in WHEELS]
     ys = [float(mj.body(name).pos[1]) for name in WHEELS]
     wheel_inertia = float(np.mean([_spin_inertia(mj, name) for name in WHEELS]))
-    # The free joint's 6th dof is yaw about the base frame's z axis, whose origin
-    # is the axle midpoint: its diagonal entry is the composite yaw inertia
+    # The free joint's 6th dof is yaw about the base frame's z axis, the vertical
+    # through the axle midpoint: its diagonal entry is the composite yaw inertia
     # (wheel masses at +/-d included, wheel spin not, since spin is about y).
     yaw_inertia = float(full[root_dof + 5, root_dof + 5])
     com_local = data.xmat[base].reshape(3, 3).T @ (data.subtree_com[base] - data.xpos[base])

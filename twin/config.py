@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -11,13 +12,40 @@ import yaml
 from twin.errors import ConfigError
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1's float pattern needs a dot: ``1e3`` would be the string '1e3'. Users mean a number,
+    as YAML 1.2 reads it, so floats follow the 1.2 core schema here."""
+
+
+_Loader.yaml_implicit_resolvers = {k: [r for r in v if r[0] != "tag:yaml.org,2002:float"]
+                                   for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+                 |[-+]?\.(?:inf|Inf|INF)
+                 |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+# An integer stays an integer (the int resolver is tried first for digits only).
+_Loader.yaml_implicit_resolvers = {k: sorted(v, key=lambda r: r[0] != "tag:yaml.org,2002:int")
+                                   for k, v in _Loader.yaml_implicit_resolvers.items()}
+
+
+def parse_yaml_text(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)
+
+
 def read_yaml(path: str | Path, what: str) -> Any:
-    """The parsed YAML at ``path``; a missing file or a syntax error is a one-line ConfigError."""
+    """The parsed YAML at ``path``; a missing file, a folder, a file that is not UTF-8 text or a syntax
+    error is a one-line ConfigError."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, expected a {what} file")
     if not path.is_file():
         raise ConfigError(f"{path}: {what} file not found")
     try:
-        return yaml.safe_load(path.read_text())
+        return parse_yaml_text(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file (a {what} file is YAML)") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
 
@@ -65,10 +93,17 @@ class Section:
             return value
         return value
 
-    def positive(self, name: str, default: Any = ...) -> float:
-        value = self.get(name, default)
-        if not value > 0:
-            raise ConfigError(f"{self.key(name)}: must be > 0, got {value:g}")
+    def positive(self, name: str, default: Any = ..., upper: float = math.inf) -> float:
+        """A number in (0, upper]."""
+        return self.number(name, default, 0.0, upper, low_open=True)
+
+    def number(self, name: str, default: Any, low: float, high: float, *, low_open: bool = False,
+               high_open: bool = False, kind: type = float) -> Any:
+        """A number within [low, high] (or the open ends asked for); the error states the range."""
+        value = self.get(name, default, kind=kind)
+        if value is None:
+            return value
+        check_range(self.key(name), value, low, high, low_open=low_open, high_open=high_open)
         return value
 
     def choice(self, name: str, choices, default: Any = ...) -> str:
@@ -86,3 +121,16 @@ class Section:
         if unknown:
             expected = ", ".join(sorted(self.used))
             raise ConfigError(f"{self.key(unknown[0])}: unknown key (expected one of: {expected})")
+
+
+def range_text(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
+    return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+
+
+def check_range(key: str, value: float, low: float, high: float, *, low_open: bool = False,
+                high_open: bool = False) -> None:
+    """Raise ConfigError naming ``key`` unless value is finite and in the range."""
+    ok = math.isfinite(value) and (value > low if low_open else value >= low) and (
+        value < high if high_open else value <= high)
+    if not ok:
+        raise ConfigError(f"{key}: must be in {range_text(low, high, low_open, high_open)}, got {value:g}")

@@ -13,3 +13,7 @@ class ConfigError(TwinError):
 
 class PhysicsError(TwinError):
     """MuJoCo warned or the state diverged during a run: the result would be garbage."""
+
+
+class IdentificationError(TwinError):
+    """No start of the fit converged: the message says what happened to the starts."""

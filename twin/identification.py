@@ -42,7 +42,11 @@ class IdentifyReport:
             "mean": r["mean"],
             "variance": r["variance"],
             "std": r["std"],
+            "status_counts": r["status_counts"],
+            "consensus_starts": r["consensus_starts"],
             "ci95": r["ci95"],
+            "ci_method": r["ci_method"],
+            "noise_model": r["noise_model"],
             "validation": self.validation.as_dict(),
             "correlation": r["correlation"],
             "equation_error": r["equation_error"],
@@ -111,15 +115,17 @@ def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measureme
 def format_table2(report: IdentifyReport) -> str:
     """Shaped like the paper's Table 2: per start, the start and identified values and the time."""
     res = report.result
-    head = f"{'No. of test':<12}{'':<18}" + "".join(f"{k:>11}" for k in DELTA_KEYS) + f"{'time [ms]':>11}{'iter':>6}"
+    head = (f"{'No. of test':<12}{'':<18}" + "".join(f"{k:>11}" for k in DELTA_KEYS) + f"{'time [ms]':>11}{'iter':>6}"
+            + f"  {'status'}")
     lines = [head, "-" * len(head)]
     for i, s in enumerate(res.starts, start=1):
         lines.append(f"{i:<12}{'start values':<18}" + "".join(f"{x:>11.4f}" for x in s.start.as_array()))
         lines.append(f"{'':<12}{'identified values':<18}" + "".join(f"{x:>11.4f}" for x in s.identified.as_array())
-                     + f"{s.seconds * 1e3:>11.2f}{s.iterations:>6}")
+                     + f"{s.seconds * 1e3:>11.2f}{s.iterations:>6}  {_status_cell(s)}")
     mean_ms = 1e3 * sum(s.seconds for s in res.starts) / len(res.starts)
     lines.append("-" * len(head))
-    lines.append(f"{'Average':<30}" + "".join(f"{x:>11.4f}" for x in res.delta.as_array()) + f"{mean_ms:>11.2f}")
+    counts = ", ".join(f"{k} {n}" for k, n in res.consensus.items())
+    lines.append(f"{'Consensus (' + counts + ')':<30}" + "".join(f"{x:>11.4f}" for x in res.delta.as_array()) + f"{mean_ms:>11.2f}")
     lines.append(f"{'Variance':<30}" + "".join(f"{x:>11.2e}" for x in res.variance.as_array()))
     lines.append(f"{'Standard deviation':<30}" + "".join(f"{x:>11.2e}" for x in res.std.as_array()))
     lines.append(f"{'95 % CI half-width':<30}" + "".join(f"{(res.ci95[k][1] - res.ci95[k][0]) / 2:>11.2e}"
@@ -127,9 +133,15 @@ def format_table2(report: IdentifyReport) -> str:
     return "\n".join(lines)
 
 
+def _status_cell(start) -> str:
+    if start.status == "converged":
+        return "converged"
+    return ", ".join(f"{k}: {v}" for k, v in start.channel_status.items() if v != "converged")
+
+
 def format_comparison(report: IdentifyReport) -> str:
     res = report.result
-    rows = [("identified (mean)", res.delta), ("equation error", res.equation_error)]
+    rows = [("identified (consensus)", res.delta), ("equation error", res.equation_error)]
     if report.delta_analytic is not None:
         rows.append(("analytic (twin model)", report.delta_analytic))
     rows.append(("paper Table 2", PAPER_TABLE2_DELTA))

@@ -3,17 +3,30 @@
 Output-error criterion: the reduced model is simulated from the recorded
 commands with the exact zero-order-hold solution (twin/firstorder.py) and the
 velocity residuals are minimised by Levenberg-Marquardt
-(``scipy.optimize.least_squares(method="lm")``) with an analytic Jacobian.
+(``scipy.optimize.least_squares(method="lm")``, MINPACK's lmder) with an
+analytic Jacobian.
 
 The v and omega channels are independent (delta1, delta3 only affect v;
 delta2, delta4 only omega), so each start solves two 2-parameter problems.
-LM runs on log(delta): the same optimum, but a step can never make a delta
-non-positive, where the model's exp(-delta3 h/delta1) would overflow.
+LM runs on log(delta) relative to the start, x = log(delta / delta_start), with
+MINPACK's step bound starting at one e-fold (``x_scale``): a first step can then
+neither make a delta non-positive nor jump to where the model's response is
+flat (delta ~ 1e30) and LM has no gradient to come back by. LM widens the
+bound itself when the steps succeed.
+
+Each start of each channel ends with a status (``STATUSES``). Only converged
+starts that reach the best cost found count: the result is their consensus
+(mean) and its spread; diverged starts, starts stopped by the evaluation
+limit and starts caught in another local minimum are reported, not averaged.
+Only when no start of a channel converges is the fit refused.
 
 Starts follow the paper's protocol: each delta drawn from N(mu = 1, sigma^2 = 1)
 restricted to (0, 1), by inverse-CDF sampling of the truncated normal
 (``scipy.stats.truncnorm``), which is the same distribution as redrawing until
 the value falls in (0, 1).
+
+Confidence intervals come from twin/covariance.py: a sandwich under an
+ARMA(1,1) model of the residuals, since odometry's residuals are far from white.
 """
 
 from __future__ import annotations
@@ -26,7 +39,8 @@ from scipy.optimize import least_squares
 from scipy.signal import cont2discrete, lfilter
 from scipy.stats import truncnorm
 
-from twin.errors import ConfigError
+from twin.covariance import CI_METHOD, NoiseModel, sandwich_covariance
+from twin.errors import ConfigError, IdentificationError
 from twin.firstorder import simulate
 from twin.reduced import DELTA_KEYS, Delta
 from twin.velocity_record import VelocityRecord
@@ -35,6 +49,35 @@ from twin.velocity_record import VelocityRecord
 ILL_CONDITIONED_CORRELATION = 0.995
 #: A 95 % half-width above this fraction of the estimate counts as poorly determined.
 POORLY_DETERMINED_RELATIVE_CI = 0.1
+#: A delta outside this range [s or -] is no physical robot: the start diverged.
+DELTA_RANGE = (1e-6, 1e6)
+#: Function evaluations per channel and start before LM is stopped (status max_iterations).
+MAX_EVALUATIONS = 2000
+#: Converged starts whose cost is within this relative margin of the best one reached the
+#: same minimum (measured: starts that agree end within 1e-12 of each other's cost).
+SAME_MINIMUM_RELATIVE_COST = 1e-7
+#: LM's first step is bounded to this many e-folds of delta (MINPACK factor 100 x x_scale).
+FIRST_STEP_E_FOLDS = 1.0
+_MINPACK_FACTOR = 100.0
+
+CHANNELS = (("v", "v_cmd", "v", ("delta1", "delta3")), ("omega", "omega_cmd", "omega", ("delta2", "delta4")))
+STATUSES = ("converged", "local_minimum", "diverged", "max_iterations")
+"""converged: LM met its tolerance at the best cost found; local_minimum: it met its tolerance at a
+higher cost; diverged: a delta left DELTA_RANGE or the cost became non-finite; max_iterations: LM
+was stopped after MAX_EVALUATIONS evaluations."""
+
+
+@dataclass(frozen=True)
+class ChannelFit:
+    """One start's fit of one channel: (delta_inertia, delta_gain) and how LM ended."""
+
+    estimate: tuple[float, float]
+    cost: float
+    status: str
+    iterations: int
+    function_evaluations: int
+    result: object
+    """scipy's OptimizeResult (residuals and Jacobian at the end)."""
 
 
 @dataclass(frozen=True)
@@ -49,14 +92,23 @@ class StartResult:
     """Jacobian evaluations (LM iterations), both channels."""
     function_evaluations: int
     seconds: float
+    status: str = "converged"
+    """The worse of the two channels' statuses (STATUSES)."""
+    channel_status: dict[str, str] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"start": self.start.as_dict(), "identified": self.identified.as_dict(), "cost": self.cost,
+                "iterations": self.iterations, "function_evaluations": self.function_evaluations,
+                "seconds": self.seconds, "status": self.status, "channel_status": dict(self.channel_status)}
 
 
 @dataclass
 class IdentificationResult:
     starts: list[StartResult]
     delta: Delta
-    """The mean over starts."""
+    """The consensus: per channel, the mean over the starts that converged to the best minimum."""
     variance: Delta
+    """Variance across those starts (0 with one)."""
     std: Delta
     ci95: dict[str, tuple[float, float]]
     correlation: np.ndarray
@@ -66,16 +118,28 @@ class IdentificationResult:
     warnings: list[str] = field(default_factory=list)
     measurement: str = "mean"
     n_samples: int = 0
+    consensus: dict[str, int] = field(default_factory=dict)
+    """Per channel, how many starts the consensus is the mean of."""
+    noise: dict[str, NoiseModel] = field(default_factory=dict)
+    """Per channel, the ARMA(1,1) model of the residuals behind the intervals."""
+    ci_method: str = CI_METHOD
+
+    @property
+    def status_counts(self) -> dict[str, int]:
+        return {s: sum(r.status == s for r in self.starts) for s in STATUSES}
 
     def as_dict(self) -> dict:
         return {
-            "starts": [{"start": s.start.as_dict(), "identified": s.identified.as_dict(), "cost": s.cost,
-                        "iterations": s.iterations, "function_evaluations": s.function_evaluations,
-                        "seconds": s.seconds} for s in self.starts],
+            "starts": [s.as_dict() for s in self.starts],
+            "status_counts": self.status_counts,
+            "consensus_starts": dict(self.consensus),
             "mean": self.delta.as_dict(),
             "variance": self.variance.as_dict(),
             "std": self.std.as_dict(),
             "ci95": {k: [float(lo), float(hi)] for k, (lo, hi) in self.ci95.items()},
+            "ci_method": self.ci_method,
+            "noise_model": {k: {"ar": n.ar, "ma": n.ma, "innovation_std": float(np.sqrt(n.sigma2)),
+                                "lag1_autocorrelation": n.lag1_autocorrelation} for k, n in self.noise.items()},
             "correlation": self.correlation.tolist(),
             "residual_std": self.residual_std,
             "equation_error": self.equation_error.as_dict() if self.equation_error else None,
@@ -88,25 +152,25 @@ class IdentificationResult:
 def paper_starts(n: int, seed: int) -> list[Delta]:
     """n start vectors, each delta from N(1, 1) truncated to (0, 1)."""
     if n < 1:
-        raise ConfigError(f"--starts must be >= 1, got {n}")
+        raise ConfigError(f"starts: must be >= 1, got {n}")
     rng = np.random.default_rng(seed)
     draws = truncnorm.rvs(a=-1.0, b=0.0, loc=1.0, scale=1.0, size=(n, 4), random_state=rng)
     return [Delta.from_array(row) for row in draws]
 
 
 # ------------------------------------------------------------------ channels
-def _channel_residuals(t, u, y, measurement):
-    """Residual and Jacobian in log(delta). MINPACK asks for the Jacobian at the point
-    it last evaluated, so one simulation with sensitivities serves both."""
+def _channel_residuals(t, u, y, measurement, log_start):
+    """Residual and Jacobian in x = log(delta) - log(start). MINPACK asks for the Jacobian at the
+    point it last evaluated, so one simulation with sensitivities serves both."""
     y0 = float(y[0])
     target = y[1:]
     cache: dict = {}
 
-    def evaluate(theta):
-        key = theta.tobytes()
+    def evaluate(x):
+        key = x.tobytes()
         if key not in cache:
             cache.clear()
-            d_in, d_gain = np.exp(theta)
+            d_in, d_gain = np.exp(log_start + x)
             tau, gain = d_in / d_gain, 1.0 / d_gain
             yhat, s_tau, s_gain = simulate(t, u, tau, gain, y0, measurement, sensitivities=True)
             # chain rule to log(delta_inertia), log(delta_gain)
@@ -114,31 +178,42 @@ def _channel_residuals(t, u, y, measurement):
             cache[key] = (yhat - target, jac)
         return cache[key]
 
-    return (lambda theta: evaluate(theta)[0]), (lambda theta: evaluate(theta)[1])
+    return (lambda x: evaluate(x)[0]), (lambda x: evaluate(x)[1])
 
 
-def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean"):
-    """Fit (delta_inertia, delta_gain) of one channel. Returns the scipy OptimizeResult."""
-    fun, jac = _channel_residuals(t, u, y, measurement)
-    with np.errstate(over="ignore", invalid="ignore"):
-        result = least_squares(fun, np.log(start), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                               max_nfev=2000)
-    return result
+def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean") -> ChannelFit:
+    """Fit (delta_inertia, delta_gain) of one channel from one start; the status is provisional
+    (converged or not): identify() tells a local minimum from the best one across starts."""
+    log_start = np.log(np.asarray(start, dtype=float))
+    fun, jac = _channel_residuals(t, u, y, measurement, log_start)
+    scale = FIRST_STEP_E_FOLDS / _MINPACK_FACTOR
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        result = least_squares(fun, np.zeros(2), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                               max_nfev=MAX_EVALUATIONS, x_scale=np.full(2, scale))
+    with np.errstate(over="ignore"):
+        estimate = np.exp(log_start + result.x)
+    lo, hi = DELTA_RANGE
+    if not (np.all(np.isfinite(estimate)) and np.all((estimate > lo) & (estimate < hi))
+            and np.isfinite(result.cost)):
+        status = "diverged"
+    elif result.status == 0:
+        status = "max_iterations"
+    else:
+        status = "converged"
+    return ChannelFit((float(estimate[0]), float(estimate[1])), float(result.cost), status,
+                      int(result.njev or 0), int(result.nfev), result)
 
 
-def _channel_covariance(result, n_params=2):
-    """Covariance of (delta_inertia, delta_gain) from the residual variance and the Jacobian."""
-    residuals = result.fun
-    dof = max(residuals.size - n_params, 1)
-    s2 = float(residuals @ residuals) / dof
-    delta = np.exp(result.x)
-    J = result.jac / delta  # d r / d delta  from  d r / d log(delta)
-    jtj = J.T @ J
+def _channel_covariance(fit: ChannelFit) -> tuple[np.ndarray, float, NoiseModel]:
+    """Covariance of (delta_inertia, delta_gain), the residual std and the residuals' noise model."""
+    residuals = fit.result.fun
+    J = fit.result.jac / np.asarray(fit.estimate)  # d r / d delta  from  d r / d log(delta)
+    sigma = float(np.sqrt(residuals @ residuals / max(residuals.size - 2, 1)))
     try:
-        cov = s2 * np.linalg.inv(jtj)
+        cov, noise = sandwich_covariance(J, residuals)
     except np.linalg.LinAlgError:
-        cov = np.full((n_params, n_params), np.inf)
-    return cov, float(np.sqrt(s2))
+        cov, noise = np.full((2, 2), np.inf), NoiseModel(0.0, 0.0, sigma**2)
+    return cov, sigma, noise
 
 
 # ------------------------------------------------------------ equation error
@@ -179,71 +254,102 @@ def equation_error(record: VelocityRecord, filter_time_constant_s: float | None 
 
 
 # ------------------------------------------------------------------ protocol
+def _consensus(fits: list[ChannelFit]) -> list[int]:
+    """Indices of the starts that converged to the best minimum; relabels the others' status."""
+    converged = [i for i, f in enumerate(fits) if f.status == "converged"]
+    if not converged:
+        return []
+    best = min(fits[i].cost for i in converged)
+    same = [i for i in converged if fits[i].cost <= best * (1.0 + SAME_MINIMUM_RELATIVE_COST) + 1e-300]
+    for i in converged:
+        if i not in same:
+            fits[i] = ChannelFit(fits[i].estimate, fits[i].cost, "local_minimum", fits[i].iterations,
+                                 fits[i].function_evaluations, fits[i].result)
+    return same
+
+
+def _worst(statuses) -> str:
+    return max(statuses, key=STATUSES.index)
+
+
 def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurement: str = "mean",
              start_values: list[Delta] | None = None) -> IdentificationResult:
     """The paper's Table 2 protocol on one record, with uncertainty and diagnostics."""
     record.validate()
     ee = equation_error(record)
     _check_signs(ee, record.source)
-    channels = (("v", record.v_cmd, record.v, ("delta1", "delta3")),
-                ("omega", record.omega_cmd, record.omega, ("delta2", "delta4")))
     starts_list = start_values if start_values is not None else paper_starts(starts, seed)
-    results: list[StartResult] = []
-    best: dict[str, object] = {}
+    fits: dict[str, list[ChannelFit]] = {name: [] for name, *_ in CHANNELS}
+    seconds = []
     for start in starts_list:
         s = start.as_dict()
-        identified: dict[str, float] = {}
-        cost, nit, nfev = 0.0, 0, 0
         tic = time.perf_counter()
-        for name, u, y, keys in channels:
-            fit = fit_channel(record.t, u, y, (s[keys[0]], s[keys[1]]), measurement)
-            values = np.exp(fit.x)
-            identified.update(zip(keys, values.tolist()))
-            cost += float(fit.cost)
-            nit += int(fit.njev or 0)
-            nfev += int(fit.nfev)
-            if name not in best or fit.cost < best[name].cost:
-                best[name] = fit
-        seconds = time.perf_counter() - tic
-        results.append(StartResult(start, Delta(**identified), cost, nit, nfev, seconds))
+        for name, cmd, meas, keys in CHANNELS:
+            fits[name].append(fit_channel(record.t, getattr(record, cmd), getattr(record, meas),
+                                          (s[keys[0]], s[keys[1]]), measurement))
+        seconds.append(time.perf_counter() - tic)
+    chosen = {name: _consensus(fits[name]) for name in fits}
+    failed = [name for name, idx in chosen.items() if not idx]
+    if failed:
+        name = failed[0]
+        counts = {s: sum(f.status == s for f in fits[name]) for s in STATUSES}
+        summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+        raise IdentificationError(
+            f"{record.source}: no start of the {name} channel converged ({summary} of {len(starts_list)} starts; "
+            f"a diverged start left delta in {DELTA_RANGE[0]:g}..{DELTA_RANGE[1]:g}): try more starts (--starts) "
+            f"or another seed")
 
-    values = np.array([r.identified.as_array() for r in results])
-    mean = Delta.from_array(values.mean(axis=0))
-    variance = Delta.from_array(values.var(axis=0, ddof=1) if len(results) > 1 else np.zeros(4))
-    std = Delta.from_array(np.sqrt(variance.as_array()))
-    for key, value in mean.as_dict().items():
-        if not np.isfinite(value) or value <= 0 or value > 1e6:
-            raise ConfigError(f"{record.source}: {key} came out non-physical ({value:.4g}): the record does not "
-                              f"follow a first-order response to its command")
+    results: list[StartResult] = []
+    for i, start in enumerate(starts_list):
+        identified: dict[str, float] = {}
+        status = {}
+        for name, _, _, keys in CHANNELS:
+            identified.update(zip(keys, fits[name][i].estimate))
+            status[name] = fits[name][i].status
+        results.append(StartResult(
+            start, Delta(**identified), sum(fits[n][i].cost for n in fits), sum(fits[n][i].iterations for n in fits),
+            sum(fits[n][i].function_evaluations for n in fits), seconds[i], _worst(status.values()), status))
 
+    mean: dict[str, float] = {}
+    variance: dict[str, float] = {}
     ci95: dict[str, tuple[float, float]] = {}
     corr = np.eye(4)
     residual_std: dict[str, float] = {}
+    noise: dict[str, NoiseModel] = {}
     notes: list[str] = []
     index = {k: i for i, k in enumerate(DELTA_KEYS)}
-    for name, _, _, keys in channels:
-        cov, sigma = _channel_covariance(best[name])
+    for name, _, _, keys in CHANNELS:
+        idx = chosen[name]
+        values = np.array([fits[name][i].estimate for i in idx])
+        for j, key in enumerate(keys):
+            mean[key] = float(values[:, j].mean())
+            variance[key] = float(values[:, j].var(ddof=1)) if len(idx) > 1 else 0.0
+        best = min((fits[name][i] for i in idx), key=lambda f: f.cost)
+        cov, sigma, noise[name] = _channel_covariance(best)
         residual_std[name] = sigma
-        estimate = np.exp(best[name].x)
         half = 1.96 * np.sqrt(np.diag(cov))
-        for key, est, hw in zip(keys, estimate, half):
-            ci95[key] = (float(est - hw), float(est + hw))
+        for key, hw in zip(keys, half):
+            ci95[key] = (mean[key] - float(hw), mean[key] + float(hw))
         r = cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]) if np.all(np.isfinite(cov)) else 1.0
         i, j = index[keys[0]], index[keys[1]]
         corr[i, j] = corr[j, i] = r
-        relative = half / estimate
+        relative = half / np.array([mean[k] for k in keys])
         if (not np.isfinite(r) or abs(r) > ILL_CONDITIONED_CORRELATION or not np.all(np.isfinite(relative))
                 or np.max(relative) > POORLY_DETERMINED_RELATIVE_CI):
             notes.append(f"ill-conditioned {name} channel: corr({keys[0]}, {keys[1]}) = {r:.4f}, 95 % CI "
                          f"+/-{100 * relative[0]:.3g} % and +/-{100 * relative[1]:.3g} %; the excitation is too "
                          f"poor to separate {keys[0]} (inertia) from {keys[1]} (gain) — use commands that change "
                          f"faster than the robot's time constant")
-    spread = values.std(axis=0) / np.abs(values.mean(axis=0))
-    if len(results) > 1 and np.max(spread) > 1e-4:
-        notes.append(f"starts disagree (relative spread up to {np.max(spread):.2g}): local minima or a flat cost")
-    ci_order = {k: ci95[k] for k in DELTA_KEYS}
-    return IdentificationResult(results, mean, variance, std, ci_order, corr, residual_std, ee, notes,
-                                measurement, record.n)
+        left_out = len(starts_list) - len(idx)
+        if left_out:
+            counts = {s: sum(f.status == s for f in fits[name]) for s in STATUSES[1:]}
+            why = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+            notes.append(f"{name} channel: {left_out} of {len(starts_list)} starts left out of the consensus ({why})")
+    delta = Delta(**{k: mean[k] for k in DELTA_KEYS})
+    var = Delta(**{k: variance[k] for k in DELTA_KEYS})
+    std = Delta.from_array(np.sqrt(var.as_array()))
+    return IdentificationResult(results, delta, var, std, {k: ci95[k] for k in DELTA_KEYS}, corr, residual_std, ee,
+                                notes, measurement, record.n, {n: len(i) for n, i in chosen.items()}, noise)
 
 
 def _check_signs(ee: Delta, source: str) -> None:

@@ -40,7 +40,8 @@ _SETTLE_S = 0.5
 
 @dataclass(frozen=True)
 class GroundTruth:
-    """Pose of the base frame (axle midpoint) [m, m, rad] and its body-frame velocity [m/s, rad/s]."""
+    """Pose [m, m, rad] of base_link (on the vertical through the axle midpoint, 25 mm below the axle) and
+    its body-frame velocity [m/s, rad/s]."""
 
     time_s: float
     x: float
@@ -198,8 +199,9 @@ class Twin:
         self.step_count = 0
         self._cmd = (0.0, 0.0)
         self._cmd_step: int | None = None
-        self._yaw_turns = 0
         self._last_yaw = _yaw(d.qpos[adr + 3:adr + 7])
+        # theta outside (-pi, pi] starts that many turns away, so that ground truth starts at theta
+        self._yaw_turns = round((theta - self._last_yaw) / (2.0 * math.pi))
         self._voltage = np.zeros(2)
         self._saturated = False
         self.saturated_steps = 0
@@ -258,6 +260,7 @@ class Twin:
             self.step_count += chunk
             n -= chunk
             self._check()
+            self._track_turns()
             if self.step_count % per == 0:
                 left, right = self.model.wheel_qpos
                 qpos = self.data.qpos
@@ -388,16 +391,28 @@ class Twin:
             raise PhysicsError(f"physics diverged at t = {d.time:.3f} s (non-finite state)")
 
     # ---------------------------------------------------------------- readout
-    def ground_truth(self) -> GroundTruth:
-        d, adr = self.data, self._qpos_adr
-        qw, qx, qy, qz = d.qpos[adr + 3:adr + 7].tolist()
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    def _yaw_now(self) -> float:
+        qw, qx, qy, qz = self.data.qpos[self._qpos_adr + 3:self._qpos_adr + 7].tolist()
+        return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+    def _track_turns(self) -> None:
+        """Count whole turns of the yaw after every chunk, so that ground truth's theta is continuous
+        however rarely it is read. A chunk is at most one odometry period (20 ms); the yaw would
+        have to turn faster than pi per chunk (157 rad/s) to be miscounted."""
+        yaw = self._yaw_now()
         jump = yaw - self._last_yaw
         if jump > math.pi:
             self._yaw_turns -= 1
         elif jump < -math.pi:
             self._yaw_turns += 1
         self._last_yaw = yaw
+
+    def ground_truth(self) -> GroundTruth:
+        """MuJoCo's pose and body velocity now. theta is unwrapped continuously from reset
+        (turns are counted inside the stepping loop), not wrapped to (-pi, pi]."""
+        d, adr = self.data, self._qpos_adr
+        qw, qx, qy, qz = d.qpos[adr + 3:adr + 7].tolist()
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         theta = yaw + 2.0 * math.pi * self._yaw_turns
         dof = self._root_dof
         vx, vy, _, wx, wy, wz = d.qvel[dof:dof + 6].tolist()

@@ -1,0 +1,19 @@
+"""Upper and lower bounds on user inputs that no physical quantity sets, in one place.
+
+Every duration and count a user gives is bounded, so that a typo (1e9 s) is an
+error at the edge instead of a run that never ends or an allocation of
+hundreds of GiB. The bounds are generous for the twin's use: an hour of
+simulated time is 180 000 control ticks and about 1 GB of traces at 50 Hz.
+"""
+
+from __future__ import annotations
+
+MAX_DURATION_S = 3600.0
+"""Longest run, excitation or window [s]."""
+MIN_IDENTIFICATION_DURATION_S = 2.0
+"""Shortest twin excitation that identify accepts [s]: 10 time constants of the twin (0.18 s) and 100
+odometry samples (measured: 3 s already recovers delta within 0.5 %)."""
+MAX_SEED = 2**32 - 1
+MAX_STARTS = 1000
+MAX_WORKERS = 256
+MAX_SWEEP_VARIANTS = 100_000
