@@ -53,6 +53,8 @@
     <numeric name="firmware_kDR_V_s2_per_rad" data="2.3"/>
     <numeric name="cmd_vel_timeout_s" data="0.6"/>
     <numeric name="odometry_rate_Hz" data="50"/>
+    <!-- [P31] rubber over the hub, an estimate: how far a tyre can wear (twin/perturb.py) -->
+    <numeric name="tyre_thickness_m" data="0.005"/>
   </custom>
 
   <default>

@@ -164,7 +164,7 @@ def test_a_failing_variant_is_recorded_not_fatal(tmp_path):
     spec = tiny_sweep({"odometry_wheel_radius_m": [1e-9, 0.035]})
     outcome = run_sweep(spec, tmp_path, workers=2, plots=False, record=False)
     by_radius = {float(r["odometry_wheel_radius_m"]): r for r in outcome.rows}
-    assert by_radius[1e-9]["status"] == "error" and "non-physical" in by_radius[1e-9]["error"]
+    assert by_radius[1e-9]["status"] == "error" and "no start of the v channel converged" in by_radius[1e-9]["error"]
     assert by_radius[0.035]["status"] == "ok"
 
 
@@ -238,9 +238,15 @@ def _sweep_file(tmp_path, body):
 
 
 @pytest.mark.parametrize("body,fragments", [
-    ("grid: {payload_kg: [-1, 2]}\n", ("payload_kg", "negative")),
+    ("grid: {payload_kg: [-1, 2]}\n", ("payload_kg", "must be in [0, 5]", "got -1")),
     ("grid: {wheel_wear_left_mm: [0, 6]}\n", ("wheel_wear_left_mm", "below the hub")),
-    ("grid: {tyre_friction: [-0.5]}\n", ("tyre_friction", "must be > 0")),
+    ("grid: {tyre_friction: [-0.5]}\n", ("tyre_friction", "must be in (0, 10]")),
+    ("grid: {battery_V: [1e3]}\n", ("battery_V", "must be in (0, 30]")),
+    ("grid: {payload_kg: [2], payload_x_m: [0.5]}\n", ("payload_x_m", "top plate", "0.16 m")),
+    ("tracking_duration_s: 1e9\ngrid: {payload_kg: [1]}\n", ("tracking_duration_s", "(0, 3600]")),
+    ("identification: {duration_s: 1e9}\ngrid: {payload_kg: [1]}\n", ("identification.duration_s", "[2, 3600]")),
+    ("identification: {starts: 0}\ngrid: {payload_kg: [1]}\n", ("identification.starts", "[1, 1000]")),
+    ("random: {samples: 1000000, ranges: {payload_kg: [0, 5]}}\n", ("random.samples", "[1, 100000]")),
     ("grid: {payload_kgs: [1, 2]}\n", ("grid.payload_kgs", "unknown perturbation field")),
     ("grid: {}\n", ("grid", "empty")),
     ("random: {samples: 0, ranges: {payload_kg: [0, 5]}}\n", ("random.samples", "empty")),

@@ -185,7 +185,8 @@ def test_cli_run_json(tmp_path):
 # ------------------------------------------------------------------ bad input
 BASE = """
 duration_s: 10
-trajectory: {type: circle}
+trajectory: {type: circle, radius_m: 1.0}
+initial_pose: {x_m: 0.0, y_m: 0.0}
 controller:
   kinematic: {mode: klancar, zeta: 0.9, b: 800}
   dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: analytic}}
@@ -202,10 +203,19 @@ def _scenario(tmp_path, text):
     ("zeta: 0.9", "zetta: 0.9", ("controller.kinematic.zetta", "unknown key")),
     ("duration_s: 10", "duration_s: ten", ("duration_s", "must be a number")),
     ("zeta: 0.9", "zeta: 1.5", ("controller.kinematic.zeta: must be in (0, 1), got 1.5",)),
-    ("k_v: 5", "k_v: -1", ("controller.dynamic.k_v", "must be > 0")),
+    ("k_v: 5", "k_v: -1", ("controller.dynamic.k_v", "must be in (0, 1000], got -1")),
     ("{source: analytic}", "{source: file, path: nowhere.yaml}", ("controller.dynamic.delta.path", "nowhere.yaml", "not found")),
-    ("duration_s: 10", "duration_s: 0", ("duration_s: must be > 0",)),
-    ("controller:\n", "controller:\n  rate_Hz: 1000\n", ("controller.rate_Hz", "above the physics rate")),
+    ("duration_s: 10", "duration_s: 0", ("duration_s: must be in (0, 3600], got 0",)),
+    ("duration_s: 10", "duration_s: 1.0e+9", ("duration_s: must be in (0, 3600], got 1e+09",)),
+    ("duration_s: 10", "duration_s: .inf", ("duration_s: must be finite, got inf",)),
+    ("duration_s: 10", "duration_s: 0.001", ("duration_s", "shorter than one control period (0.02 s)")),
+    ("controller:\n", "controller:\n  rate_Hz: 1000\n", ("controller.rate_Hz", "must be in (0, 500]")),
+    ("controller:\n", "controller:\n  rate_Hz: 30\n", ("controller.rate_Hz", "whole number")),
+    ("{x_m: 0.0", "{x_m: 1e5", ("initial_pose.x_m", "[-1000, 1000]")),
+    ("radius_m: 1.0", "radius_m: 1e3", ("trajectory.radius_m", "(0, 100]")),
+    ("{source: analytic}", "{source: inline, delta1: 0.2, delta2: 0.2, delta3: 1.1, delta4: -1}",
+     ("controller.dynamic.delta.delta4", "(0, 1e+06]")),
+    ("{source: analytic}", "{source: file, path: .}", ("controller.dynamic.delta.path", "is a folder")),
     ("type: circle", "type: spiral", ("trajectory.type", "must be one of")),
     ("enabled: true", "enabled: yes please", ("controller.dynamic.enabled", "true or false")),
 ])
@@ -214,6 +224,31 @@ def test_bad_scenarios(tmp_path, old, new, fragments):
     assert_one_line_error(run_cli("run", str(_scenario(tmp_path, BASE.replace(old, new, 1))), "--out", str(tmp_path)),
                           *fragments)
     assert not list(tmp_path.glob("*.npz"))
+
+
+def test_yaml_1_2_exponents_are_numbers(tmp_path):
+    """YAML 1.1 reads 1e1 as a string; a user means ten."""
+    assert "duration_s: 10" in BASE
+    scenario = load_scenario(_scenario(tmp_path, BASE.replace("duration_s: 10", "duration_s: 1e1", 1)))
+    assert scenario.duration_s == 10.0
+
+
+def test_scenario_that_is_not_utf8(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_bytes(b"name: \xff\xfe\n")
+    assert_one_line_error(run_cli("run", str(path), "--out", str(tmp_path)), "s.yaml", "not a UTF-8 text file")
+
+
+def test_scenario_readme_schema_is_generated_from_the_dataclasses():
+    """scenarios/README.md holds the schema tables that twin.scenario.schema_markdown() generates."""
+    from twin.scenario import schema_markdown
+
+    text = (SCENARIOS / "README.md").read_text()
+    begin, end = "<!-- schema:begin -->\n", "<!-- schema:end -->"
+    assert begin in text and end in text
+    stored = text[text.index(begin) + len(begin):text.index(end)]
+    assert stored == schema_markdown(), ("scenarios/README.md is stale: regenerate it with "
+                                         "python -c 'from twin.scenario import write_schema_readme; write_schema_readme()'")
 
 
 def test_bad_duration_override(tmp_path):

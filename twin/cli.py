@@ -8,13 +8,70 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+# Bounds shown in --help; twin/limits.py holds the same numbers (a test checks they agree),
+# written out here because importing the package's numerics would slow `twin --help`.
+MAX_DURATION_S = 3600.0
+MIN_IDENTIFICATION_DURATION_S = 2.0
+MAX_SEED = 2**31 - 1
+MAX_STARTS = 1000
+MAX_WORKERS = 256
+SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.excitation.KINDS (a test checks they agree)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad arguments in one line, like every other bad input."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _number(low: float, high: float, *, integer: bool = False, low_open: bool = False):
+    """An argparse type: a finite number in [low, high] ((low, high] with low_open)."""
+    def parse(text: str):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'}, got {text!r}") from None
+        ok = math.isfinite(value) and (value > low if low_open else value >= low) and value <= high
+        if not ok:
+            shown = (f"{low}, {high}" if integer else f"{low:g}, {high:g}")
+            raise argparse.ArgumentTypeError(f"must be in {'(' if low_open else '['}{shown}], got {text}")
+        return value
+    return parse
+
+
+def _existing_file(text: str) -> str:
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file")
+    if not path.exists():
+        raise argparse.ArgumentTypeError(f"{text}: file not found")
+    return text
+
+
+def _output_file(text: str) -> str:
+    path = Path(text)
+    if path.is_dir() or text.endswith(("/", "\\")):
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file name")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {path.parent} is not a folder")
+    return text
+
+
+def _output_folder(text: str) -> str:
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, expected a folder")
+    return text
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="twin",
         description="MuJoCo digital twin of the TurtleBot 2: physics, identification of the "
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
@@ -23,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("model", help="print the physical parameters and the analytic delta",
                        description="Print the twin's physical parameters (SI, as seen at the wheel) and "
                                    "the delta1..delta4 that its physics implies.")
-    p.add_argument("--model", metavar="PATH", help="MJCF scene (default: models/scene.xml)")
+    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(handler=_cmd_model)
 
@@ -31,21 +88,25 @@ def _parser() -> argparse.ArgumentParser:
                        description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
                                    "random starts, from an excitation run on the twin or from a CSV of "
                                    "recorded data (columns t,v_cmd,omega_cmd,v,omega in s, m/s, rad/s).")
-    p.add_argument("--model", metavar="PATH", help="MJCF scene (default: models/scene.xml)")
-    p.add_argument("--data", metavar="FILE.csv", help="identify from this CSV instead of the twin")
-    p.add_argument("--starts", type=int, default=4, metavar="N", help="random starts (default 4, as in the paper)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the starts and the excitation")
-    p.add_argument("--duration", type=float, default=60.0, metavar="SECONDS",
-                   help="length of each twin excitation (default 60)")
+    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
+    p.add_argument("--data", metavar="FILE.csv", type=_existing_file, help="identify from this CSV instead of the twin")
+    p.add_argument("--starts", type=_number(1, MAX_STARTS, integer=True), default=4, metavar="N",
+                   help=f"random starts, 1 to {MAX_STARTS} (default 4, as in the paper)")
+    p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
+                   help=f"seed of the starts and the excitation, 0 to {MAX_SEED}")
+    p.add_argument("--duration", type=_number(MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S), default=60.0,
+                   metavar="SECONDS",
+                   help=f"length of each twin excitation, {MIN_IDENTIFICATION_DURATION_S:g} to {MAX_DURATION_S:g} s "
+                        f"(default 60)")
     # twin.excitation.KINDS, written out: importing it (scipy) would slow `twin --help`.
-    p.add_argument("--signal", default="multisine", choices=["steps", "prbs", "multisine", "chirp"],
+    p.add_argument("--signal", default="multisine", choices=SIGNALS,
                    help="excitation to fit on (default multisine)")
-    p.add_argument("--validation-signal", default="steps", choices=["steps", "prbs", "multisine", "chirp"],
+    p.add_argument("--validation-signal", default="steps", choices=SIGNALS,
                    help="held-out excitation, with seed S+1 (default steps)")
     p.add_argument("--measurement", default="mean", choices=["mean", "instant"],
                    help="how v, omega were measured: 'mean' over the last period, as odometry "
                         "reports them (default), or 'instant'")
-    p.add_argument("--save", metavar="PATH.yaml",
+    p.add_argument("--save", metavar="PATH.yaml", type=_output_file,
                    help="write the identified delta here (default recordings/identified_delta.yaml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
@@ -55,9 +116,10 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run a scenario (scenarios/*.yaml): the paper's kinematic and dynamic "
                                    "controllers drive the MuJoCo twin and the reduced model in the same run. "
                                    "Prints both plants' tracking metrics beside the paper's.")
-    p.add_argument("scenario", metavar="SCENARIO.yaml")
-    p.add_argument("--out", metavar="DIR", help="output folder (default recordings/)")
-    p.add_argument("--duration", type=float, metavar="SECONDS", help="override the scenario's duration_s")
+    p.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
+    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/)")
+    p.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
+                   help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control period")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
@@ -66,34 +128,37 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run a perturbation sweep (scenarios/sweeps/*.yaml): for each variant, the "
                                    "analytic and re-identified delta, and tracking with (a) the nominal delta, "
                                    "(b) re-identified delta, (c) on-line adaptation. Resumable.")
-    p.add_argument("sweep", metavar="SWEEP.yaml")
-    p.add_argument("--workers", type=int, metavar="N", help="parallel variants (default: every core)")
+    p.add_argument("sweep", metavar="SWEEP.yaml", type=_existing_file)
+    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), metavar="N",
+                   help=f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local process pool (default) or a Ray cluster")
     p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
-    p.add_argument("--out", metavar="DIR", help="output folder (default recordings/sweeps/<name>)")
+    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/sweeps/<name>)")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
     p.set_defaults(handler=_cmd_sweep)
 
     p = sub.add_parser("view", help="open a recording in the Rerun viewer",
                        description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
-    p.add_argument("recording", nargs="?", metavar="RECORDING", help="a .rrd file (default: the newest in recordings/)")
+    p.add_argument("recording", nargs="?", metavar="RECORDING", type=_existing_file,
+                   help="a .rrd file (default: the newest in recordings/)")
     p.set_defaults(handler=_cmd_view)
 
     p = sub.add_parser("snapshot", help="render a recording to a PNG, headless, in Rerun's own viewer",
                        description="Render a recording's default layout to a PNG with Rerun's viewer running headless "
                                    "on software Vulkan (Debian: mesa-vulkan-drivers), bound to 127.0.0.1.")
-    p.add_argument("recording", metavar="RECORDING")
-    p.add_argument("--at", type=float, metavar="SECONDS", help="time to show (default: the end of the run)")
-    p.add_argument("--out", required=True, metavar="PNG")
+    p.add_argument("recording", metavar="RECORDING", type=_existing_file)
+    p.add_argument("--at", type=_number(0.0, MAX_DURATION_S), metavar="SECONDS",
+                   help=f"time to show, 0 to {MAX_DURATION_S:g} s (default: the end of the run)")
+    p.add_argument("--out", required=True, metavar="PNG", type=_output_file)
     p.set_defaults(handler=_cmd_snapshot)
 
     p = sub.add_parser("figures", help="paper-style figures (PNG) of a run, with matplotlib",
                        description="Write the paths, pose errors and velocity errors of a saved run (.npz from "
                                    "`twin run`) as PNG figures like the paper's Figs. 5-6.")
-    p.add_argument("result", metavar="RESULT.npz")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("result", metavar="RESULT.npz", type=_existing_file)
+    p.add_argument("--out", required=True, metavar="DIR", type=_output_folder)
     p.set_defaults(handler=_cmd_figures)
     return parser
 
@@ -112,10 +177,6 @@ def _cmd_identify(args) -> int:
     from twin.errors import ConfigError
     from twin.identification import format_comparison, format_table2, identify_data, identify_twin
 
-    if args.starts < 1:
-        raise ConfigError(f"--starts: must be >= 1, got {args.starts}")
-    if not args.duration > 0:
-        raise ConfigError(f"--duration: must be > 0 s, got {args.duration}")
     if args.data:
         report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement)
     else:
@@ -237,6 +298,20 @@ def _cmd_figures(args) -> int:
     return 0
 
 
+#: The Python API's parameter names and the flags that set them.
+FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "workers": "--workers",
+         "at_s": "--at", "ray_address": "--ray-address", "backend": "--backend", "out_dir": "--out",
+         "validation_signal": "--validation-signal"}
+
+
+def _message(exc) -> str:
+    """The error's one line, with a library parameter's name replaced by the flag that set it."""
+    parameter = getattr(exc, "parameter", None)
+    if parameter in FLAGS:
+        return f"{FLAGS[parameter]}: {exc.detail}"
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from twin.errors import TwinError
@@ -244,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.handler(args)
     except TwinError as exc:
-        print(f"twin {args.command}: error: {exc}", file=sys.stderr)
+        print(f"twin {args.command}: error: {_message(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"twin {args.command}: interrupted", file=sys.stderr)

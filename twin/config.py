@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
+import typing
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from twin.errors import ConfigError
+from twin.errors import ConfigError, ParameterError
+from twin.schema import Bounds, field_default, literal_choices
 
 
 class _Loader(yaml.SafeLoader):
@@ -112,6 +115,33 @@ class Section:
             raise ConfigError(f"{self.key(name)}: must be one of {', '.join(choices)}, got {value!r}")
         return value
 
+    def read(self, cls, skip: tuple[str, ...] = ()) -> dict:
+        """The declared fields of ``cls`` (twin/schema.py ``param``), with its defaults, types and ranges.
+
+        Returns keyword arguments for ``cls``; ``skip`` names fields the caller reads itself."""
+        hints = typing.get_type_hints(cls)
+        out = {}
+        for f in dataclasses.fields(cls):
+            if f.name in skip or "bounds" not in f.metadata:
+                continue
+            tp = hints[f.name]
+            default = field_default(cls, f.name)
+            default = ... if default is dataclasses.MISSING else default
+            choices = literal_choices(tp)
+            if choices:
+                out[f.name] = self.choice(f.name, choices, default)
+            elif tp is bool:
+                out[f.name] = self.get(f.name, default, kind=bool)
+            elif tp is str:
+                out[f.name] = self.get(f.name, default, kind=str)
+            elif tp in (int, float) or tp == (float | None):
+                b = f.metadata["bounds"]
+                out[f.name] = self.number(f.name, default, b.low, b.high, low_open=b.low_open,
+                                          high_open=b.high_open, kind=int if tp is int else float)
+            else:
+                raise TypeError(f"{cls.__name__}.{f.name}: no reader for {tp}")
+        return out
+
     def section(self, name: str) -> "Section":
         self.used.add(name)
         return Section(self.data.get(name), self.key(name))
@@ -123,14 +153,10 @@ class Section:
             raise ConfigError(f"{self.key(unknown[0])}: unknown key (expected one of: {expected})")
 
 
-def range_text(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
-    return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-
 
 def check_range(key: str, value: float, low: float, high: float, *, low_open: bool = False,
                 high_open: bool = False) -> None:
     """Raise ConfigError naming ``key`` unless value is finite and in the range."""
-    ok = math.isfinite(value) and (value > low if low_open else value >= low) and (
-        value < high if high_open else value <= high)
-    if not ok:
-        raise ConfigError(f"{key}: must be in {range_text(low, high, low_open, high_open)}, got {value:g}")
+    bounds = Bounds(low, high, low_open, high_open)
+    if not bounds.contains(value):
+        raise ParameterError(key, f"must be in {bounds.text()}, got {value:g}")

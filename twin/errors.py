@@ -11,6 +11,16 @@ class ConfigError(TwinError):
     """A model, scenario, data file or parameter that is wrong before anything runs."""
 
 
+class ParameterError(ConfigError):
+    """A Python argument out of its range; ``parameter`` names it (``duration_s``) so that the CLI can
+    name its own flag (``--duration``) instead."""
+
+    def __init__(self, parameter: str, message: str):
+        super().__init__(f"{parameter}: {message}")
+        self.parameter = parameter
+        self.detail = message
+
+
 class PhysicsError(TwinError):
     """MuJoCo warned or the state diverged during a run: the result would be garbage."""
 

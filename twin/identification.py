@@ -11,7 +11,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from twin.errors import ConfigError
+from twin.config import check_range
+from twin.errors import ParameterError
+from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
 from twin.identify import IdentificationResult, Validation, identify, relative_difference, validate
 from twin.reduced import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.velocity_record import VelocityRecord
@@ -75,7 +77,10 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
     from twin.sim import Twin
 
     if signal == validation_signal:
-        raise ConfigError(f"--validation-signal: must differ from --signal ({signal}) to be held out")
+        raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
+    check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
+    check_range("starts", starts, 1, MAX_STARTS)
+    check_range("seed", seed, 0, MAX_SEED)
     tic = time.perf_counter()
     twin = twin or Twin.load(model_path)
     fit_spec = ExcitationSpec(kind=signal, duration_s=duration_s, seed=seed)

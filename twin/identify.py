@@ -296,7 +296,7 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
         summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
         raise IdentificationError(
             f"{record.source}: no start of the {name} channel converged ({summary} of {len(starts_list)} starts; "
-            f"a diverged start left delta in {DELTA_RANGE[0]:g}..{DELTA_RANGE[1]:g}): try more starts (--starts) "
+            f"a diverged start left delta in {DELTA_RANGE[0]:g}..{DELTA_RANGE[1]:g}): try more starts "
             f"or another seed")
 
     results: list[StartResult] = []

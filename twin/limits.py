@@ -13,7 +13,7 @@ MAX_DURATION_S = 3600.0
 MIN_IDENTIFICATION_DURATION_S = 2.0
 """Shortest twin excitation that identify accepts [s]: 10 time constants of the twin (0.18 s) and 100
 odometry samples (measured: 3 s already recovers delta within 0.5 %)."""
-MAX_SEED = 2**32 - 1
+MAX_SEED = 2**31 - 1
 MAX_STARTS = 1000
 MAX_WORKERS = 256
 MAX_SWEEP_VARIANTS = 100_000

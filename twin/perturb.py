@@ -10,49 +10,49 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from dataclasses import dataclass, fields
 
 import mujoco
 
-from twin.build import WHEELS, TwinModel, load_twin
+from twin.build import DEFAULT_MODEL, WHEELS, TwinModel, _read_spec, load_twin, read_drive
 from twin.errors import ConfigError
+from twin.schema import param
 
 #: Kobuki payload limit on a hard floor [kg] (specifications.rst).
 PAYLOAD_LIMIT_KG = 5.0
-#: Radius of the wheel hub under the tyre [m]: wear cannot go below it. An
-#: estimate (the Kobuki's 35 mm wheel carries a tyre of a few mm).
-HUB_RADIUS_M = 0.030
-#: Radius of the top plate [m] (the model's plate_top), where a payload can sit.
-TOP_PLATE_RADIUS_M = 0.16
+#: Geom the payload sits on; its radius bounds where the payload may go.
+TOP_PLATE = "plate_top"
+#: The MJCF's <custom><numeric> with the tyre's thickness over the hub [m]; wear cannot exceed it.
+TYRE_THICKNESS_NUMERIC = "tyre_thickness_m"
 PAYLOAD_HALF_SIZE_M = (0.06, 0.06, 0.03)  # half sizes of the payload box
 
 
 @dataclass(frozen=True)
 class Perturbation:
-    """What differs from the nominal robot. Field names carry their units."""
+    """What differs from the nominal robot. Field names carry their units; each field states its range.
 
-    payload_kg: float = 0.0
-    """A box on the top plate [kg], 0 to 5."""
-    payload_x_m: float = 0.0
-    """Payload position on the top plate, forward of the axle [m]."""
-    payload_y_m: float = 0.0
-    """Payload position on the top plate, to the left [m]."""
-    wheel_wear_left_mm: float = 0.0
-    """Loss of tyre radius of the left wheel [mm]."""
-    wheel_wear_right_mm: float = 0.0
-    """Loss of tyre radius of the right wheel [mm]."""
-    tyre_friction: float | None = None
-    """Tyre-floor sliding friction coefficient [-] (nominal 1)."""
-    viscous_friction_N_m_s: float | None = None
-    """Bearing and gear friction B_e at each wheel [N m s/rad] (nominal 0.0054)."""
-    torque_constant_scale: float = 1.0
-    """Motor torque and back-EMF constants times this (< 1: a weakened, hot magnet) [-]."""
-    resistance_scale: float = 1.0
-    """Armature resistance times this (> 1: hot copper, +0.39 %/K) [-]."""
-    battery_V: float | None = None
-    """Terminal voltage limit [V] (nominal 14.8; a sagging battery is lower)."""
-    odometry_wheel_radius_m: float | None = None
-    """The radius the odometry assumes [m], when it is mis-calibrated (default: the nominal radius)."""
+    Ranges that depend on the robot (how far a tyre may wear, where on the top
+    plate a payload may sit) are checked against the model it is applied to,
+    in :meth:`check_model`."""
+
+    payload_kg: float = param(0.0, low=0.0, high=PAYLOAD_LIMIT_KG, unit="kg", doc="a box on the top plate")
+    payload_x_m: float = param(0.0, low=-1.0, high=1.0, unit="m", doc="payload position forward of the axle")
+    payload_y_m: float = param(0.0, low=-1.0, high=1.0, unit="m", doc="payload position to the left")
+    wheel_wear_left_mm: float = param(0.0, low=0.0, high=100.0, unit="mm", doc="loss of tyre radius, left wheel")
+    wheel_wear_right_mm: float = param(0.0, low=0.0, high=100.0, unit="mm", doc="loss of tyre radius, right wheel")
+    tyre_friction: float | None = param(None, low=0.0, high=10.0, low_open=True, unit="-",
+                                        doc="tyre-floor sliding friction (nominal 1)")
+    viscous_friction_N_m_s: float | None = param(None, low=0.0, high=1.0, unit="N m s/rad",
+                                                 doc="bearing and gear friction B_e at each wheel (nominal 0.0054)")
+    torque_constant_scale: float = param(1.0, low=0.0, high=10.0, low_open=True, unit="-",
+                                         doc="motor torque and back-EMF constants times this (< 1: a hot magnet)")
+    resistance_scale: float = param(1.0, low=0.0, high=10.0, low_open=True, unit="-",
+                                    doc="armature resistance times this (> 1: hot copper, +0.39 %/K)")
+    battery_V: float | None = param(None, low=0.0, high=30.0, low_open=True, unit="V",
+                                    doc="terminal voltage limit (nominal 14.8; the pack's range is 9.6 to 16.8)")
+    odometry_wheel_radius_m: float | None = param(None, low=0.0, high=1.0, low_open=True, unit="m",
+                                                  doc="the radius a mis-calibrated odometry assumes")
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -77,37 +77,35 @@ class Perturbation:
         return p
 
     def validate(self, where: str = "perturbation") -> None:
-        def bad(key, why):
-            raise ConfigError(f"{where}.{key}: {why}, got {getattr(self, key)}")
-
+        """Each field within its declared range (the robot-dependent limits: :meth:`check_model`)."""
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is not None and not math.isfinite(value):
-                bad(f.name, "must be finite")
-        if self.payload_kg < 0:
-            bad("payload_kg", "a mass cannot be negative")
-        if self.payload_kg > PAYLOAD_LIMIT_KG:
-            bad("payload_kg", f"beyond the Kobuki's {PAYLOAD_LIMIT_KG:g} kg payload limit")
-        if math.hypot(self.payload_x_m, self.payload_y_m) > TOP_PLATE_RADIUS_M:
-            bad("payload_x_m", f"the payload must sit on the top plate (within {TOP_PLATE_RADIUS_M} m of its centre)")
-        max_wear_mm = (0.035 - HUB_RADIUS_M) * 1000.0
-        for key in ("wheel_wear_left_mm", "wheel_wear_right_mm"):
-            wear = getattr(self, key)
-            if wear < 0:
-                bad(key, "wear cannot be negative")
-            if wear >= max_wear_mm:
-                bad(key, f"the tyre would be worn below the hub ({max_wear_mm:g} mm of tyre)")
-        if self.tyre_friction is not None and self.tyre_friction <= 0:
-            bad("tyre_friction", "friction must be > 0 (the robot cannot drive on ice-free nothing)")
-        if self.viscous_friction_N_m_s is not None and self.viscous_friction_N_m_s < 0:
-            bad("viscous_friction_N_m_s", "friction cannot be negative")
-        for key in ("torque_constant_scale", "resistance_scale"):
-            if not getattr(self, key) > 0:
-                bad(key, "must be > 0")
-        if self.battery_V is not None and self.battery_V <= 0:
-            bad("battery_V", "must be > 0")
-        if self.odometry_wheel_radius_m is not None and self.odometry_wheel_radius_m <= 0:
-            bad("odometry_wheel_radius_m", "must be > 0")
+            if value is None:
+                continue
+            b = f.metadata["bounds"]
+            if not b.contains(value):
+                extra = f" (the Kobuki's payload limit is {PAYLOAD_LIMIT_KG:g} kg)" if f.name == "payload_kg" else ""
+                raise ConfigError(f"{where}.{f.name}: must be in {b.text()}{extra}, got {value:g}")
+
+    def check_model(self, spec: mujoco.MjSpec, where: str = "perturbation") -> None:
+        """The limits that depend on the robot: tyre wear within the tyre, the payload on the top plate."""
+        numeric = spec.numeric(TYRE_THICKNESS_NUMERIC)
+        for key, wheel in (("wheel_wear_left_mm", WHEELS[0]), ("wheel_wear_right_mm", WHEELS[1])):
+            wear_m = getattr(self, key) / 1000.0
+            radius = float(spec.geom(wheel).size[0])
+            limit = float(numeric.data[0]) if numeric is not None else radius
+            what = "the tyre's thickness" if numeric is not None else "the wheel's radius"
+            if wear_m >= limit:
+                raise ConfigError(f"{where}.{key}: must be below {what} ({1000 * limit:g} mm), got "
+                                  f"{getattr(self, key):g}: the tyre would be worn below the hub")
+        if self.payload_kg > 0:
+            plate = spec.geom(TOP_PLATE)
+            if plate is None:
+                raise ConfigError(f"{where}.payload_kg: the model has no geom '{TOP_PLATE}' to put a payload on")
+            radius = float(plate.size[0])
+            if math.hypot(self.payload_x_m, self.payload_y_m) > radius:
+                raise ConfigError(f"{where}.payload_x_m: the payload must sit on the top plate (within "
+                                  f"{radius:g} m of its centre), got ({self.payload_x_m:g}, {self.payload_y_m:g})")
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -115,8 +113,9 @@ class Perturbation:
     # ------------------------------------------------------------- applying
     def edit_spec(self, spec: mujoco.MjSpec) -> None:
         """Change the robot in the spec: payload body, worn wheels, tyre friction, bearing friction."""
+        self.check_model(spec)
         if self.payload_kg > 0:
-            top = spec.geom("plate_top")
+            top = spec.geom(TOP_PLATE)
             z = top.pos[2] + top.size[1] + PAYLOAD_HALF_SIZE_M[2]
             body = spec.body("base").add_body(name="payload", pos=[self.payload_x_m, self.payload_y_m, z])
             body.add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAYLOAD_HALF_SIZE_M),
@@ -156,9 +155,6 @@ class Perturbation:
 
 def perturbed_twin_model(perturbation: Perturbation, model_path=None) -> TwinModel:
     """Compile the twin with a perturbation; its analytic delta follows from the compiled physics."""
-    from twin.build import read_drive, _read_spec, DEFAULT_MODEL
-    from pathlib import Path
-
     perturbation.validate()
     path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     base_drive = read_drive(_read_spec(path), path)

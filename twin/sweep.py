@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.errors import ConfigError, TwinError
+from twin.errors import ConfigError, ParameterError, TwinError
+from twin.limits import MAX_WORKERS
 from twin.reduced import DELTA_KEYS, Delta
 from twin.sweep_spec import FIELD_UNITS, SweepSpec
 
@@ -216,12 +217,12 @@ def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
     target = address.split("://")[-1]
     host, _, port = target.rpartition(":")
     if not host or not port.isdigit():
-        raise ConfigError(f"--ray-address {address}: expected host:port (e.g. 10.0.0.5:6379)")
+        raise ParameterError("ray_address", f"{address}: expected host:port (e.g. 10.0.0.5:6379)")
     try:
         with socket.create_connection((host, int(port)), timeout=timeout_s):
             pass
     except OSError as exc:
-        raise ConfigError(f"--ray-address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+        raise ParameterError("ray_address", f"{address}: no Ray cluster answers there ({exc.strerror or exc})") from None
 
 
 #: One BLAS thread per worker: the pool already uses every core, and OpenBLAS's
@@ -261,7 +262,7 @@ def _run_ray(tasks, workers, address, on_row):
     try:
         import ray
     except ImportError:
-        raise ConfigError("--backend ray: Ray is not installed (pip install 'ray>=2.60')") from None
+        raise ParameterError("backend", "ray: Ray is not installed (pip install 'twin[ray]' or 'ray>=2.60')") from None
     if address:
         _check_ray_address(address)
     started = False
@@ -311,18 +312,18 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     out = Path(out_dir)
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 1:
-        raise ConfigError(f"--workers: must be >= 1, got {workers}")
+    if not 1 <= workers <= MAX_WORKERS:
+        raise ParameterError("workers", f"must be in [1, {MAX_WORKERS}], got {workers}")
     if backend not in ("local", "ray"):
-        raise ConfigError(f"--backend: must be local or ray, got {backend!r}")
+        raise ParameterError("backend", f"must be local or ray, got {backend!r}")
     if ray_address and backend != "ray":
-        raise ConfigError("--ray-address: only with --backend ray")
+        raise ParameterError("ray_address", "only with the ray backend (--backend ray)")
     if backend == "ray" and ray_address:
         _check_ray_address(ray_address)
     cols = columns(spec)
     table = ResultsTable(out / RESULTS, cols)
     if (out / RESULTS).exists() and not resume:
-        raise ConfigError(f"{out / RESULTS} exists: pass --resume to continue that sweep, or choose another --out")
+        raise ParameterError("out_dir", f"{out / RESULTS} exists: pass --resume (resume=True) to continue that sweep, or choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
     nominal = perturbed_twin_model(Perturbation()).delta

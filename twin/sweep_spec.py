@@ -15,6 +15,7 @@ from twin.errors import ConfigError
 from twin.excitation import KINDS
 from twin.perturb import Perturbation
 from twin.config import Section, read_yaml
+from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MAX_SWEEP_VARIANTS, MIN_IDENTIFICATION_DURATION_S
 
 FIELD_UNITS = {
     "payload_kg": "kg", "payload_x_m": "m", "payload_y_m": "m", "wheel_wear_left_mm": "mm",
@@ -78,19 +79,15 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
     scenario_path = base / scenario_raw if not Path(scenario_raw).is_absolute() else Path(scenario_raw)
     if not scenario_path.is_file():
         raise ConfigError(f"scenario: {scenario_raw}: scenario file not found")
-    duration = root.get("tracking_duration_s", None)
-    if duration is not None and not duration > 0:
-        raise ConfigError(f"tracking_duration_s: must be > 0, got {duration:g}")
+    duration = root.number("tracking_duration_s", None, 0.0, MAX_DURATION_S, low_open=True)
     ident = root.section("identification")
     settings = IdentificationSettings(
         signal=ident.choice("signal", KINDS, "multisine"),
         validation_signal=ident.choice("validation_signal", KINDS, "steps"),
-        duration_s=ident.positive("duration_s", 30.0),
-        starts=ident.get("starts", 2, kind=int),
-        seed=ident.get("seed", 0, kind=int),
+        duration_s=ident.number("duration_s", 30.0, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S),
+        starts=ident.number("starts", 2, 1, MAX_STARTS, kind=int),
+        seed=ident.number("seed", 0, 0, MAX_SEED, kind=int),
     )
-    if settings.starts < 1:
-        raise ConfigError(f"identification.starts: must be >= 1, got {settings.starts}")
     if settings.signal == settings.validation_signal:
         raise ConfigError("identification.validation_signal: must differ from identification.signal")
     ident.done()
@@ -115,6 +112,9 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
                                   f"{', '.join(Perturbation.field_names())})")
         lists = [_values(grid, n) for n in names]
         grid.done()
+        size = int(np.prod([len(v) for v in lists]))
+        if size > MAX_SWEEP_VARIANTS:
+            raise ConfigError(f"grid: {size} variants is more than the {MAX_SWEEP_VARIANTS} a sweep may hold")
         for combo in itertools.product(*lists):
             variants.append({**fixed_raw, **dict(zip(names, combo))})
     else:
@@ -122,7 +122,8 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         samples = rnd.get("samples", kind=int)
         if samples < 1:
             raise ConfigError(f"random.samples: the sweep is empty (samples must be >= 1, got {samples})")
-        seed = rnd.get("seed", 0, kind=int)
+        rnd.number("samples", ..., 1, MAX_SWEEP_VARIANTS, kind=int)
+        seed = rnd.number("seed", 0, 0, MAX_SEED, kind=int)
         ranges = rnd.section("ranges")
         names = list(ranges.data)
         if not names:
@@ -141,8 +142,13 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         rng = np.random.default_rng(seed)
         for _ in range(samples):
             variants.append({**fixed_raw, **{n: float(rng.uniform(*bounds[n])) for n in names}})
+    from twin.build import DEFAULT_MODEL, _read_spec
+    from twin.scenario import load_scenario
+
+    model = load_scenario(scenario_path).model or DEFAULT_MODEL
+    robot = _read_spec(Path(model))
     for i, v in enumerate(variants):
-        Perturbation.from_mapping(v, where=f"variant {i}")
+        Perturbation.from_mapping(v, where=f"variant {i}").check_model(robot, where=f"variant {i}")
     record_variants = root.get("record_variants", False, kind=bool)
     root.done()
     swept = names

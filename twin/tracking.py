@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.controllers import KINEMATIC_MODES, Measured, inverse_dynamics, regressors
-from twin.errors import ConfigError
+from twin.config import check_range
+from twin.errors import ConfigError, ParameterError, PhysicsError
+from twin.limits import MAX_DURATION_S
 from twin.metrics import plant_metrics, tracking_errors
 from twin.reduced import Delta, ReducedPlant, ReducedState
 from twin.scenario import Scenario
@@ -112,8 +114,9 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     tic = time.perf_counter()
     spec = scenario.controller
     duration = scenario.duration_s if duration_s is None else duration_s
-    if not duration > 0:
-        raise ConfigError(f"--duration: must be > 0 s, got {duration}")
+    check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
+    if duration < spec.period_s:
+        raise ParameterError("duration_s", f"{duration:g} s is shorter than one control period ({spec.period_s:g} s)")
     if twin is None:
         twin = Twin.load(scenario.model, odometry_radii_m=scenario.odometry_radii)
     dt_phys = twin.model.timestep_s
@@ -130,11 +133,11 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     n = int(round(duration * spec.rate_Hz))
     t = np.arange(n + 1) * period
 
-    x0, y0, th0 = scenario.initial_pose
+    x0, y0, th0 = scenario.initial_pose.as_tuple()
     twin.reset(x0, y0, th0)
     reduced = ReducedPlant(delta, ReducedState(x0, y0, th0), substep_s=dt_phys)
     plants = {"twin": _TwinPlant(twin, spec.pose_source), "reduced": _ReducedPlant(reduced)}
-    kinematic = KINEMATIC_MODES[spec.kinematic_mode](spec.zeta, spec.b)
+    kinematic = KINEMATIC_MODES[spec.kinematic.mode](spec.kinematic.zeta, spec.kinematic.b)
     estimators = {name: (adapter(name, delta, period) if adapter is not None else FixedDelta(delta)) for name in PLANTS}
     delta_log = {name: np.zeros((n + 1, 4)) for name in PLANTS}
     pending = sorted(events, key=lambda e: e[0])
@@ -150,7 +153,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     if record_bodies:
         body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)]
         bodies = {name: np.zeros((n + 1, 7)) for name, _ in body_ids}
-    v_max, w_max = spec.v_max_m_s, spec.omega_max_rad_s
+    v_max, w_max = spec.limits.v_max_m_s, spec.limits.omega_max_rad_s
 
     for k in range(n + 1):
         ref = ref_rows[k]
@@ -169,8 +172,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
                 delta_log[name][k] = delta_log[name][k - 1]
                 continue
             u = kinematic(ref, meas)
-            if spec.dynamic:
-                sigma_v, sigma_w = regressors(u, meas, spec.k_v, spec.k_omega)
+            if spec.dynamic.enabled:
+                sigma_v, sigma_w = regressors(u, meas, spec.dynamic.k_v, spec.dynamic.k_omega)
                 prev = buf["command"][k - 1] if k > 0 else (0.0, 0.0)
                 estimator = estimators[name]
                 estimator.update(float(t[k]), meas.v, meas.omega, float(prev[0]), float(prev[1]), sigma_v, sigma_w,
@@ -181,7 +184,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
             else:
                 v_cmd, w_cmd = u.v, u.omega
             if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
-                raise ConfigError(f"the controller produced a non-finite command at t = {t[k]:.2f} s")
+                raise PhysicsError(f"the controller produced a non-finite command at t = {t[k]:.2f} s")
             v_cmd = min(max(v_cmd, -v_max), v_max)
             w_cmd = min(max(w_cmd, -w_max), w_max)
             buf["kinematic"][k] = (u.v, u.omega)
@@ -203,10 +206,11 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin=No
     for name in PLANTS:
         buf = buffers[name]
         trace = PlantTrace(**buf, drive=drive if name == "twin" else None,
-                           delta_estimates=delta_log[name] if spec.dynamic else None)
+                           delta_estimates=delta_log[name] if spec.dynamic.enabled else None)
         trace.pose[:, 2] = np.unwrap(trace.pose[:, 2])
         trace.errors = tracking_errors(reference, trace.pose, trace.velocity)
-        trace.metrics = plant_metrics(t, trace.errors, scenario.regulation_band_m, scenario.regulation_band_rad)
+        trace.metrics = plant_metrics(t, trace.errors, scenario.metrics.regulation_band_m,
+                                       scenario.metrics.regulation_band_rad)
         traces[name] = trace
     return TrackingResult(scenario, t, reference, traces, delta, delta_source, twin.model.delta,
                           time.perf_counter() - tic, bodies)

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.schema import param
+
 
 @dataclass(frozen=True)
 class Reference:
@@ -65,15 +67,29 @@ def stack(samples: list[Reference]) -> np.ndarray:
     return out
 
 
+#: How far from the world origin a path may start [m]: well inside a lab, and far below where
+#: float64 positions lose the tracking errors' 1e-6 m resolution.
+ORIGIN_LIMIT_M = 1000.0
+
+
+def _origin(axis: str):
+    return param(0.0, low=-ORIGIN_LIMIT_M, high=ORIGIN_LIMIT_M, unit="m", doc=f"{axis} of the path's start")
+
+
+def _reverse():
+    return param(False, doc="drive the path backwards (k = 1 in eq. 12)")
+
+
 @dataclass(frozen=True)
 class _Periodic(Curve):
     """The fields the paper's curves share: a size, an angular rate and an origin."""
 
-    radius_m: float = 1.0
-    omega_rad_s: float = 0.1
-    x0_m: float = 0.0
-    y0_m: float = 0.0
-    reverse: bool = False
+    radius_m: float = param(1.0, low=0.0, high=100.0, low_open=True, unit="m", doc="radius R (eq12, circle) or r (figure8)")
+    omega_rad_s: float = param(0.1, low=0.0, high=math.pi, low_open=True, unit="rad/s",
+                               doc="angular rate of the parameter: the speed is R omega")
+    x0_m: float = _origin("x")
+    y0_m: float = _origin("y")
+    reverse: bool = _reverse()
 
 
 @dataclass(frozen=True)
@@ -117,11 +133,11 @@ class FigureEight(_Periodic):
 class Line(Curve):
     """A straight line from (x0, y0) along heading_rad at speed_m_s."""
 
-    speed_m_s: float = 0.2
-    heading_rad: float = 0.0
-    x0_m: float = 0.0
-    y0_m: float = 0.0
-    reverse: bool = False
+    speed_m_s: float = param(0.2, low=0.0, high=2.0, low_open=True, unit="m/s", doc="speed along the line")
+    heading_rad: float = param(0.0, low=-2 * math.pi, high=2 * math.pi, unit="rad", doc="direction of the line")
+    x0_m: float = _origin("x")
+    y0_m: float = _origin("y")
+    reverse: bool = _reverse()
 
     def derivatives(self, t):
         c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
