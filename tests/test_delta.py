@@ -26,22 +26,44 @@ def _drive(**kw):
     return DriveParams(**base)
 
 
-def test_delta_matches_the_wheel_and_chassis_balance():
-    """Recompute delta from the balance at one wheel, written out independently of twin/delta.py."""
-    p, d = _plant(), _drive()
+def per_wheel_model(p: PlantParams, d: DriveParams) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of d/dt (v, w) = A (v, w) + B (v_d, w_d), from the equations of each wheel and the chassis.
+
+    An independent derivation of the reduced model: no channel formula, but the per-wheel balance
+    I_w q_i'' = tau_i - B_e q_i' - F_i r, the motor tau_i = k_a/R_a (V_i - k_b q_i'), the chassis
+    m v' = F_l + F_r and I_z w' = d (F_r - F_l), and the firmware's PD law on (v, w) mixed to
+    V_l = u_v - u_w, V_r = u_v + u_w; solved as a 2 x 2 linear system in the wheel speeds.
+    """
     ka = d.motor_torque_constant_N_m_per_A * d.gear_ratio * d.gearbox_efficiency
     kb = d.motor_back_emf_V_s_per_rad * d.gear_ratio
-    R, r, h = d.motor_resistance_ohm, p.wheel_radius_m, p.half_track_m
-    # Forward: (I_w + m r^2/2) dv/dt * (1/r) ... written as force balance on the robot
-    # in m/s units: sum over two wheels, divided by the command gain.
-    inertia_v = p.wheel_inertia_kg_m2 + p.mass_kg * r**2 / 2
-    damp = p.viscous_friction_N_m_s + ka * kb / R
-    gain_v = ka * r * d.kPT / R
-    inertia_w = p.wheel_inertia_kg_m2 + r**2 * p.yaw_inertia_kg_m2 / (2 * h**2)
-    gain_w = ka * r * d.kPR / (R * h)
-    expected = (inertia_v / gain_v + d.kDT / d.kPT, inertia_w / gain_w + d.kDR / d.kPR,
-                1 + damp / gain_v, 1 + damp / gain_w)
-    np.testing.assert_allclose(analytic_delta(p, d).as_array(), expected, rtol=1e-12)
+    g = ka / d.motor_resistance_ohm
+    r, h = p.wheel_radius_m, p.half_track_m
+    Tv = np.array([[r / 2, r / 2]])            # v = Tv q'
+    Tw = np.array([[-r / (2 * h), r / (2 * h)]])  # w = Tw q'
+    Sv, Sw = np.ones((2, 1)), np.array([[-1.0], [1.0]])
+    # M q'' = -C q' + E (v_d, w_d)
+    M = (p.wheel_inertia_kg_m2 * np.eye(2) + r * 0.5 * (p.mass_kg * Sv @ Tv + (p.yaw_inertia_kg_m2 / h) * Sw @ Tw)
+         + g * (d.kDT * Sv @ Tv + d.kDR * Sw @ Tw))
+    C = (p.viscous_friction_N_m_s + g * kb) * np.eye(2) + g * (d.kPT * Sv @ Tv + d.kPR * Sw @ Tw)
+    E = g * np.hstack([d.kPT * Sv, d.kPR * Sw])
+    T = np.vstack([Tv, Tw])
+    Minv = np.linalg.inv(M)
+    return -T @ Minv @ C @ np.linalg.inv(T), T @ Minv @ E
+
+
+def test_delta_matches_the_per_wheel_equations():
+    """delta from the channel formulas equals delta from the per-wheel system, for random robots."""
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        p = _plant(mass_kg=rng.uniform(1, 30), yaw_inertia_kg_m2=rng.uniform(0.01, 1),
+                   wheel_radius_m=rng.uniform(0.02, 0.2), half_track_m=rng.uniform(0.05, 0.5),
+                   wheel_inertia_kg_m2=rng.uniform(1e-5, 0.01), viscous_friction_N_m_s=rng.uniform(0, 0.1))
+        d = _drive(kPT=rng.uniform(10, 500), kPR=rng.uniform(1, 100), kDT=rng.uniform(0, 50), kDR=rng.uniform(0, 10))
+        A, B = per_wheel_model(p, d)
+        assert abs(A[0, 1]) + abs(A[1, 0]) + abs(B[0, 1]) + abs(B[1, 0]) < 1e-9 * np.abs(A).max()  # decoupled
+        delta1, delta2 = 1 / B[0, 0], 1 / B[1, 1]
+        expected = (delta1, delta2, -A[0, 0] * delta1, -A[1, 1] * delta2)
+        np.testing.assert_allclose(analytic_delta(p, d).as_array(), expected, rtol=1e-10)
 
 
 def test_positive_physics_gives_delta3_and_delta4_above_one():

@@ -2,18 +2,21 @@
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
 from twin.errors import ConfigError
 from twin.firstorder import simulate
-from twin.identify import equation_error, identify, paper_starts, validate
+from twin.identify import equation_error, fit_percent, identify, paper_starts, validate
 from twin.reduced import Delta, ReducedPlant, ReducedState
 from twin.velocity_record import VelocityRecord
 
-NOMINAL = Delta(0.2043, 0.2046, 1.1595, 1.1595)
+#: A twin-like delta: fast (0.18 s) and with a gain near 1, unlike the Pioneer's.
+TWIN_LIKE = Delta(0.21, 0.19, 1.17, 1.14)
 PIONEER = Delta(0.5338, 0.2168, 0.9560, 1.0590)  # literature.md, Pioneer 3-DX without laser (theta1, theta2, theta4, theta6)
 
 
-def synthetic(delta, seed, duration=60.0, rate=50.0, noise=(0.003, 0.01), t=None, measurement="mean"):
+def synthetic(delta, seed, duration=60.0, rate=50.0, noise=(0.003, 0.01), t=None, measurement="mean",
+              colour=([1.0], [1.0])):
     rng = np.random.default_rng(seed)
     if t is None:
         t = np.arange(int(duration * rate) + 1) / rate
@@ -22,8 +25,10 @@ def synthetic(delta, seed, duration=60.0, rate=50.0, noise=(0.003, 0.01), t=None
     u, w = levels_v[hold], levels_w[hold]
     v = np.r_[0.0, simulate(t, u, delta.time_constant_v_s, 1 / delta.delta3, 0.0, measurement)]
     om = np.r_[0.0, simulate(t, w, delta.time_constant_omega_s, 1 / delta.delta4, 0.0, measurement)]
-    v[1:] += rng.normal(0, noise[0], v.size - 1)
-    om[1:] += rng.normal(0, noise[1], om.size - 1)
+    # noise filtered by colour = (b, a): white, MA(1) or AR(1); scaled to the asked standard deviation
+    for series, sd in ((v, noise[0]), (om, noise[1])):
+        e = lfilter(*colour, rng.normal(0, 1, series.size + 200))[200:]
+        series[1:] += sd * e[1:] / e.std() if sd else 0.0
     return VelocityRecord(t, u, w, v, om, source="synthetic")
 
 
@@ -69,13 +74,13 @@ def test_analytic_sensitivities_equal_finite_differences(measurement, even):
 
 
 def test_reduced_plant_velocities_are_the_zoh_solution():
-    plant = ReducedPlant(NOMINAL, ReducedState())
+    plant = ReducedPlant(TWIN_LIKE, ReducedState())
     t = np.arange(0, 2.02, 0.02)
     v = [0.0]
     for _ in range(t.size - 1):
         v.append(plant.advance(0.3, 0.0, 0.02).v)
-    np.testing.assert_allclose(v[1:], simulate(t, np.full(t.size, 0.3), NOMINAL.time_constant_v_s,
-                                               1 / NOMINAL.delta3, 0.0, "instant"), rtol=1e-12)
+    np.testing.assert_allclose(v[1:], simulate(t, np.full(t.size, 0.3), TWIN_LIKE.time_constant_v_s,
+                                               1 / TWIN_LIKE.delta3, 0.0, "instant"), rtol=1e-12)
 
 
 def test_paper_starts_are_in_the_unit_interval_and_follow_the_truncated_normal():
@@ -86,7 +91,7 @@ def test_paper_starts_are_in_the_unit_interval_and_follow_the_truncated_normal()
     assert np.array_equal(starts[:4], np.array([s.as_array() for s in paper_starts(4, seed=3)]))
 
 
-@pytest.mark.parametrize("truth", [NOMINAL, PIONEER], ids=["twin-like", "pioneer-3dx"])
+@pytest.mark.parametrize("truth", [TWIN_LIKE, PIONEER], ids=["twin-like", "pioneer-3dx"])
 def test_round_trip_recovers_delta_within_the_reported_interval(truth):
     result = identify(synthetic(truth, seed=5), starts=4, seed=0)
     for key in ("delta1", "delta2", "delta3", "delta4"):
@@ -96,21 +101,27 @@ def test_round_trip_recovers_delta_within_the_reported_interval(truth):
     assert not result.warnings
 
 
-def test_confidence_intervals_have_their_nominal_coverage():
-    """Over 40 noisy records, about 95 % of the intervals contain the truth."""
+@pytest.mark.parametrize("colour", [([1.0], [1.0]), ([1.0, -0.7], [1.0]), ([1.0, -1.0], [1.0]), ([1.0], [1.0, -0.6])],
+                         ids=["white", "MA1 -0.7", "MA1 -1 (differenced, as odometry)", "AR1 0.6"])
+def test_confidence_intervals_have_their_nominal_coverage(colour):
+    """Over 200 noisy records the 95 % intervals contain the truth 90-99 % of the time, for white and
+    coloured noise (measured: 0.94, 0.94, 0.98, 0.94). The white formula covers 1.00 under MA(1) -1
+    and about 0.75 under AR(1) 0.6; both fail here."""
     inside = []
-    for seed in range(40):
-        result = identify(synthetic(PIONEER, seed=100 + seed, duration=20.0), starts=1, seed=seed)
+    for seed in range(200):
+        result = identify(synthetic(PIONEER, seed=1000 + seed, duration=20.0, colour=colour), starts=1, seed=seed)
         inside += [result.ci95[k][0] < getattr(PIONEER, k) < result.ci95[k][1] for k in result.ci95]
+    assert result.ci_method == "sandwich-arma11"
     coverage = np.mean(inside)
-    assert 0.88 <= coverage <= 1.0, coverage
+    assert 0.90 <= coverage <= 0.99, coverage
 
 
 def test_every_start_converges_to_the_same_optimum():
-    result = identify(synthetic(NOMINAL, seed=2), starts=10, seed=4)
+    result = identify(synthetic(TWIN_LIKE, seed=2), starts=10, seed=4)
     values = np.array([s.identified.as_array() for s in result.starts])
     assert np.max(np.abs(values / values.mean(axis=0) - 1)) < 1e-6
-    assert all(s.iterations > 0 and s.seconds > 0 for s in result.starts)
+    assert [s.status for s in result.starts] == ["converged"] * 10
+    assert result.consensus == {"v": 10, "omega": 10}
 
 
 def test_uneven_sampling_round_trip():
@@ -143,11 +154,65 @@ def test_poor_excitation_is_flagged():
     assert any("ill-conditioned omega channel" in note for note in result.warnings)
 
 
-def test_validation_fit_is_100_percent_on_the_model_itself():
-    record = synthetic(PIONEER, seed=6, noise=(0, 0))
-    fit = validate(record, PIONEER)
-    assert fit.fit_v_percent == pytest.approx(100.0, abs=1e-8)
-    assert fit.fit_omega_percent == pytest.approx(100.0, abs=1e-8)
+def test_fit_percent_of_a_known_error():
+    """NRMSE fit: a prediction off by a tenth of the signal's spread everywhere scores 90 %."""
+    y = np.sin(np.linspace(0, 20, 500))
+    error = 0.1 * np.linalg.norm(y - y.mean()) / np.sqrt(y.size)
+    assert fit_percent(y, y + error) == pytest.approx(90.0, abs=1e-9)
+
+
+def test_validation_against_the_reduced_plant():
+    """validate()'s prediction against an independent simulator of the same model: the reduced plant's
+    own substepped integration (twin/reduced.py), read out as odometry does, as interval means
+    (omega from the heading's change, v from the mean of the plant's speed over 40 substeps)."""
+    rng = np.random.default_rng(6)
+    t = np.arange(1501) * 0.02
+    u = np.repeat(rng.uniform(-0.4, 0.4, 61), 25)[: t.size]
+    w = np.repeat(rng.uniform(-1.5, 1.5, 61), 25)[: t.size]
+    plant = ReducedPlant(PIONEER, ReducedState(), substep_s=0.0005)
+    v, om = [0.0], [0.0]
+    for k in range(t.size - 1):
+        theta0, mean_v = plant.state.theta, 0.0
+        for _ in range(40):
+            before = plant.state.v
+            plant.advance(u[k], w[k], 0.0005)
+            mean_v += 0.5 * (before + plant.state.v) / 40
+        v.append(mean_v)
+        om.append((plant.state.theta - theta0) / 0.02)
+    fit = validate(VelocityRecord(t, u, w, np.array(v), np.array(om), source="reduced plant"), PIONEER)
+    assert fit.fit_v_percent > 99.99 and fit.fit_omega_percent > 99.99
+
+
+def test_a_start_caught_elsewhere_is_reported_and_left_out():
+    """From delta = (1e4, 1e4, 1e-4, 1e-4) the omega channel ends in another, worse minimum: it is
+    labelled so and the consensus is that of the start that found the best one."""
+    record = synthetic(TWIN_LIKE, seed=2)
+    good = Delta(0.5, 0.5, 0.5, 0.5)
+    both = identify(record, start_values=[good, Delta(1e4, 1e4, 1e-4, 1e-4)])
+    alone = identify(record, start_values=[good])
+    assert both.starts[1].channel_status == {"v": "converged", "omega": "local_minimum"}
+    assert both.starts[1].status == "local_minimum"
+    assert both.consensus == {"v": 2, "omega": 1}
+    assert both.delta.delta2 == alone.delta.delta2 and both.delta.delta4 == alone.delta.delta4
+    assert any("omega channel: 1 of 2 starts left out" in note for note in both.warnings)
+
+
+def test_a_start_stopped_by_the_evaluation_limit(monkeypatch):
+    import twin.identify as ident
+
+    monkeypatch.setattr(ident, "MAX_EVALUATIONS", 3)
+    with pytest.raises(ident.IdentificationError, match=r"1 max_iterations of 1 starts"):
+        identify(synthetic(TWIN_LIKE, seed=2), start_values=[Delta(0.5, 0.5, 0.5, 0.5)])
+
+
+def test_no_converged_start_is_an_error_about_the_starts():
+    """A record whose output never moves: every start runs its gain to infinity; the error says so."""
+    from twin.errors import IdentificationError
+
+    record = synthetic(TWIN_LIKE, seed=3)
+    flat = VelocityRecord(record.t, record.v_cmd, record.omega_cmd, 1e-12 * record.v, record.omega, source="flat")
+    with pytest.raises(IdentificationError, match=r"no start of the v channel converged \(\d+ diverged"):
+        identify(flat, start_values=[Delta(0.5, 0.5, 0.5, 0.5)])
 
 
 def test_negative_gain_data_is_refused():

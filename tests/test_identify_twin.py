@@ -10,6 +10,7 @@ import yaml
 from conftest import assert_one_line_error, run_cli
 from twin.data_io import load_delta, read_velocity_csv, save_delta
 from twin.identification import identify_data, identify_twin
+from twin.identify import identify
 from twin.sim import Twin
 
 
@@ -18,20 +19,27 @@ def twin_report(nominal_model):
     return identify_twin(twin=Twin(nominal_model), starts=4, seed=0, duration_s=60.0)
 
 
-def test_identified_delta_agree_with_physics(twin_report):
-    """delta3 and delta1/delta3 within 2 % (the issue's bound).
+#: Measured on the twin (60 s, 4 starts, seed 0): delta3, delta4 +0.10 %, the time constants -0.09 %
+#: and -0.10 % from the analytic values: a model bias the same on every seed (docs/identification.md).
+#: Three times that:
+TWIN_REL = 3e-3
 
-    delta2 and delta4 are held to the same 2 %: with sphere wheel contacts there
-    is no turning scrub (docs/model.md), and odometry reads the wheels' rim
-    speed, so the 0.16 % tyre sinkage does not reach the identified gain either.
-    Measured: all four within 0.15 % of the analytic values.
-    """
+
+def test_identified_delta_agree_with_physics(twin_report):
     got, want = twin_report.result.delta, twin_report.delta_analytic
-    assert got.delta3 == pytest.approx(want.delta3, rel=0.02)
-    assert got.time_constant_v_s == pytest.approx(want.time_constant_v_s, rel=0.02)
-    assert got.delta4 == pytest.approx(want.delta4, rel=0.02)
-    assert got.time_constant_omega_s == pytest.approx(want.time_constant_omega_s, rel=0.02)
+    assert got.delta3 == pytest.approx(want.delta3, rel=TWIN_REL)
+    assert got.time_constant_v_s == pytest.approx(want.time_constant_v_s, rel=TWIN_REL)
+    assert got.delta4 == pytest.approx(want.delta4, rel=TWIN_REL)
+    assert got.time_constant_omega_s == pytest.approx(want.time_constant_omega_s, rel=TWIN_REL)
     assert not twin_report.result.warnings
+
+
+@pytest.mark.parametrize("seed,duration", [(25, 60.0), (0, 5.0), (0, 3.0)])
+def test_starts_that_once_diverged_now_converge(nominal_model, seed, duration):
+    """These settings stopped `twin identify` with delta ~ 1e52 or 1e32 before LM's first step was bounded."""
+    report = identify_twin(twin=Twin(nominal_model), starts=4, seed=seed, duration_s=duration)
+    assert [s.status for s in report.result.starts] == ["converged"] * 4
+    np.testing.assert_allclose(report.result.delta.as_array(), report.delta_analytic.as_array(), rtol=0.005)
 
 
 def test_held_out_fit_on_the_twin(twin_report):
@@ -75,9 +83,10 @@ def test_csv_from_a_robot_with_uneven_sampling(tmp_path, twin_report):
     path = tmp_path / "robot.csv"
     rng = np.random.default_rng(0)
     keep = np.sort(np.r_[0, rng.choice(np.arange(1, run.record.n), size=int(0.7 * run.record.n), replace=False)])
-    _write_csv(path, run.record)  # first, evenly sampled: exact agreement with the in-memory record
+    _write_csv(path, run.record)  # first, evenly sampled: the file holds the record exactly (repr floats)
     report = identify_data(path, starts=2)
-    np.testing.assert_allclose(report.result.delta.as_array(), twin_report.result.delta.as_array(), rtol=0.05)
+    in_memory = identify(run.record.slice(0, report.fit_record.n), starts=2)
+    assert report.result.delta == in_memory.delta
     _write_csv(path, run.record, keep)
     uneven = read_velocity_csv(path)
     assert np.ptp(np.diff(uneven.t)) > 0.01
@@ -104,7 +113,11 @@ def test_cli_identify_json(tmp_path):
     for start in doc["starts"]:
         assert set(start) >= {"start", "identified", "cost", "iterations", "seconds"}
         assert all(0 < v < 1 for v in start["start"].values())
-    assert set(doc["ci95"]["delta1"]) and len(doc["ci95"]["delta1"]) == 2
+    for key, (lo, hi) in doc["ci95"].items():
+        assert lo < doc["mean"][key] < hi
+    assert doc["ci_method"] == "sandwich-arma11"
+    assert doc["status_counts"] == {"converged": 3, "local_minimum": 0, "diverged": 0, "max_iterations": 0}
+    assert all(s["status"] == "converged" for s in doc["starts"])
     assert set(doc["validation"]) == {"fit_v_percent", "fit_omega_percent"}
     assert load_delta(out).delta3 == pytest.approx(doc["mean"]["delta3"])
 

@@ -1,5 +1,7 @@
 """The compiled model carries the documented parameters; bad models fail with one clear line."""
 
+import copy
+import dataclasses
 import json
 import shutil
 
@@ -11,19 +13,57 @@ from conftest import assert_one_line_error, run_cli
 from twin.build import DEFAULT_MODEL, load_twin
 
 
+def _wheel_forces(model, qvel_wheels, ctrl, qacc_wheels=None):
+    """qfrc_actuator (the loop's P part) and M qacc (inertia, the D part included) at the two wheel dofs."""
+    m = model.mj
+    d = mujoco.MjData(m)
+    dofs = list(model.wheel_dof)
+    d.qvel[dofs] = qvel_wheels
+    d.ctrl[list(model.loop_actuators)] = ctrl
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    acc = np.zeros(m.nv)
+    if qacc_wheels is not None:
+        acc[dofs] = qacc_wheels
+    return d.qfrc_actuator[dofs].copy(), (full @ acc)[dofs]
+
+
+def test_the_compiled_loop_applies_the_firmware_law(nominal_model):
+    """Measured on the compiled model: the actuators put k_a/R_a k_PT (v_d - v) on each wheel (eqs. 15, 17),
+    and the tendon armature adds k_a/R_a (k_DT v' -/+ k_DR w') of inertia torque, i.e. the D term."""
+    model, drive, plant = nominal_model, nominal_model.drive, nominal_model.plant
+    r, h, g = model.firmware_radius_m, plant.half_track_m, drive.torque_per_volt_N_m_per_V
+    # forward: both wheels at v = 0.1 m/s, command 0.3 m/s
+    p_forward, _ = _wheel_forces(model, [0.1 / r, 0.1 / r], [0.3, 0.0])
+    np.testing.assert_allclose(p_forward, [g * drive.kPT * 0.2] * 2, rtol=1e-12)
+    # turn: w = 0.5 rad/s, command 1.5 rad/s: the right wheel pushed forward, the left back
+    spin = 0.5 * h / r
+    p_turn, _ = _wheel_forces(model, [-spin, spin], [0.0, 1.5])
+    np.testing.assert_allclose(p_turn, [-g * drive.kPR * 1.0, g * drive.kPR * 1.0], rtol=1e-12)
+    # D part: the same accelerations on the driven model and on one without the loop's armature
+    bare_mj = copy.deepcopy(model.mj)
+    bare_mj.tendon_armature[:] = 0.0
+    bare = dataclasses.replace(model, mj=bare_mj)
+    accel = np.array([2.0 / r, 3.0 / r])  # v' = 2.5 m/s^2, w' = 0.5 r/(2h) ... from the wheel accelerations
+    v_dot, w_dot = r * accel.sum() / 2, r * (accel[1] - accel[0]) / (2 * h)
+    _, driven = _wheel_forces(model, [0.0, 0.0], [0.0, 0.0], accel)
+    _, physical = _wheel_forces(bare, [0.0, 0.0], [0.0, 0.0], accel)
+    np.testing.assert_allclose(driven - physical, [g * (drive.kDT * v_dot - drive.kDR * w_dot),
+                                                   g * (drive.kDT * v_dot + drive.kDR * w_dot)], rtol=1e-10)
+
+
 def test_parameters_arrive_in_the_compiled_model(nominal_model):
     m, plant, drive = nominal_model.mj, nominal_model.plant, nominal_model.drive
-    # Drive: back-EMF is folded into joint damping; the D gains became tendon armature.
-    for dof in nominal_model.wheel_dof:
+    for dof in nominal_model.wheel_dof:  # back-EMF is folded into joint damping
         assert m.dof_damping[dof] == pytest.approx(plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s)
-    r, d, ka_R = plant.wheel_radius_m, plant.half_track_m, drive.torque_per_volt_N_m_per_V
-    np.testing.assert_allclose(m.tendon_armature[list(nominal_model.tendons)],
-                               [2 * ka_R * drive.kDT / r, 2 * d * ka_R * drive.kDR / r])
-    np.testing.assert_allclose(m.actuator_gainprm[list(nominal_model.loop_actuators), 0],
-                               [2 * ka_R * drive.kPT / r, 2 * d * ka_R * drive.kPR / r])
-    # Mass: the sum of the documented parts (models/README.md, rows P4-P13).
-    assert plant.mass_kg == pytest.approx(2.2 + 2 * 0.1 + 3 * 0.52 + 0.376 + 0.564, abs=1e-3)
-    assert drive.encoder_ticks_per_wheel_rev == pytest.approx(2578.33, abs=0.01)
+    # Mass: every mass the MJCF declares (geom masses and explicit inertials), summed from the spec.
+    spec = mujoco.MjSpec.from_file(str(DEFAULT_MODEL))
+    declared = sum(g.mass for g in spec.geoms if g.mass is not None and not np.isnan(g.mass)) + sum(
+        b.mass for b in spec.bodies if b.explicitinertial)
+    assert plant.mass_kg == pytest.approx(declared, rel=1e-9)
+    ticks = float(spec.numeric("encoder_ticks_per_motor_rev").data[0]) * float(spec.numeric("gear_ratio").data[0])
+    assert drive.encoder_ticks_per_wheel_rev == pytest.approx(ticks, rel=1e-12)
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 

@@ -42,7 +42,8 @@ def test_payload_is_added_consistently_and_delta_follows():
 
 
 def test_delta1_grows_with_payload_and_reidentification_tracks_it():
-    """Re-identified delta within the identification issue's 2 % of the analytic ones."""
+    """Re-identified delta within 0.3 % of the analytic ones (measured: 0.08 % at most on 20 s), well
+    inside the 1.4 % by which 5 kg moves delta1."""
     previous = None
     for payload in (0.0, 2.5, 5.0):
         model = perturbed_twin_model(Perturbation(payload_kg=payload))
@@ -50,9 +51,9 @@ def test_delta1_grows_with_payload_and_reidentification_tracks_it():
             assert model.delta.delta1 > previous
         previous = model.delta.delta1
         got = identify_twin(twin=Twin(model), starts=1, duration_s=20.0).result.delta
-        assert got.delta3 == pytest.approx(model.delta.delta3, rel=0.02)
-        assert got.time_constant_v_s == pytest.approx(model.delta.time_constant_v_s, rel=0.02)
-        assert got.delta1 == pytest.approx(model.delta.delta1, rel=0.02)
+        assert got.delta3 == pytest.approx(model.delta.delta3, rel=0.003)
+        assert got.time_constant_v_s == pytest.approx(model.delta.time_constant_v_s, rel=0.003)
+        assert got.delta1 == pytest.approx(model.delta.delta1, rel=0.003)
 
 
 @pytest.mark.parametrize("worn,turn", [("left", 1.0), ("right", -1.0)])
@@ -217,17 +218,26 @@ def test_rerun_without_resume_refuses_to_overwrite(payload_rows):
 
 
 def test_payload_step_scenario():
+    """Measured: the live change is smooth (the max error in the 10 s after the step is at most 1.8 times
+    that of the 10 s before, and no jump); re-identified and on-line delta track better than the fixed one
+    afterwards. The on-line delta1 does not follow the step: on this circle v barely changes, so RLS
+    cannot see a 1.1 % change of inertia (its delta1 moved by -0.01 %): docs/perturbation.md."""
     from twin.payload_study import run_payload_study
     from twin.scenario import load_scenario
 
     study = run_payload_study(load_scenario(SCENARIOS / "payload_step.yaml"), duration_s=50.0, identification_s=15.0)
-    assert study.delta_after.delta1 > study.delta_before.delta1
+    analytic = study.delta_after.delta1 / study.delta_before.delta1 - 1.0
+    assert analytic > 0
     w = study.windows
     for name in ("a_fixed", "b_reidentified", "c_online"):
-        assert w[name]["during"] < 0.005  # the live change is smooth: no jump of the pose
+        assert w[name]["during"] < 2.5 * w[name]["before"], name
     assert w["b_reidentified"]["after"] < w["a_fixed"]["after"]
     assert w["c_online"]["after"] < w["a_fixed"]["after"]
-    assert study.convergence_s["0.05"] is not None
+    online = study.runs["c_online"]
+    t, est = online.t, online.plants["twin"].delta_estimates
+    before, after = est[(t >= 20) & (t < 30), 0].mean(), est[t >= 40, 0].mean()
+    assert abs(after / before - 1.0) < 0.25 * analytic
+    assert study.convergence_s["0.01"] is None
 
 
 # ------------------------------------------------------------------ bad input

@@ -9,12 +9,29 @@ from twin.delta import saturated_top_speed_m_s
 from twin.errors import PhysicsError
 from twin.sim import Twin
 
-# MuJoCo's soft contact lets each wheel sphere sink ~0.07 mm into the floor
-# (measured: contact dist -7.0e-5 m), so the rolling radius is 0.2 % short of
-# 0.035 m and every steady speed falls 0.16 % below the reduced model's
-# (measured 0.99842 of v_d/delta3 and of w_d/delta4). The tolerances below are
-# the issue's (1 % and 5 %), not widened; the expected values are not shifted.
-SINKAGE_SPEED_FRACTION = 0.99842
+
+def rolling_fraction(twin: Twin) -> float:
+    """The rolling radius over the wheel radius, measured from the settled contacts.
+
+    MuJoCo's soft contact lets each wheel sphere sink into the floor, and puts the
+    contact point midway through the penetration, so the wheel rolls on a radius
+    shortened by half the penetration depth: every steady speed falls short of the
+    reduced model's by that fraction (0.16 %; docs/model.md).
+    """
+    twin.reset()
+    d, m = twin.data, twin.mj
+    dist = [d.contact[i].dist for i in range(d.ncon)
+            if {m.geom(d.contact[i].geom1).name, m.geom(d.contact[i].geom2).name} & {"wheel_left", "wheel_right"}]
+    assert len(dist) == 2
+    return 1.0 - abs(float(np.mean(dist))) / (2.0 * twin.model.plant.wheel_radius_m)
+
+
+def integrated_time_constant(twin: Twin, tau_s: float) -> float:
+    """The time constant that MuJoCo's implicit integrator realises for a first-order loop of time
+    constant tau: its step x+ = x / (1 + h/tau) has the pole of exp(-h / tau_eff), tau_eff = h / ln(1 + h/tau),
+    about h/2 (0.6 %) longer."""
+    h = twin.model.timestep_s
+    return h / math.log1p(h / tau_s)
 
 
 def step_response(twin: Twin, v_d: float, w_d: float, duration_s: float = 2.0):
@@ -43,13 +60,19 @@ def twin(nominal_model):
     return Twin(nominal_model)
 
 
+# Measured (docs/model.md): steady speeds within 1.3e-5 of v_d/delta3 times the rolling fraction,
+# rise times within 0.07 % of the integrated time constant. The tolerances are three times that.
+STEADY_REL = 4e-5
+RISE_REL = 2e-3
+
+
 @pytest.mark.parametrize("v_d", [0.05, 0.3, 0.6])
 def test_straight_step_matches_delta1_delta3(twin, v_d):
     delta = twin.model.delta
+    rolling = rolling_fraction(twin)
     t, v, w = step_response(twin, v_d, 0.0)
-    assert v[-1] == pytest.approx(v_d / delta.delta3, rel=0.01)
-    assert v[-1] / (v_d / delta.delta3) == pytest.approx(SINKAGE_SPEED_FRACTION, abs=2e-4)
-    assert rise_time(t, v) == pytest.approx(delta.time_constant_v_s, rel=0.05)
+    assert v[-1] == pytest.approx(rolling * v_d / delta.delta3, rel=STEADY_REL)
+    assert rise_time(t, v) == pytest.approx(integrated_time_constant(twin, delta.time_constant_v_s), rel=RISE_REL)
 
 
 @pytest.mark.parametrize("w_d", [0.1, 1.0, 3.0])
@@ -59,10 +82,11 @@ def test_turn_in_place_matches_delta2_delta4(twin, w_d):
     (With cylinder wheels the steady rate fell 28 % short at 0.05 rad/s; docs/model.md.)
     """
     delta = twin.model.delta
+    rolling = rolling_fraction(twin)
     t, v, w = step_response(twin, 0.0, w_d)
-    assert w[-1] == pytest.approx(w_d / delta.delta4, rel=0.01)
-    assert w[-1] / (w_d / delta.delta4) == pytest.approx(SINKAGE_SPEED_FRACTION, abs=2e-4)
-    assert rise_time(t, w) == pytest.approx(delta.time_constant_omega_s, rel=0.05)
+    assert w[-1] == pytest.approx(rolling * w_d / delta.delta4, rel=STEADY_REL)
+    assert rise_time(t, w) == pytest.approx(integrated_time_constant(twin, delta.time_constant_omega_s),
+                                            rel=RISE_REL)
     assert np.max(np.abs(v)) < 1e-3  # turning in place: no forward speed to speak of
 
 
@@ -179,7 +203,7 @@ def test_voltage_saturation_caps_the_top_speed(nominal_model):
         top = saturated_top_speed_m_s(twin.model.plant, twin.model.drive)
         assert drive.saturated
         assert drive.voltage_left_V == drive.voltage_right_V == battery
-        assert g.v == pytest.approx(top * SINKAGE_SPEED_FRACTION, rel=2e-4)
+        assert g.v == pytest.approx(top * rolling_fraction(twin), rel=STEADY_REL)
     # At the motor's rated 12 V the cap is the data sheet's no-load speed, 9960 rpm,
     # within the data sheet's own inconsistency (12 V - R I0 over Ke gives 10216 rpm, +2.6 %).
     datasheet = 9960 * 2 * math.pi / 60 / twin.model.drive.gear_ratio * twin.model.plant.wheel_radius_m
@@ -208,7 +232,7 @@ def test_odometry_reproduces_ground_truth_on_a_no_slip_path(twin):
     g, o = twin.ground_truth(), twin.odometry()
     plant = twin.model.plant
     tick_m = twin.model.drive.rad_per_tick * plant.wheel_radius_m
-    budget = 2 * tick_m + (1 - SINKAGE_SPEED_FRACTION) * distance * 1.1
+    budget = 2 * tick_m + (1 - rolling_fraction(Twin(twin.model))) * distance * 1.1
     assert math.hypot(o.x - g.x, o.y - g.y) < budget
     assert abs(o.theta - g.theta) < 2 * tick_m / plant.half_track_m + 0.01 * abs(g.theta)
     # The encoder part alone: odometry equals exact kinematics of the true wheel angles to a tick.
@@ -218,8 +242,48 @@ def test_odometry_reproduces_ground_truth_on_a_no_slip_path(twin):
     assert abs(travelled - distance) < 0.002 * distance
 
 
-def test_divergence_stops_the_run(twin):
+def test_divergence_stops_the_run(twin, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working folder
     twin.command(0.2, 0.0)
     twin.data.qvel[0] = np.nan
     with pytest.raises(PhysicsError, match="t = "):
         twin.advance(0.02)
+
+
+def test_saturated_turn_drives_each_wheel_with_its_own_voltage(nominal_model):
+    """A spin faster than the battery allows: the right wheel forward at +battery, the left backward at
+    -battery. In the differential mode the motors' torques only overcome viscous friction at steady
+    state (an energy balance that a left/right mix-up of the voltages breaks); measured within 0.25 %.
+    The common mode carries the centripetal force of the centre of mass, which sits behind the axle."""
+    twin = Twin(nominal_model)
+    for _ in range(150):
+        twin.command(0.0, 12.0)
+        twin.advance(0.02)
+    drive, limit = twin.drive_state(), nominal_model.drive.battery_V
+    assert drive.saturated
+    assert drive.voltage_right_V == limit and drive.voltage_left_V == -limit
+    assert drive.wheel_speed_right_rad_s > 0 > drive.wheel_speed_left_rad_s
+    friction = nominal_model.plant.viscous_friction_N_m_s
+    assert drive.torque_right_N_m - drive.torque_left_N_m == pytest.approx(
+        friction * (drive.wheel_speed_right_rad_s - drive.wheel_speed_left_rad_s), rel=0.0075)
+
+
+@pytest.mark.parametrize("every", [1, 10, 250])
+def test_ground_truth_heading_does_not_depend_on_how_often_it_is_read(nominal_model, every):
+    """5 s at 3 rad/s turns 2.4 times: theta must be the unwrapped angle whether it is read every
+    tick, every 10th tick or only at the end."""
+    twin = Twin(nominal_model)
+    for k in range(250):
+        twin.command(0.0, 3.0)
+        twin.advance(0.02)
+        if (k + 1) % every == 0:
+            theta = twin.ground_truth().theta
+    reference = Twin(nominal_model)
+    thetas = []
+    for _ in range(250):
+        reference.command(0.0, 3.0)
+        reference.advance(0.02)
+        thetas.append(reference.ground_truth().theta)
+    assert np.all(np.diff(thetas) > 0)  # continuous, no jump of 2 pi
+    assert theta == thetas[-1]
+    assert theta > 3.9 * math.pi  # 12.46 rad: more than the (-pi, pi] a wrapped angle would give

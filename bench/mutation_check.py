@@ -1,0 +1,127 @@
+"""Prove that the tests bite: apply deliberate errors to a copy of the package and see which tests fail.
+
+    python bench/mutation_check.py [--only NAME ...] [--keep-going]
+
+Each mutation replaces one piece of text in a copy of the project (twin/,
+tests/, models/, scenarios/) and runs the test suite on the copy, stopping at
+the first failure (``--keep-going`` runs the whole suite and lists every test
+that fails). A mutation that no test catches is a hole in the tests; the
+script exits 1 if there is one. Each mutation's text must occur exactly once,
+so the script also fails loudly when the code it mutates has moved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml")
+
+#: name -> (file, original text, mutated text, what it breaks)
+MUTATIONS = {
+    "yaw-inertia-half": ("twin/delta.py", "r**2 * plant.yaw_inertia_kg_m2 / (2.0 * d**2)",
+                         "r**2 * plant.yaw_inertia_kg_m2 / (d**2)", "drop the 1/2 in the yaw-inertia term of delta2"),
+    "mass-term-double": ("twin/delta.py", "0.5 * plant.mass_kg * plant.wheel_radius_m**2",
+                         "1.0 * plant.mass_kg * plant.wheel_radius_m**2", "double the mass term of delta1"),
+    "viscous-sign": ("twin/delta.py", "damping = plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s",
+                     "damping = -plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s",
+                     "flip the sign of the viscous friction in delta3, delta4"),
+    "swap-wheel-voltage": ("twin/sim.py", "return u_v - u_w, u_v + u_w", "return u_v + u_w, u_v - u_w",
+                           "swap the left and right wheel voltages"),
+    "instant-odometry": ("twin/identification.py", 'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean"',
+                         'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "instant"',
+                         "identify the twin's odometry as instantaneous instead of interval-mean velocity"),
+    "no-payload": ("twin/perturb.py", "        self.check_model(spec)\n        if self.payload_kg > 0:",
+                   "        self.check_model(spec)\n        if False:", "leave the payload out of the perturbed model"),
+    "odometry-track": ("twin/odometry.py", "dtheta = (dr - dl) / (2.0 * self.half_track_m)",
+                       "dtheta = (dr - dl) / self.half_track_m", "odometry with the half track for the track"),
+    "no-timeout": ("twin/sim.py", "if until_timeout <= 0:", "if until_timeout <= -10**9:",
+                   "the 0.6 s command timeout never fires"),
+    "white-intervals": ("twin/covariance.py", "meat = noise.sigma2 * (G.T @ G) * n / max(n - p, 1)",
+                        "meat = float(np.asarray(residuals) @ residuals) / max(n - p, 1) * (J.T @ J)",
+                        "white-noise confidence intervals"),
+    "mean-of-all-starts": ("twin/identify.py", "    return same\n", "    return list(range(len(fits)))\n",
+                           "average every start, diverged or not"),
+    "heading-read-unwrap": ("twin/sim.py", "            self._track_turns()\n", "",
+                            "count yaw turns only when ground truth is read"),
+    "d-gain-mapping": ("twin/build.py", "forward.armature = 2.0 * ka_over_R * drive.kDT / r",
+                       "forward.armature = ka_over_R * drive.kDT / r", "half the D gain in the native loop"),
+}
+
+
+def make_copy(dest: Path) -> None:
+    for name in COPY:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy2(src, dest / name)
+
+
+def mutate(root: Path, file: str, old: str, new: str) -> None:
+    path = root / file
+    text = path.read_text()
+    count = text.count(old)
+    if count != 1:
+        raise SystemExit(f"mutation text occurs {count} times in {file} (expected once): {old!r}")
+    path.write_text(text.replace(old, new))
+
+
+def run_tests(root: Path, keep_going: bool) -> tuple[int, list[str], float]:
+    env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
+    # The golden test catches any change of the paper profile's results at all; it is left out so that
+    # the table shows which physics test catches each error.
+    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", "tests",
+            "--ignore", "tests/test_golden.py"]
+    if not keep_going:
+        args.insert(4, "-x")
+    tic = time.perf_counter()
+    proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True)
+    failed = re.findall(r"^FAILED (\S+)", proc.stdout, flags=re.M)
+    return proc.returncode, failed, time.perf_counter() - tic
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", choices=sorted(MUTATIONS), help="run only these mutations")
+    parser.add_argument("--keep-going", action="store_true", help="run the whole suite per mutation")
+    args = parser.parse_args()
+    names = args.only or list(MUTATIONS)
+    rows, survivors = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "pristine"
+        make_copy(base)
+        probe = subprocess.run([sys.executable, "-c", "import twin; print(twin.__file__)"], cwd=base,
+                               env=dict(os.environ, PYTHONPATH=str(base)), capture_output=True, text=True)
+        if not probe.stdout.strip().startswith(str(base)):
+            raise SystemExit(f"the copy's package is not the one imported ({probe.stdout.strip()})")
+        for name in names:
+            file, old, new, what = MUTATIONS[name]
+            work = Path(tmp) / name
+            shutil.copytree(base, work)
+            mutate(work, file, old, new)
+            code, failed, seconds = run_tests(work, args.keep_going)
+            caught = code != 0 and bool(failed)
+            if not caught:
+                survivors.append(name)
+            rows.append((name, what, "caught" if caught else "SURVIVED", failed, seconds))
+            print(f"{name:<22} {'caught' if caught else 'SURVIVED':<9} {seconds:6.1f} s  "
+                  f"{', '.join(failed[:3]) or '-'}", flush=True)
+            shutil.rmtree(work)
+    print("\n| mutation | what it breaks | result | first failing test |\n|---|---|---|---|")
+    for name, what, result, failed, _ in rows:
+        print(f"| `{name}` | {what} | {result} | {('`' + failed[0] + '`') if failed else '-'} |")
+    if survivors:
+        raise SystemExit(f"mutations no test caught: {', '.join(survivors)}")
+
+
+if __name__ == "__main__":
+    main()

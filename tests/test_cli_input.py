@@ -1,0 +1,107 @@
+"""Every option of every command, walked through a bad value: one line on stderr, exit code 2, no output.
+
+The table must name every option the parser has (a new option without a bad case fails the last test).
+"""
+
+import argparse
+import contextlib
+import io
+from pathlib import Path
+
+import pytest
+
+from twin import cli, limits
+from twin.excitation import KINDS
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = str(ROOT / "scenarios" / "paper_circle.yaml")
+SWEEP = str(ROOT / "scenarios" / "sweeps" / "payload.yaml")
+
+
+def run(argv, tmp_path):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = cli.main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    return code, err.getvalue()
+
+
+# (command, option, argv with the bad value, fragment of the message); {tmp} is a temporary folder
+CASES = [
+    ("model", "--model", ["model", "--model", "{tmp}/none.xml"], "file not found"),
+    ("model", "--model", ["model", "--model", "{tmp}"], "is a folder"),
+    ("model", "--json", ["model", "--json=yes"], "ignored explicit argument"),
+    ("identify", "--model", ["identify", "--model", "{tmp}/none.xml"], "file not found"),
+    ("identify", "--data", ["identify", "--data", "{tmp}"], "is a folder"),
+    ("identify", "--starts", ["identify", "--starts", "0"], "--starts: must be in [1, 1000]"),
+    ("identify", "--starts", ["identify", "--starts", "2.5"], "must be an integer"),
+    ("identify", "--seed", ["identify", "--seed", "-1"], "--seed: must be in [0, 2147483647]"),
+    ("identify", "--duration", ["identify", "--duration", "inf"], "--duration: must be in [2, 3600]"),
+    ("identify", "--duration", ["identify", "--duration", "1e9"], "--duration: must be in [2, 3600]"),
+    ("identify", "--duration", ["identify", "--duration", "0.001"], "--duration: must be in [2, 3600]"),
+    ("identify", "--signal", ["identify", "--signal", "noise"], "invalid choice"),
+    ("identify", "--validation-signal", ["identify", "--validation-signal", "multisine", "--save", "{tmp}/d.yaml"],
+     "--validation-signal: must differ"),
+    ("identify", "--measurement", ["identify", "--measurement", "median"], "invalid choice"),
+    ("identify", "--save", ["identify", "--save", "{tmp}"], "is a folder"),
+    ("identify", "--json", ["identify", "--json=1"], "ignored explicit argument"),
+    ("identify", "--no-record", ["identify", "--no-record=1"], "ignored explicit argument"),
+    ("run", "scenario", ["run", "{tmp}/none.yaml"], "file not found"),
+    ("run", "--out", ["run", SCENARIO, "--out", SCENARIO], "is a file, expected a folder"),
+    ("run", "--duration", ["run", SCENARIO, "--duration", "-3"], "--duration: must be in (0, 3600]"),
+    ("run", "--duration", ["run", SCENARIO, "--duration", "0.001", "--out", "{tmp}"],
+     "--duration: 0.001 s is shorter than one control period"),
+    ("run", "--json", ["run", SCENARIO, "--json=1"], "ignored explicit argument"),
+    ("run", "--no-record", ["run", SCENARIO, "--no-record=1"], "ignored explicit argument"),
+    ("sweep", "sweep", ["sweep", "{tmp}"], "is a folder"),
+    ("sweep", "--workers", ["sweep", SWEEP, "--workers", "0"], "--workers: must be in [1, 256]"),
+    ("sweep", "--backend", ["sweep", SWEEP, "--backend", "slurm"], "invalid choice"),
+    ("sweep", "--ray-address", ["sweep", SWEEP, "--ray-address", "nohost", "--out", "{tmp}/o"],
+     "--ray-address: only with the ray backend"),
+    ("sweep", "--resume", ["sweep", SWEEP, "--resume=1"], "ignored explicit argument"),
+    ("sweep", "--out", ["sweep", SWEEP, "--out", SCENARIO], "is a file, expected a folder"),
+    ("sweep", "--json", ["sweep", SWEEP, "--json=1"], "ignored explicit argument"),
+    ("view", "recording", ["view", "{tmp}/none.rrd"], "file not found"),
+    ("snapshot", "recording", ["snapshot", "{tmp}/none.rrd", "--out", "{tmp}/a.png"], "file not found"),
+    ("snapshot", "--at", ["snapshot", SCENARIO, "--at", "-1", "--out", "{tmp}/a.png"], "--at: must be in [0, 3600]"),
+    ("snapshot", "--out", ["snapshot", SCENARIO, "--out", "{tmp}"], "is a folder"),
+    ("figures", "result", ["figures", "{tmp}/none.npz", "--out", "{tmp}"], "file not found"),
+    ("figures", "--out", ["figures", SCENARIO, "--out", SCENARIO], "is a file, expected a folder"),
+]
+
+
+@pytest.mark.parametrize("command,option,argv,fragment", CASES, ids=[f"{c[0]} {c[1]} {c[2][-1]}" for c in CASES])
+def test_bad_option_value(tmp_path, command, option, argv, fragment):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    code, err = run(argv, tmp_path)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2, err
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert fragment in lines[0], lines[0]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
+
+
+def _options(parser):
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            yield name, action.option_strings[0] if action.option_strings else action.dest
+
+
+def test_every_option_has_a_bad_case():
+    covered = {(c[0], c[1]) for c in CASES}
+    missing = [f"{cmd} {opt}" for cmd, opt in _options(cli._parser()) if (cmd, opt) not in covered]
+    assert not missing, missing
+
+
+def test_the_cli_states_the_library_limits():
+    """The CLI writes the bounds out (importing them would slow --help); they must agree."""
+    assert (cli.MAX_DURATION_S, cli.MIN_IDENTIFICATION_DURATION_S, cli.MAX_SEED, cli.MAX_STARTS, cli.MAX_WORKERS) == (
+        limits.MAX_DURATION_S, limits.MIN_IDENTIFICATION_DURATION_S, limits.MAX_SEED, limits.MAX_STARTS,
+        limits.MAX_WORKERS)
+    assert tuple(cli.SIGNALS) == KINDS
