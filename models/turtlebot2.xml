@@ -73,8 +73,9 @@
             every turn: measured, the steady yaw rate of a turn in place fell 28 %
             short at 0.05 rad/s (docs/model.md). The sphere has no scrub.
             solref 4 ms (twice the timestep, the stiffest MuJoCo allows) and a
-            high solimp cut the static sinkage from 0.15 to 0.07 mm, which is
-            what shortens the rolling radius: v falls 0.16 % short of v_d/delta3.
+            high solimp keep the penetration at 0.11 mm; the contact point sits
+            midway through it, so the rolling radius is 0.055 mm short and v
+            falls 0.16 % short of v_d/delta3 (measured, docs/model.md).
           -->
           <geom type="sphere" size="0.035" contype="1" conaffinity="1" group="3"
                 condim="3" friction="1 0.005 0.0001" density="0"

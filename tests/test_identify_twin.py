@@ -76,7 +76,7 @@ def test_csv_from_a_robot_with_uneven_sampling(tmp_path, twin_report):
     The file no longer says what happened between kept rows (a dropped row's
     command is lost, and each kept v is still a 20 ms odometry mean), so the
     model is wrong there: measured, delta3 moves by +1.0 % and delta1 by -8 %.
-    Only the gain is held, to 5 %. Exact uneven sampling is tested on synthetic
+    Only the gain is held, to 3 %. Exact uneven sampling is tested on synthetic
     data in test_identify.py.
     """
     run = twin_report.excitation_runs["fit"]
@@ -91,7 +91,7 @@ def test_csv_from_a_robot_with_uneven_sampling(tmp_path, twin_report):
     uneven = read_velocity_csv(path)
     assert np.ptp(np.diff(uneven.t)) > 0.01
     report = identify_data(path, starts=2)
-    assert report.result.delta.delta3 == pytest.approx(twin_report.delta_analytic.delta3, rel=0.05)
+    assert report.result.delta.delta3 == pytest.approx(twin_report.delta_analytic.delta3, rel=0.03)
 
 
 def test_delta_file_round_trip(tmp_path, twin_report):

@@ -79,7 +79,7 @@ def test_a_payload_changes_delta_by_itself(nominal_model):
     assert heavy.delta.delta3 == nominal_model.delta.delta3
 
 
-def test_twin_model_json():
+def test_twin_model_json(nominal_model):
     proc = run_cli("model", "--json")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
@@ -88,8 +88,8 @@ def test_twin_model_json():
             "kPT", "kDT", "kPR", "kDR", "battery_V"}
     assert keys <= set(out["params"])
     assert all(isinstance(v, float) for v in out["params"].values())
-    assert set(out["delta"]) == {"delta1", "delta2", "delta3", "delta4"}
-    assert out["delta"]["delta3"] > 1
+    assert out["delta"] == nominal_model.delta.as_dict()
+    assert out["params"]["kDT"] == nominal_model.drive.kDT and out["params"]["mass_kg"] == nominal_model.plant.mass_kg
 
 
 def _copy_models(tmp_path, old=None, new=None):

@@ -104,16 +104,17 @@ def test_robot_frame_errors():
 def test_reduced_plant_converges_with_its_own_delta(calibrated_twin):
     r = _run("paper_circle", calibrated_twin)
     reduced = r.plants["reduced"].metrics["settled"]
-    assert reduced["max_position_error_m"] < 1e-4
+    assert reduced["max_position_error_m"] < 1e-9  # measured 5e-15: the plant is the controller's model
     assert r.delta_used == calibrated_twin.model.delta
 
 
 def test_paper_circle_on_the_twin(calibrated_twin):
-    """Settled (second half of a 60 s run): position <= 5 mm, heading <= 0.01 rad (measured 0.9 mm, 1.1 mrad)."""
+    """Settled (second half of a 60 s run): measured 0.55 mm and 0.58 mrad; held to 1.5 mm and 1.5 mrad.
+    The regulation time (measured 2.16 s) is held to the paper's 3.5 s."""
     m = _run("paper_circle", calibrated_twin).plants["twin"].metrics
-    assert m["settled"]["max_position_error_m"] <= 0.005
-    assert m["settled"]["max_abs"]["e_theta_rad"] <= 0.01
-    assert m["regulated"] and m["regulation_time_s"] < 10.0
+    assert m["settled"]["max_position_error_m"] <= 0.0015
+    assert m["settled"]["max_abs"]["e_theta_rad"] <= 0.0015
+    assert m["regulated"] and m["regulation_time_s"] <= 3.5
 
 
 def test_kinematic_only_is_worse_where_delta3_is_not_one(calibrated_twin):
@@ -144,8 +145,8 @@ def test_backward_driving_tracks(calibrated_twin):
     assert np.all(r.reference[:, 3] < 0)
     twin = r.plants["twin"]
     assert np.all(twin.velocity[r.t > 5, 0] < 0)
-    assert twin.metrics["settled"]["max_position_error_m"] <= 0.005
-    assert r.plants["reduced"].metrics["settled"]["max_position_error_m"] < 1e-4
+    assert twin.metrics["settled"]["max_position_error_m"] <= 0.004  # measured 1.45 mm
+    assert r.plants["reduced"].metrics["settled"]["max_position_error_m"] < 1e-9
 
 
 def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
@@ -180,6 +181,10 @@ def test_cli_run_json(tmp_path):
     from twin.results_io import load_npz
     run = load_npz(next(p for p in doc["outputs"] if p.endswith(".npz")))
     assert run["twin/pose"].shape == (501, 3)
+    # the CLI is a shell over the API: the same run in-process gives the same numbers
+    in_process = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), duration_s=10.0, record_bodies=False)
+    assert json.loads(json.dumps(in_process.results_dict())) == doc["results"]
+    assert np.array_equal(run["twin/pose"], in_process.plants["twin"].pose)
 
 
 # ------------------------------------------------------------------ bad input
