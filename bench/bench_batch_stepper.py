@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from twin.perturb import Perturbation, perturbed_twin_model
+from twin.robot.perturb import Perturbation, perturbed_twin_model
 
 
 def main() -> None:

@@ -4,7 +4,7 @@
 
 Both drive the same compiled twin with a 0.3 m/s step for 2 s:
 
-- native (what twin.sim.Twin does): the PD loop in MJCF (velocity actuators
+- native (what twin.robot.sim.Twin does): the PD loop in MJCF (velocity actuators
   for P, tendon armature for D), stepped with mj_step(nstep);
 - discrete: a Python loop at each 2 ms physics step computing eq. (17),
   V = k_PT (v_d - v) - k_DT dv/dt (and the omega part) with dv/dt by backward
@@ -26,7 +26,7 @@ import time
 import mujoco
 import numpy as np
 
-from twin.sim import Twin
+from twin.robot.sim import Twin
 
 
 def _metrics(t, v, delta, v_d):

@@ -19,10 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from twin.excitation import ExcitationSpec
-from twin.experiment import run_excitation
-from twin.identify import identify
-from twin.sim import Twin
+from twin.reduced.excitation import ExcitationSpec
+from twin.studies.excitation_run import run_excitation
+from twin.reduced.identify import identify
+from twin.robot.sim import Twin
 
 
 def main() -> None:

@@ -20,10 +20,10 @@ from collections import Counter
 import numpy as np
 from scipy.optimize import least_squares
 
-from twin.excitation import ExcitationSpec
-from twin.experiment import run_excitation
-from twin.identify import CHANNELS, DELTA_RANGE, STATUSES, _channel_residuals, identify, paper_starts
-from twin.sim import Twin
+from twin.reduced.excitation import ExcitationSpec
+from twin.studies.excitation_run import run_excitation
+from twin.reduced.identify import CHANNELS, DELTA_RANGE, STATUSES, _channel_residuals, identify, paper_starts
+from twin.robot.sim import Twin
 
 TOLERANCE = 0.005
 

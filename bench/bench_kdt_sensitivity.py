@@ -17,10 +17,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from twin.build import load_twin
-from twin.scenario import load_scenario
-from twin.sim import Twin
-from twin.tracking import run_tracking
+from twin.robot.build import load_twin
+from twin.io.scenario import load_scenario
+from twin.robot.sim import Twin
+from twin.studies.tracking import run_tracking
 
 ROOT = Path(__file__).resolve().parent.parent
 K_DT = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)

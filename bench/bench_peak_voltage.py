@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from twin.sim import Twin  # noqa: E402
+from twin.robot.sim import Twin  # noqa: E402
 
 
 def main() -> None:

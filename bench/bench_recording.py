@@ -13,10 +13,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from twin.recording import write_tracking_recording
-from twin.scenario import load_scenario
-from twin.sim import Twin
-from twin.tracking import run_tracking
+from twin.io.recording import write_tracking_recording
+from twin.io.scenario import load_scenario
+from twin.robot.sim import Twin
+from twin.studies.tracking import run_tracking
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper_circle.yaml"
 

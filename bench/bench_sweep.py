@@ -18,17 +18,17 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.sweep import run_sweep
-from twin.sweep_spec import parse_sweep
+from twin.studies.sweep import run_sweep
+from twin.studies.sweep_spec import parse_sweep
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "sweep_circle.yaml"
 
 
 def _cpu_task(_):
     """A fixed CPU-bound job (one 60 s tracking run), for the machine's own parallel ceiling."""
-    from twin.scenario import load_scenario
-    from twin.sim import Twin
-    from twin.tracking import run_tracking
+    from twin.io.scenario import load_scenario
+    from twin.robot.sim import Twin
+    from twin.studies.tracking import run_tracking
 
     tic = time.perf_counter()
     run_tracking(load_scenario(SCENARIO), twin=Twin.load(), record_bodies=False)

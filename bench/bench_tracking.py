@@ -12,8 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
-from twin.scenario import load_scenario
-from twin.tracking import run_tracking
+from twin.io.scenario import load_scenario
+from twin.studies.tracking import run_tracking
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper_circle.yaml"
 

@@ -23,7 +23,7 @@ import time
 
 import mujoco
 
-from twin.sim import Twin
+from twin.robot.sim import Twin
 
 
 PROFILES = {

@@ -24,35 +24,38 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml")
+#: One suite run; the whole suite takes about 2 minutes here.
+TIMEOUT_S = 600.0
 
 #: name -> (file, original text, mutated text, what it breaks)
 MUTATIONS = {
-    "yaw-inertia-half": ("twin/delta.py", "r**2 * plant.yaw_inertia_kg_m2 / (2.0 * d**2)",
+    "yaw-inertia-half": ("twin/robot/delta.py", "r**2 * plant.yaw_inertia_kg_m2 / (2.0 * d**2)",
                          "r**2 * plant.yaw_inertia_kg_m2 / (d**2)", "drop the 1/2 in the yaw-inertia term of delta2"),
-    "mass-term-double": ("twin/delta.py", "0.5 * plant.mass_kg * plant.wheel_radius_m**2",
+    "mass-term-double": ("twin/robot/delta.py", "0.5 * plant.mass_kg * plant.wheel_radius_m**2",
                          "1.0 * plant.mass_kg * plant.wheel_radius_m**2", "double the mass term of delta1"),
-    "viscous-sign": ("twin/delta.py", "damping = plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s",
+    "viscous-sign": ("twin/robot/delta.py", "damping = plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s",
                      "damping = -plant.viscous_friction_N_m_s + drive.back_emf_damping_N_m_s",
                      "flip the sign of the viscous friction in delta3, delta4"),
-    "swap-wheel-voltage": ("twin/sim.py", "return u_v - u_w, u_v + u_w", "return u_v + u_w, u_v - u_w",
+    "swap-wheel-voltage": ("twin/robot/sim.py", "return u_v - u_w, u_v + u_w", "return u_v + u_w, u_v - u_w",
                            "swap the left and right wheel voltages"),
-    "instant-odometry": ("twin/identification.py", 'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean"',
+    "instant-odometry": ("twin/studies/identification.py", 'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean"',
                          'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "instant"',
                          "identify the twin's odometry as instantaneous instead of interval-mean velocity"),
-    "no-payload": ("twin/perturb.py", "        self.check_model(spec)\n        if self.payload_kg > 0:",
+    "no-payload": ("twin/robot/perturb.py", "        self.check_model(spec)\n        if self.payload_kg > 0:",
                    "        self.check_model(spec)\n        if False:", "leave the payload out of the perturbed model"),
-    "odometry-track": ("twin/odometry.py", "dtheta = (dr - dl) / (2.0 * self.half_track_m)",
+    "odometry-track": ("twin/robot/odometry.py", "dtheta = (dr - dl) / (2.0 * self.half_track_m)",
                        "dtheta = (dr - dl) / self.half_track_m", "odometry with the half track for the track"),
-    "no-timeout": ("twin/sim.py", "if until_timeout <= 0:", "if until_timeout <= -10**9:",
-                   "the 0.6 s command timeout never fires"),
-    "white-intervals": ("twin/covariance.py", "meat = noise.sigma2 * (G.T @ G) * n / max(n - p, 1)",
+    "no-timeout": ("twin/robot/sim.py", "self.timeout_steps = int(round(drive.cmd_vel_timeout_s / dt))",
+                   "self.timeout_steps = int(round(100 * drive.cmd_vel_timeout_s / dt))",
+                   "the command timeout fires after 60 s instead of 0.6 s"),
+    "white-intervals": ("twin/reduced/covariance.py", "meat = noise.sigma2 * (G.T @ G) * n / max(n - p, 1)",
                         "meat = float(np.asarray(residuals) @ residuals) / max(n - p, 1) * (J.T @ J)",
                         "white-noise confidence intervals"),
-    "mean-of-all-starts": ("twin/identify.py", "    return same\n", "    return list(range(len(fits)))\n",
+    "mean-of-all-starts": ("twin/reduced/identify.py", "    return same\n", "    return list(range(len(fits)))\n",
                            "average every start, diverged or not"),
-    "heading-read-unwrap": ("twin/sim.py", "            self._track_turns()\n", "",
+    "heading-read-unwrap": ("twin/robot/sim.py", "            self._track_turns()\n", "",
                             "count yaw turns only when ground truth is read"),
-    "d-gain-mapping": ("twin/build.py", "forward.armature = 2.0 * ka_over_R * drive.kDT / r",
+    "d-gain-mapping": ("twin/robot/build.py", "forward.armature = 2.0 * ka_over_R * drive.kDT / r",
                        "forward.armature = ka_over_R * drive.kDT / r", "half the D gain in the native loop"),
 }
 
@@ -84,7 +87,10 @@ def run_tests(root: Path, keep_going: bool) -> tuple[int, list[str], float]:
     if not keep_going:
         args.insert(4, "-x")
     tic = time.perf_counter()
-    proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True)
+    try:
+        proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        return -1, [f"(the suite ran past {TIMEOUT_S:g} s: a hang, not a caught error)"], time.perf_counter() - tic
     failed = re.findall(r"^FAILED (\S+)", proc.stdout, flags=re.M)
     return proc.returncode, failed, time.perf_counter() - tic
 
@@ -109,7 +115,7 @@ def main() -> None:
             shutil.copytree(base, work)
             mutate(work, file, old, new)
             code, failed, seconds = run_tests(work, args.keep_going)
-            caught = code != 0 and bool(failed)
+            caught = code > 0 and bool(failed)
             if not caught:
                 survivors.append(name)
             rows.append((name, what, "caught" if caught else "SURVIVED", failed, seconds))

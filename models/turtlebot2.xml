@@ -16,7 +16,7 @@
   - the motor, battery, encoder and firmware constants are here too, as
     <custom> numerics, so that the robot is described in one file;
   - the drive (tendons for v and omega, the PD loop as actuators plus tendon
-    armature, back-EMF as extra joint damping) is added by twin/build.py from
+    armature, back-EMF as extra joint damping) is added by twin/robot/build.py from
     those numerics, because its coefficients are derived quantities.
 -->
 <mujoco model="turtlebot2">
@@ -53,7 +53,7 @@
     <numeric name="firmware_kDR_V_s2_per_rad" data="2.3"/>
     <numeric name="cmd_vel_timeout_s" data="0.6"/>
     <numeric name="odometry_rate_Hz" data="50"/>
-    <!-- [P31] rubber over the hub, an estimate: how far a tyre can wear (twin/perturb.py) -->
+    <!-- [P31] rubber over the hub, an estimate: how far a tyre can wear (twin/robot/perturb.py) -->
     <numeric name="tyre_thickness_m" data="0.005"/>
   </custom>
 

@@ -3,7 +3,7 @@ import sys
 
 import pytest
 
-from twin.build import load_twin
+from twin.robot.build import load_twin
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from twin import cli, limits
-from twin.excitation import KINDS
+from twin.reduced.excitation import KINDS
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = str(ROOT / "scenarios" / "paper_circle.yaml")

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from twin.delta import analytic_delta, saturated_top_speed_m_s
+from twin.robot.delta import analytic_delta, saturated_top_speed_m_s
 from twin.errors import ConfigError
-from twin.params import DriveParams, PlantParams
+from twin.robot.params import DriveParams, PlantParams
 
 
 def _plant(**kw):

@@ -5,10 +5,10 @@ import pytest
 from scipy.signal import lfilter
 
 from twin.errors import ConfigError
-from twin.firstorder import simulate
-from twin.identify import equation_error, fit_percent, identify, paper_starts, validate
-from twin.reduced import Delta, ReducedPlant, ReducedState
-from twin.velocity_record import VelocityRecord
+from twin.reduced.firstorder import simulate
+from twin.reduced.identify import equation_error, fit_percent, identify, paper_starts, validate
+from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.reduced.record import VelocityRecord
 
 #: A twin-like delta: fast (0.18 s) and with a gain near 1, unlike the Pioneer's.
 TWIN_LIKE = Delta(0.21, 0.19, 1.17, 1.14)
@@ -163,7 +163,7 @@ def test_fit_percent_of_a_known_error():
 
 def test_validation_against_the_reduced_plant():
     """validate()'s prediction against an independent simulator of the same model: the reduced plant's
-    own substepped integration (twin/reduced.py), read out as odometry does, as interval means
+    own substepped integration (twin/reduced/model.py), read out as odometry does, as interval means
     (omega from the heading's change, v from the mean of the plant's speed over 40 substeps)."""
     rng = np.random.default_rng(6)
     t = np.arange(1501) * 0.02
@@ -198,7 +198,7 @@ def test_a_start_caught_elsewhere_is_reported_and_left_out():
 
 
 def test_a_start_stopped_by_the_evaluation_limit(monkeypatch):
-    import twin.identify as ident
+    import twin.reduced.identify as ident
 
     monkeypatch.setattr(ident, "MAX_EVALUATIONS", 3)
     with pytest.raises(ident.IdentificationError, match=r"1 max_iterations of 1 starts"):

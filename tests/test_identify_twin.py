@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from conftest import assert_one_line_error, run_cli
-from twin.data_io import load_delta, read_velocity_csv, save_delta
-from twin.identification import identify_data, identify_twin
-from twin.identify import identify
-from twin.sim import Twin
+from twin.io.datafiles import load_delta, read_velocity_csv, save_delta
+from twin.studies.identification import identify_data, identify_twin
+from twin.reduced.identify import identify
+from twin.robot.sim import Twin
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import assert_one_line_error, run_cli
-from twin.build import DEFAULT_MODEL, load_twin
+from twin.robot.build import DEFAULT_MODEL, load_twin
 
 
 def _wheel_forces(model, qvel_wheels, ctrl, qacc_wheels=None):

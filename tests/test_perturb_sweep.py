@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 from conftest import assert_one_line_error, run_cli
-from twin.adaptive import MartinsAdaptive, RecursiveLeastSquares
-from twin.firstorder import simulate
-from twin.identification import identify_twin
-from twin.perturb import Perturbation, perturbed_twin_model
-from twin.reduced import Delta
-from twin.sim import Twin
-from twin.sweep import RESULTS, run_sweep
-from twin.sweep_spec import parse_sweep
+from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
+from twin.reduced.firstorder import simulate
+from twin.studies.identification import identify_twin
+from twin.robot.perturb import Perturbation, perturbed_twin_model
+from twin.reduced.model import Delta
+from twin.robot.sim import Twin
+from twin.studies.sweep import RESULTS, run_sweep
+from twin.studies.sweep_spec import parse_sweep
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 TINY = {"scenario": str(SCENARIOS / "sweep_circle.yaml"), "tracking_duration_s": 10.0,
@@ -109,19 +109,21 @@ def test_rls_does_not_update_or_wind_up_without_excitation():
 
 def test_martins_adaptation_moves_toward_the_plant():
     """Closed loop on the reduced model with true delta3 = 1.3 and an estimate starting at 1.0."""
-    from twin.controllers import KinematicOutput, Measured, inverse_dynamics, regressors
-    from twin.reduced import ReducedPlant, ReducedState
+    from twin.control.interfaces import KinematicOutput
+    from twin.control.laws import inverse_dynamics, regressors
+    from twin.reduced.adaptive import EstimatorTick
+    from twin.reduced.model import ReducedPlant
+    from twin.state import PlanarState
 
     truth = Delta(0.2, 0.2, 1.3, 1.3)
-    plant = ReducedPlant(truth, ReducedState(), substep_s=0.002)
+    plant = ReducedPlant(truth, PlanarState(), substep_s=0.002)
     est = MartinsAdaptive(Delta(0.2, 0.2, 1.0, 1.0), 0.02)
-    s = plant.state
     for k in range(3000):
         t = 0.02 * k
         target = KinematicOutput(0.2 + 0.1 * math.sin(t), 0.5 * math.cos(0.7 * t), 0.1 * math.cos(t), -0.35 * math.sin(0.7 * t))
-        m = Measured(s.x, s.y, s.theta, s.v, s.omega)
+        m = plant.state
         sv, sw = regressors(target, m, 5.0, 5.0)
-        est.update(t, s.v, s.omega, 0.0, 0.0, sv, sw, target.v - s.v, target.omega - s.omega)
+        est.update(EstimatorTick(t, m, (0.0, 0.0), (sv, sw), (target.v - m.v, target.omega - m.omega)))
         plant.advance(*inverse_dynamics(est.current(), sv, sw, m), 0.02)
     assert abs(est.current().delta3 - 1.3) < 0.5 * abs(1.0 - 1.3)
 
@@ -222,8 +224,8 @@ def test_payload_step_scenario():
     that of the 10 s before, and no jump); re-identified and on-line delta track better than the fixed one
     afterwards. The on-line delta1 does not follow the step: on this circle v barely changes, so RLS
     cannot see a 1.1 % change of inertia (its delta1 moved by -0.01 %): docs/perturbation.md."""
-    from twin.payload_study import run_payload_study
-    from twin.scenario import load_scenario
+    from twin.studies.payload_step import run_payload_study
+    from twin.io.scenario import load_scenario
 
     study = run_payload_study(load_scenario(SCENARIOS / "payload_step.yaml"), duration_s=50.0, identification_s=15.0)
     analytic = study.delta_after.delta1 / study.delta_before.delta1 - 1.0

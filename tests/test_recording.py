@@ -12,11 +12,11 @@ import pytest
 from rerun.chunk import RrdReader
 
 from conftest import assert_one_line_error, run_cli
-from twin.recording import write_identification_recording, write_tracking_recording
-from twin.scenario import load_scenario
-from twin.sim import Twin
-from twin.tracking import run_tracking
-from twin.viewer import rerun_executable, vulkan_available
+from twin.io.recording import write_identification_recording, write_tracking_recording
+from twin.io.scenario import load_scenario
+from twin.robot.sim import Twin
+from twin.studies.tracking import run_tracking
+from twin.io.viewer import rerun_executable, vulkan_available
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 #: Documented in docs/recording.md: a 120 s run records to about 6.6 MB.
@@ -91,9 +91,9 @@ def test_a_killed_run_leaves_no_file_under_the_final_name(recorded, tmp_path):
     result, good, _ = recorded
     script = textwrap.dedent(f"""
         import os, signal
-        import twin.recording as recording
-        from twin.scenario import load_scenario
-        from twin.tracking import run_tracking
+        import twin.io.recording as recording
+        from twin.io.scenario import load_scenario
+        from twin.studies.tracking import run_tracking
         calls = 0
         real = recording._series
         def dying(*args, **kwargs):
@@ -135,7 +135,7 @@ def test_bad_recording_arguments(tmp_path):
 
 
 def test_snapshot_without_a_vulkan_driver(recorded, tmp_path, monkeypatch):
-    import twin.viewer as viewer
+    import twin.io.viewer as viewer
     from twin.errors import ConfigError
 
     _, path, _ = recorded
@@ -160,7 +160,7 @@ def test_120_s_recording_size(tmp_path):
 
 
 def test_identification_recording(tmp_path):
-    from twin.identification import identify_twin
+    from twin.studies.identification import identify_twin
 
     report = identify_twin(starts=1, duration_s=10.0)
     path = write_identification_recording(report, tmp_path / "id.rrd")[0]
@@ -171,7 +171,7 @@ def test_identification_recording(tmp_path):
 
 
 def test_figures(recorded, tmp_path):
-    from twin.results_io import save_npz
+    from twin.io.results import save_npz
 
     result, _, _ = recorded
     npz = save_npz(result, tmp_path / "run.npz")

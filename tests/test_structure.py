@@ -3,8 +3,8 @@
 import subprocess
 import sys
 
-PURE = ["twin.reduced", "twin.delta", "twin.firstorder", "twin.identify", "twin.velocity_record",
-        "twin.controllers", "twin.trajectory", "twin.metrics", "twin.excitation", "twin.odometry", "twin.params"]
+PURE = ["twin.reduced.model", "twin.robot.delta", "twin.reduced.firstorder", "twin.reduced.identify", "twin.reduced.record",
+        "twin.control.laws", "twin.control.trajectory", "twin.control.metrics", "twin.reduced.excitation", "twin.robot.odometry", "twin.robot.params"]
 
 
 def _modules_after_import(code: str) -> set[str]:
@@ -26,5 +26,5 @@ def test_cli_help_imports_nothing_heavy():
 
 
 def test_the_twin_and_the_tracking_loop_do_not_log():
-    loaded = _modules_after_import("import twin.sim, twin.tracking, twin.identification")
+    loaded = _modules_after_import("import twin.robot.sim, twin.studies.tracking, twin.studies.identification")
     assert "rerun" not in loaded

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from conftest import assert_one_line_error, run_cli
-from twin.controllers import InverseDynamics, Klancar, Measured, robot_frame_errors
-from twin.reduced import Delta, ReducedPlant, ReducedState
-from twin.scenario import load_scenario
-from twin.sim import Twin
-from twin.tracking import run_tracking
-from twin.trajectory import Circle, Eq12, FigureEight, Line
+from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_errors
+from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.io.scenario import load_scenario
+from twin.robot.sim import Twin
+from twin.studies.tracking import run_tracking
+from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -84,12 +84,13 @@ def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
     delta = Delta(0.5, 0.3, 1.2, 1.1)
     plant = ReducedPlant(delta, ReducedState(v=0.0, omega=0.0), substep_s=1e-4)
     ctrl = InverseDynamics(delta, k_v=4.0, k_omega=4.0)
-    from twin.controllers import KinematicOutput
+    from twin.control.laws import KinematicOutput
     target = KinematicOutput(0.2, 0.3, 0.0, 0.0)
-    s = plant.state
     for _ in range(100):  # 1 ms control, 0.1 s
+        s = plant.state
         cmd = ctrl(target, Measured(s.x, s.y, s.theta, s.v, s.omega))
         plant.advance(*cmd, 0.001)
+    s = plant.state
     # continuous-time prediction exp(-k t), sampled control adds O(k h) = 0.4 %
     assert 0.2 - s.v == pytest.approx(0.2 * math.exp(-0.4), rel=0.01)
     assert 0.3 - s.omega == pytest.approx(0.3 * math.exp(-0.4), rel=0.01)
@@ -178,7 +179,7 @@ def test_cli_run_json(tmp_path):
         assert "mean_position_error_m" in res and "regulation_time_s" in res
     assert set(doc["delta_used"]) == {"delta1", "delta2", "delta3", "delta4"}
     assert all(Path(p).is_file() for p in doc["outputs"])
-    from twin.results_io import load_npz
+    from twin.io.results import load_npz
     run = load_npz(next(p for p in doc["outputs"] if p.endswith(".npz")))
     assert run["twin/pose"].shape == (501, 3)
     # the CLI is a shell over the API: the same run in-process gives the same numbers
@@ -245,15 +246,15 @@ def test_scenario_that_is_not_utf8(tmp_path):
 
 
 def test_scenario_readme_schema_is_generated_from_the_dataclasses():
-    """scenarios/README.md holds the schema tables that twin.scenario.schema_markdown() generates."""
-    from twin.scenario import schema_markdown
+    """scenarios/README.md holds the schema tables that twin.io.scenario.schema_markdown() generates."""
+    from twin.io.scenario import schema_markdown
 
     text = (SCENARIOS / "README.md").read_text()
     begin, end = "<!-- schema:begin -->\n", "<!-- schema:end -->"
     assert begin in text and end in text
     stored = text[text.index(begin) + len(begin):text.index(end)]
     assert stored == schema_markdown(), ("scenarios/README.md is stale: regenerate it with "
-                                         "python -c 'from twin.scenario import write_schema_readme; write_schema_readme()'")
+                                         "python -c 'from twin.io.scenario import write_schema_readme; write_schema_readme()'")
 
 
 def test_bad_duration_override(tmp_path):

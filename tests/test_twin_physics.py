@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from twin.delta import saturated_top_speed_m_s
+from twin.robot.delta import saturated_top_speed_m_s
 from twin.errors import PhysicsError
-from twin.sim import Twin
+from twin.robot.sim import Twin
 
 
 def rolling_fraction(twin: Twin) -> float:

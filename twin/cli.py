@@ -20,7 +20,7 @@ MIN_IDENTIFICATION_DURATION_S = 2.0
 MAX_SEED = 2**31 - 1
 MAX_STARTS = 1000
 MAX_WORKERS = 256
-SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.excitation.KINDS (a test checks they agree)
+SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.reduced.excitation.KINDS (a test checks they agree)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -98,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
                    metavar="SECONDS",
                    help=f"length of each twin excitation, {MIN_IDENTIFICATION_DURATION_S:g} to {MAX_DURATION_S:g} s "
                         f"(default 60)")
-    # twin.excitation.KINDS, written out: importing it (scipy) would slow `twin --help`.
+    # twin.reduced.excitation.KINDS, written out: importing it (scipy) would slow `twin --help`.
     p.add_argument("--signal", default="multisine", choices=SIGNALS,
                    help="excitation to fit on (default multisine)")
     p.add_argument("--validation-signal", default="steps", choices=SIGNALS,
@@ -164,8 +164,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_model(args) -> int:
-    from twin.build import load_twin
-    from twin.summary import format_summary, model_summary
+    from twin.robot.build import load_twin
+    from twin.robot.summary import format_summary, model_summary
 
     summary = model_summary(load_twin(args.model))
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
@@ -173,9 +173,9 @@ def _cmd_model(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from twin.data_io import save_delta
+    from twin.io.datafiles import save_delta
     from twin.errors import ConfigError
-    from twin.identification import format_comparison, format_table2, identify_data, identify_twin
+    from twin.studies.identification import format_comparison, format_table2, identify_data, identify_twin
 
     if args.data:
         report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement)
@@ -190,8 +190,8 @@ def _cmd_identify(args) -> int:
     if not args.no_record:
         from pathlib import Path
 
-        from twin.recording import write_identification_recording
-        from twin.run import utc_stamp
+        from twin.io.recording import write_identification_recording
+        from twin.studies.run import utc_stamp
 
         folder = Path(save).parent
         outputs += write_identification_recording(report, folder / f"identify-{utc_stamp()}.rrd")
@@ -209,16 +209,16 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from twin.metrics import format_metrics_table
-    from twin.run import run_scenario
-    from twin.scenario import load_scenario
+    from twin.control.metrics import format_metrics_table
+    from twin.studies.run import run_scenario
+    from twin.io.scenario import load_scenario
 
     if load_scenario(args.scenario).payload_step is not None:
         return _run_payload_study(args)
 
     recorders = ()
     if not args.no_record:
-        from twin.recording import write_tracking_recording
+        from twin.io.recording import write_tracking_recording
 
         recorders = (lambda result, stem: write_tracking_recording(result, stem.with_suffix(".rrd")),)
     outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders)
@@ -235,9 +235,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from twin.sweep import run_sweep
-    from twin.sweep_report import format_summary
-    from twin.sweep_spec import load_sweep
+    from twin.studies.sweep import run_sweep
+    from twin.studies.sweep_report import format_summary
+    from twin.studies.sweep_spec import load_sweep
 
     spec = load_sweep(args.sweep)
     out = args.out or f"recordings/sweeps/{spec.name}"
@@ -257,10 +257,10 @@ def _cmd_sweep(args) -> int:
 def _run_payload_study(args) -> int:
     from pathlib import Path
 
-    from twin.atomic import write_text
-    from twin.payload_study import format_payload_study, run_payload_study
-    from twin.run import utc_stamp
-    from twin.scenario import load_scenario
+    from twin.io.atomic import write_text
+    from twin.studies.payload_step import format_payload_study, run_payload_study
+    from twin.studies.run import utc_stamp
+    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     study = run_payload_study(scenario, duration_s=args.duration)
@@ -276,14 +276,14 @@ def _run_payload_study(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    from twin.viewer import latest_recording, view
+    from twin.io.viewer import latest_recording, view
 
     view(args.recording or latest_recording())
     return 0
 
 
 def _cmd_snapshot(args) -> int:
-    from twin.viewer import snapshot
+    from twin.io.viewer import snapshot
 
     out = snapshot(args.recording, args.out, at_s=args.at)
     print(f"wrote {out}")
@@ -291,7 +291,7 @@ def _cmd_snapshot(args) -> int:
 
 
 def _cmd_figures(args) -> int:
-    from twin.figures import write_figures
+    from twin.io.figures import write_figures
 
     for path in write_figures(args.result, args.out):
         print(f"wrote {path}")

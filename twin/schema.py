@@ -1,7 +1,7 @@
 """Declared fields of the configuration dataclasses: default, valid range, unit and meaning in one place.
 
 Pure: no YAML, no numpy. A dataclass field made with :func:`param` carries its
-range and documentation as metadata; the YAML readers (twin/config.py) take
+range and documentation as metadata; the YAML readers (twin/io/config.py) take
 defaults and ranges from there, and the schema tables in scenarios/README.md are
 generated from the same fields, so no default or bound is written twice.
 """

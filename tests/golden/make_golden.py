@@ -30,8 +30,8 @@ def _digest(array: np.ndarray) -> str:
 
 
 def tracking_fingerprint(name: str) -> dict:
-    from twin.scenario import load_scenario
-    from twin.tracking import run_tracking
+    from twin.io.scenario import load_scenario
+    from twin.studies.tracking import run_tracking
 
     duration = None if name == "paper_circle" else SHORT_S
     result = run_tracking(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), duration_s=duration)
@@ -46,7 +46,7 @@ def tracking_fingerprint(name: str) -> dict:
 
 
 def identification_fingerprint() -> dict:
-    from twin.identification import identify_twin
+    from twin.studies.identification import identify_twin
 
     report = identify_twin(starts=4, seed=0, duration_s=60.0)
     return {"delta": report.result.delta.as_dict(), "validation": report.validation.as_dict(),

@@ -1,0 +1,74 @@
+"""The parts the tracking loop is made of, as typed Protocols, and the named data that passes between them.
+
+Anything with these methods fits: the MuJoCo twin and the reduced model are
+plants, the fixed, scheduled, RLS and Martins estimators are delta estimators,
+the Klancar and as-printed laws are kinematic laws, and a user's own class
+named in a scenario (``controller: {law: "mypkg.laws:MyLaw"}``) is checked
+against :class:`KinematicLaw` when the scenario loads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from twin.control.trajectory import Reference
+from twin.reduced.adaptive import EstimatorTick
+from twin.reduced.model import Delta
+from twin.state import PlanarState
+
+
+@dataclass(frozen=True)
+class KinematicOutput:
+    """The kinematic law's velocity command (u_kv [m/s], u_kw [rad/s]) and its time derivative,
+    which the inverse-dynamics law needs."""
+
+    v: float
+    omega: float
+    v_dot: float
+    omega_dot: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One plant at one tick: what the controller reads, and the ground truth the errors use."""
+
+    measured: PlanarState
+    truth: PlanarState
+
+
+@runtime_checkable
+class Trajectory(Protocol):
+    """A reference path with analytic derivatives."""
+
+    def sample(self, t_s: float) -> Reference: ...
+
+
+@runtime_checkable
+class KinematicLaw(Protocol):
+    """Eqs. (8)-(10) or a user's own: the velocity command toward the reference, with its rate."""
+
+    def __call__(self, ref: Reference, measured: PlanarState) -> KinematicOutput: ...
+
+
+@runtime_checkable
+class DeltaEstimator(Protocol):
+    """The delta the inverse-dynamics law uses, updated (or not) at every tick."""
+
+    def current(self) -> Delta: ...
+
+    def update(self, tick: EstimatorTick) -> None: ...
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """Something driven by held (v, omega) commands: the twin, the reduced model, a robot."""
+
+    def measure(self) -> Observation: ...
+
+    def command(self, v_m_s: float, omega_rad_s: float) -> None: ...
+
+    def advance(self, duration_s: float) -> None: ...
+
+
+__all__ = ["DeltaEstimator", "EstimatorTick", "KinematicLaw", "KinematicOutput", "Observation", "Plant", "Trajectory"]

@@ -1,0 +1,137 @@
+"""The paper's tracking controllers: kinematic (eqs. 8-10) and inverse dynamics (eq. 11). Pure numerics.
+
+Conventions (docs/control.md): the robot's pose is (x, y, theta), the
+reference's (x_r, y_r, theta_r); angles in rad, positive counter-clockwise.
+
+Both kinematic laws return their output u_k = (u_kv, u_kw) *and its time
+derivative*, which the dynamic controller needs. The derivative is analytic:
+the chain rule through the error dynamics, evaluated with the measured
+velocities (v, w) and the reference's analytic rates,
+
+    de1/dt =  w e2 - v + v_r cos e3
+    de2/dt = -w e1 + v_r sin e3
+    de3/dt =  w_r - w
+
+(Klancar's robot-frame errors). Nothing is differenced numerically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin.control.interfaces import KinematicOutput
+from twin.reduced.model import Delta
+from twin.state import PlanarState
+from twin.control.trajectory import Reference
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def sign(x: float) -> float:
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+Measured = PlanarState
+"""What the controller reads: the shared planar record (the old name is kept for callers)."""
+
+
+def robot_frame_errors(ref: Reference, m: Measured) -> tuple[float, float, float]:
+    """Klancar's e1, e2, e3: the reference relative to the robot, in the robot's frame."""
+    dx, dy = ref.x - m.x, ref.y - m.y
+    c, s = math.cos(m.theta), math.sin(m.theta)
+    return c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - m.theta)
+
+
+def _gains(ref: Reference, zeta: float, b: float):
+    """Eq. (10): k1 = k3 = 2 zeta w_n, k2 = b |v_r|, w_n = sqrt(w_r^2 + b v_r^2); and their rates."""
+    wn = math.sqrt(ref.omega**2 + b * ref.v**2)
+    wn_dot = (ref.omega * ref.omega_dot + b * ref.v * ref.v_dot) / wn if wn > 0 else 0.0
+    k1 = 2.0 * zeta * wn
+    k2 = b * abs(ref.v)
+    return k1, k2, k1, 2.0 * zeta * wn_dot, b * sign(ref.v) * ref.v_dot, 2.0 * zeta * wn_dot
+
+
+@dataclass(frozen=True)
+class Klancar:
+    """Klancar et al. 2005: v = v_r cos e3 + k1 e1,  w = w_r + k2 sign(v_r) e2 + k3 e3."""
+
+    zeta: float
+    b: float
+
+    def __call__(self, ref: Reference, m: Measured) -> KinematicOutput:
+        e1, e2, e3 = robot_frame_errors(ref, m)
+        k1, k2, k3, k1d, k2d, k3d = _gains(ref, self.zeta, self.b)
+        s = sign(ref.v)
+        e1d = m.omega * e2 - m.v + ref.v * math.cos(e3)
+        e2d = -m.omega * e1 + ref.v * math.sin(e3)
+        e3d = ref.omega - m.omega
+        u_v = ref.v * math.cos(e3) + k1 * e1
+        u_w = ref.omega + k2 * s * e2 + k3 * e3
+        u_v_dot = ref.v_dot * math.cos(e3) - ref.v * math.sin(e3) * e3d + k1d * e1 + k1 * e1d
+        u_w_dot = ref.omega_dot + s * (k2d * e2 + k2 * e2d) + k3d * e3 + k3 * e3d
+        return KinematicOutput(u_v, u_w, u_v_dot, u_w_dot)
+
+
+@dataclass(frozen=True)
+class PaperAsPrinted:
+    """Eqs. (8)-(9) exactly as printed: feedback only, with the printed signs.
+
+    e = R(theta_r) (p_r - p) with R the rotation of eq. (8) by the reference's
+    heading (the paper names the reference x(t) and the robot x_r(t)), then
+    u_kv = -k1 e_x, u_kw = -sign(v_r) k2 e_y - k3 e_theta. There is no
+    feed-forward, and with these signs the feedback pushes away from the
+    reference; docs/control.md reports what that does.
+    """
+
+    zeta: float
+    b: float
+
+    def __call__(self, ref: Reference, m: Measured) -> KinematicOutput:
+        dx, dy = ref.x - m.x, ref.y - m.y
+        c, s = math.cos(ref.theta), math.sin(ref.theta)
+        ex, ey, eth = c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - m.theta)
+        # rates: d/dt of R(theta_r) (p_r - p), with p' = (v cos theta, v sin theta)
+        ddx = ref.v * math.cos(ref.theta) - m.v * math.cos(m.theta)
+        ddy = ref.v * math.sin(ref.theta) - m.v * math.sin(m.theta)
+        exd = ref.omega * ey + c * ddx + s * ddy
+        eyd = -ref.omega * ex - s * ddx + c * ddy
+        ethd = ref.omega - m.omega
+        k1, k2, k3, k1d, k2d, k3d = _gains(ref, self.zeta, self.b)
+        sv = sign(ref.v)
+        return KinematicOutput(-k1 * ex, -sv * k2 * ey - k3 * eth,
+                               -(k1d * ex + k1 * exd), -sv * (k2d * ey + k2 * eyd) - (k3d * eth + k3 * ethd))
+
+
+KINEMATIC_MODES = {"klancar": Klancar, "paper": PaperAsPrinted}
+"""The built-in kinematic laws by scenario name; each is constructed as law(zeta, b)."""
+
+
+def regressors(u: KinematicOutput, m: Measured, k_v: float, k_omega: float) -> tuple[float, float]:
+    """The theta terms of eq. (11): sigma = du_k/dt + k (u_k - measured)."""
+    return u.v_dot + k_v * (u.v - m.v), u.omega_dot + k_omega * (u.omega - m.omega)
+
+
+def inverse_dynamics(delta: Delta, sigma_v: float, sigma_w: float, m: Measured) -> tuple[float, float]:
+    """Eq. (11): u_v = delta1 sigma_v + delta3 v, u_w = delta2 sigma_w + delta4 w."""
+    return delta.delta1 * sigma_v + delta.delta3 * m.v, delta.delta2 * sigma_w + delta.delta4 * m.omega
+
+
+@dataclass(frozen=True)
+class InverseDynamics:
+    """Eq. (11): u_v = delta1 (du_kv/dt + k_v (u_kv - v)) + delta3 v, and likewise for w.
+
+    With the plant exactly delta1 dv/dt = -delta3 v + u_v, this makes
+    d(u_kv - v)/dt = -k_v (u_kv - v): the velocity follows the kinematic
+    controller's output with time constant 1/k_v.
+    """
+
+    delta: Delta
+    k_v: float
+    k_omega: float
+
+    def __call__(self, u: KinematicOutput, m: Measured) -> tuple[float, float]:
+        return inverse_dynamics(self.delta, *regressors(u, m, self.k_v, self.k_omega), m)

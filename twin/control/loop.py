@@ -1,0 +1,157 @@
+"""The tracking loop, in the shape of dm_control's ``Environment.step``: a controller tick, a logger and a
+loop of a few lines over typed parts (twin/control/interfaces.py).
+
+At each control tick the same controller reads each plant's measured state, computes the kinematic law
+(eqs. 8-10) and, unless disabled, the inverse-dynamics law (eq. 11) with its estimator's delta, limits the
+result and sends it as a held command; then every plant advances by one control period. Hooks run before
+each tick (timed events: a payload added mid-run) and after it (telemetry of one plant). Pure numerics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from twin.control.interfaces import DeltaEstimator, KinematicLaw, KinematicOutput, Observation, Plant
+from twin.control.laws import inverse_dynamics, regressors
+from twin.control.metrics import PlantMetrics
+from twin.control.trajectory import Reference
+from twin.errors import PhysicsError
+from twin.reduced.adaptive import EstimatorTick
+from twin.reduced.model import DELTA_KEYS, Delta
+from twin.state import Signals
+
+POSE = ("x", "y", "theta")
+VELOCITY = ("v", "omega")
+DRIVE = ("voltage_left_V", "voltage_right_V", "torque_left_N_m", "torque_right_N_m", "wheel_speed_left_rad_s",
+         "wheel_speed_right_rad_s")
+ERRORS = ("e_x_m", "e_y_m", "e_theta_rad", "e_v_m_s", "e_omega_rad_s")
+Hook = Callable[[int, float], None]
+
+
+@dataclass(frozen=True)
+class DynamicCompensation:
+    """The inverse-dynamics law's velocity-loop gains k_v, k_omega [1/s] (eq. 11)."""
+
+    k_v: float
+    k_omega: float
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    v_max_m_s: float
+    omega_max_rad_s: float
+
+
+@dataclass(frozen=True)
+class TickResult:
+    kinematic: KinematicOutput
+    command: tuple[float, float]
+    """(v_d [m/s], w_d [rad/s]) sent, after the limits."""
+    delta: Delta | None
+    """The delta the dynamic law used (None without dynamic compensation)."""
+
+
+class Controller:
+    """One controller: a kinematic law, optional inverse dynamics with a delta estimator, command limits."""
+
+    def __init__(self, law: KinematicLaw, estimator: DeltaEstimator, dynamic: DynamicCompensation | None,
+                 limits: CommandLimits):
+        self.law, self.estimator, self.dynamic, self.limits = law, estimator, dynamic, limits
+
+    def tick(self, t_s: float, ref: Reference, measured, previous_command: tuple[float, float]) -> TickResult:
+        u = self.law(ref, measured)
+        delta = None
+        if self.dynamic is not None:
+            sigma_v, sigma_w = regressors(u, measured, self.dynamic.k_v, self.dynamic.k_omega)
+            self.estimator.update(EstimatorTick(t_s, measured, previous_command, (sigma_v, sigma_w),
+                                                (u.v - measured.v, u.omega - measured.omega)))
+            delta = self.estimator.current()
+            v_cmd, w_cmd = inverse_dynamics(delta, sigma_v, sigma_w, measured)
+        else:
+            v_cmd, w_cmd = u.v, u.omega
+        if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+            raise PhysicsError(f"the controller produced a non-finite command at t = {t_s:.2f} s")
+        v_max, w_max = self.limits.v_max_m_s, self.limits.omega_max_rad_s
+        return TickResult(u, (min(max(v_cmd, -v_max), v_max), min(max(w_cmd, -w_max), w_max)), delta)
+
+
+@dataclass
+class PlantTrace:
+    """One plant over the control ticks t[0..n], column by name (``trace.pose.x``, ``trace.errors["e_x_m"]``).
+
+    pose, velocity: ground truth; measured_*: what the controller read; kinematic: the kinematic law's
+    output; command: what was sent (the last row repeats the one before: nothing is sent at the end)."""
+
+    pose: Signals
+    velocity: Signals
+    measured_pose: Signals
+    measured_velocity: Signals
+    kinematic: Signals
+    command: Signals
+    drive: Signals | None = None
+    """Wheel voltages [V], motor torques at the wheel [N m], wheel speeds [rad/s] (the twin only)."""
+    delta_estimates: Signals | None = None
+    """The delta the dynamic law used at each tick (None without dynamic compensation)."""
+    errors: Signals | None = None
+    metrics: PlantMetrics | None = None
+
+
+class TraceLogger:
+    """Preallocated traces, filled tick by tick."""
+
+    def __init__(self, n_ticks: int, names: Sequence[str], dynamic: bool):
+        self.traces = {name: PlantTrace(
+            pose=Signals.zeros(POSE, n_ticks), velocity=Signals.zeros(VELOCITY, n_ticks),
+            measured_pose=Signals.zeros(POSE, n_ticks), measured_velocity=Signals.zeros(VELOCITY, n_ticks),
+            kinematic=Signals.zeros(VELOCITY, n_ticks), command=Signals.zeros(VELOCITY, n_ticks),
+            delta_estimates=Signals.zeros(DELTA_KEYS, n_ticks) if dynamic else None) for name in names}
+
+    def record(self, name: str, k: int, obs: Observation, out: TickResult | None) -> None:
+        tr = self.traces[name]
+        m, g = obs.measured, obs.truth
+        tr.pose.array[k] = (g.x, g.y, g.theta)
+        tr.velocity.array[k] = (g.v, g.omega)
+        tr.measured_pose.array[k] = (m.x, m.y, m.theta)
+        tr.measured_velocity.array[k] = (m.v, m.omega)
+        rows = [tr.kinematic.array, tr.command.array]
+        if tr.delta_estimates is not None:
+            rows.append(tr.delta_estimates.array)
+        if out is None:  # the last tick sends nothing: repeat the last command
+            for array in rows:
+                array[k] = array[k - 1]
+            return
+        tr.kinematic.array[k] = (out.kinematic.v, out.kinematic.omega)
+        tr.command.array[k] = out.command
+        if tr.delta_estimates is not None and out.delta is not None:
+            d = out.delta
+            tr.delta_estimates.array[k] = (d.delta1, d.delta2, d.delta3, d.delta4)
+
+
+def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, Controller], references: Sequence[Reference],
+             t: np.ndarray, period_s: float, *, dynamic: bool, before_tick: Sequence[Hook] = (),
+             after_tick: Sequence[Hook] = ()) -> dict[str, PlantTrace]:
+    """Drive every plant with its controller over the ticks t[0..n]; returns each plant's trace."""
+    logger = TraceLogger(t.size, list(plants), dynamic)
+    last = t.size - 1
+    previous = {name: (0.0, 0.0) for name in plants}
+    for k in range(t.size):
+        for hook in before_tick:
+            hook(k, float(t[k]))
+        for name, plant in plants.items():
+            obs = plant.measure()
+            out = None if k == last else controllers[name].tick(float(t[k]), references[k], obs.measured,
+                                                                 previous[name])
+            logger.record(name, k, obs, out)
+            if out is not None:
+                plant.command(*out.command)
+                previous[name] = out.command
+        for hook in after_tick:
+            hook(k, float(t[k]))
+        if k < last:
+            for plant in plants.values():
+                plant.advance(period_s)
+    return logger.traces

@@ -1,0 +1,164 @@
+"""Tracking metrics, from a run's arrays. Pure numerics.
+
+Errors are reference minus actual, always against ground truth:
+e_x = x_r - x, e_y = y_r - y (world axes, as the paper's figures plot them),
+e_theta = wrap(theta_r - theta), e_v = v_r - v, e_omega = w_r - w.
+
+Regulation time (docs/control.md): the first time after which the position
+error sqrt(e_x^2 + e_y^2) stays inside its band (default 10 mm) and the
+heading error |e_theta| inside its band (default 0.02 rad), to the end of the
+run. Both bands, because at low speed a nonholonomic robot closes a lateral
+error by driving at an angle: the position band alone is entered while the
+heading is still 0.08 rad off (measured on paper_circle). Steady-state figures
+(max, RMS, mean) are taken from the regulation time on. A run that never
+settles is flagged, and its figures are taken over its last quarter.
+``settled`` repeats the maxima over the second half of the run, when any
+transient is long gone: what a tracking test should hold to.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+ERROR_KEYS = ("e_x_m", "e_y_m", "e_theta_rad", "e_v_m_s", "e_omega_rad_s")
+
+#: The paper's reported maxima (literature.md): simulation and laboratory.
+PAPER_SIMULATION = {"e_x_m": 0.031, "e_y_m": 0.025, "e_theta_rad": 0.014, "e_v_m_s": 0.006,
+                    "e_omega_rad_s": 0.0003, "regulation_time_s": 3.5}
+PAPER_LABORATORY = {"e_x_m": 0.045, "e_y_m": 0.036, "e_theta_rad": 0.1, "e_v_m_s": 0.1,
+                    "e_omega_rad_s": 0.2, "regulation_time_s": 1.7, "mean_position_error_m": 0.030}
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def tracking_errors(reference: np.ndarray, pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """(n, 5) errors from reference (n, >=5: x, y, theta, v, omega), pose (n, 3) and velocity (n, 2)."""
+    return np.column_stack([
+        reference[:, 0] - pose[:, 0],
+        reference[:, 1] - pose[:, 1],
+        wrap(reference[:, 2] - pose[:, 2]),
+        reference[:, 3] - velocity[:, 0],
+        reference[:, 4] - velocity[:, 1],
+    ])
+
+
+def regulation_time(t: np.ndarray, position_error: np.ndarray, band_m: float,
+                    heading_error: np.ndarray | None = None, band_rad: float = np.inf) -> float | None:
+    """First time after which the errors stay within their bands; None if they never do."""
+    out = position_error > band_m
+    if heading_error is not None:
+        out |= np.abs(heading_error) > band_rad
+    outside = np.flatnonzero(out)
+    if outside.size == 0:
+        return float(t[0])
+    last = int(outside[-1])
+    if last == t.size - 1:
+        return None
+    return float(t[last + 1])
+
+
+class _Record(Mapping):
+    """A frozen record that also reads as the nested dict of ``--json`` (``m["settled"]["max_abs"]``)."""
+
+    def __getitem__(self, key: str):
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self.__dataclass_fields__)
+
+    def __len__(self) -> int:
+        return len(self.__dataclass_fields__)
+
+    def as_dict(self) -> dict:
+        return {k: (v.as_dict() if isinstance(v, _Record) else v) for k, v in ((f, getattr(self, f)) for f in self)}
+
+
+@dataclass(frozen=True, eq=False)
+class ErrorSet(_Record):
+    """One figure per error: e_x [m], e_y [m], e_theta [rad], e_v [m/s], e_omega [rad/s]."""
+
+    e_x_m: float
+    e_y_m: float
+    e_theta_rad: float
+    e_v_m_s: float
+    e_omega_rad_s: float
+
+
+@dataclass(frozen=True, eq=False)
+class SettledMetrics(_Record):
+    """Maxima over the second half of the run, when any transient is long gone."""
+
+    max_abs: ErrorSet
+    max_position_error_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlantMetrics(_Record):
+    """Tracking metrics of one plant (docs/control.md); as JSON, ``as_dict()`` (the keys of ``twin run --json``)."""
+
+    max_abs: ErrorSet
+    """Maxima from the regulation time on (the last quarter when the run never regulates)."""
+    rms: ErrorSet
+    mean_position_error_m: float
+    mean_position_error_whole_run_m: float
+    max_position_error_m: float
+    regulation_time_s: float | None
+    regulated: bool
+    regulation_band_m: float
+    regulation_band_rad: float
+    settled: SettledMetrics
+
+
+def _errors(values) -> ErrorSet:
+    return ErrorSet(**{k: float(v) for k, v in zip(ERROR_KEYS, values)})
+
+
+def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: float) -> PlantMetrics:
+    errors = np.asarray(errors)
+    position = np.hypot(errors[:, 0], errors[:, 1])
+    t_reg = regulation_time(t, position, band_m, errors[:, 2], band_rad)
+    t_reg = None if t_reg is None else round(t_reg, 9)  # t = k * period carries float noise
+    window = t >= (t_reg if t_reg is not None else t[0] + 0.75 * (t[-1] - t[0]))
+    e = errors[window]
+    late = errors[t >= t[0] + 0.5 * (t[-1] - t[0])]
+    return PlantMetrics(
+        max_abs=_errors(np.max(np.abs(e[:, i])) for i in range(len(ERROR_KEYS))),
+        rms=_errors(np.sqrt(np.mean(e[:, i] ** 2)) for i in range(len(ERROR_KEYS))),
+        mean_position_error_m=float(np.mean(position[window])),
+        mean_position_error_whole_run_m=float(np.mean(position)),
+        max_position_error_m=float(np.max(position[window])),
+        regulation_time_s=t_reg,
+        regulated=t_reg is not None,
+        regulation_band_m=band_m,
+        regulation_band_rad=band_rad,
+        settled=SettledMetrics(max_abs=_errors(np.max(np.abs(late[:, i])) for i in range(len(ERROR_KEYS))),
+                               max_position_error_m=float(np.max(np.hypot(late[:, 0], late[:, 1])))),
+    )
+
+
+def format_metrics_table(results: dict) -> str:
+    """Both plants' steady-state maxima beside the paper's simulation and laboratory figures."""
+    cols = [("e_x [m]", "e_x_m"), ("e_y [m]", "e_y_m"), ("e_theta [rad]", "e_theta_rad"),
+            ("e_v [m/s]", "e_v_m_s"), ("e_omega [rad/s]", "e_omega_rad_s")]
+    head = f"{'max |error| after regulation':<30}" + "".join(f"{c[0]:>16}" for c in cols) + f"{'t_reg [s]':>11}{'mean |e_xy| [m]':>17}"
+    lines = [head, "-" * len(head)]
+    for plant in ("twin", "reduced"):
+        m = results[plant]
+        t_reg = "never" if m["regulation_time_s"] is None else f"{m['regulation_time_s']:.2f}"
+        lines.append(f"{plant:<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols)
+                     + f"{t_reg:>11}{m['mean_position_error_m']:>17.5f}")
+    for plant in ("twin", "reduced"):
+        m = results[plant]["settled"]
+        lines.append(f"{plant + ', second half of run':<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols))
+    for name, paper in (("paper, simulation", PAPER_SIMULATION), ("paper, laboratory", PAPER_LABORATORY)):
+        mean = paper.get("mean_position_error_m")
+        lines.append(f"{name:<30}" + "".join(f"{paper[k]:>16.5f}" for _, k in cols)
+                     + f"{paper['regulation_time_s']:>11.2f}" + (f"{mean:>17.5f}" if mean else f"{'-':>17}"))
+    return "\n".join(lines)

@@ -1,0 +1,13 @@
+"""I/O at the edge: configuration and scenario files, data files, results, recordings, the viewer, figures.
+
+- ``config``: typed YAML reading with key paths in every error;
+- ``scenario``: scenario files as validated dataclasses, and their generated schema;
+- ``atomic``: outputs written under a temporary name and renamed;
+- ``datafiles``: a robot's velocity CSV and delta files;
+- ``results``: a run's time series as .npz;
+- ``recording``, ``viewer``: Rerun recordings, their playback and headless snapshots;
+- ``figures``: paper-style PNGs (matplotlib).
+
+May import: the core, ``twin.reduced``, ``twin.control`` and ``twin.robot``. Never ``twin.studies``,
+``twin.ros`` or the CLI: results arrive as objects, whatever job made them.
+"""

@@ -1,0 +1,337 @@
+"""Rerun recordings (.rrd) of tracking and identification runs, for viewer playback.
+
+Logging consumes a run's result objects after the run; nothing here is called
+from the controllers, the twin or the identifier. Whole arrays go through
+``RecordingStream.send_columns``. Each file is written under a temporary name
+and renamed only after the stream is closed (which writes the footer), so a
+crash or a kill never leaves a complete-looking file under the final name.
+
+Entity paths (scripts can rely on them):
+
+- ``state/{reference,twin,reduced}/{x,y,theta}``
+- ``errors/{twin,reduced}/{e_x,e_y,e_theta,e_v,e_omega}``
+- ``velocity/{reference,command,twin,reduced}/{v,omega}`` (``command`` is what
+  the twin was sent; ``command_reduced`` what the reduced plant was sent)
+- ``drive/{left,right}/{voltage,torque,wheel_speed}``
+- ``world/...`` the 3D scene (robot geometry from the compiled MJCF, paths),
+  ``top_view/...`` the top-down paths (2D, y flipped: Rerun's 2D y points down)
+- ``info/{scenario,delta,metrics}`` static markdown
+- identification: ``identification/{fit,validation}/{measured,predicted,command}/{v,omega}``
+
+Quaternions: MuJoCo stores wxyz, Rerun wants xyzw; converted here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import uuid
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+import yaml
+
+from twin.io.atomic import atomic_path
+from twin.robot.build import WHEELS
+from twin.errors import ConfigError
+
+APP_ID = "twin"
+TIMELINE = "sim_time"
+COLORS = {"reference": [200, 200, 200], "twin": [255, 140, 0], "reduced": [60, 140, 255], "odometry": [60, 200, 90],
+          "command": [220, 60, 200], "command_reduced": [120, 120, 255]}
+UNITS = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s", "e_x": "m", "e_y": "m",
+         "e_theta": "rad", "e_v": "m/s", "e_omega": "rad/s", "voltage": "V", "torque": "N m",
+         "wheel_speed": "rad/s"}
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+# ------------------------------------------------------------------ blueprint
+def _history():
+    """Show everything up to the time cursor: the paths grow as the run plays."""
+    return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0))
+
+
+def tracking_blueprint() -> rrb.Blueprint:
+    """Laid out like the paper's Figs. 5-6 and 8-9: the robot, the paths, pose errors, velocities."""
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial3DView(name="Robot (3D)", origin="world", time_ranges=_history()),
+                rrb.Spatial2DView(name="Paths (top view)", origin="top_view", time_ranges=_history()),
+                rrb.Tabs(
+                    rrb.TextDocumentView(name="Metrics", origin="info/metrics"),
+                    rrb.TextDocumentView(name="Delta", origin="info/delta"),
+                    rrb.TextDocumentView(name="Scenario", origin="info/scenario"),
+                ),
+                column_shares=[3, 3, 2],
+            ),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(name="Pose errors (Fig. 6a)", origin="/",
+                                   contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta")]),
+                rrb.TimeSeriesView(name="Velocity errors (Fig. 6b)", origin="/",
+                                   contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_v", "e_omega")]),
+                rrb.Tabs(
+                    rrb.TimeSeriesView(name="Velocities", origin="velocity"),
+                    rrb.TimeSeriesView(name="Pose", origin="state"),
+                    rrb.TimeSeriesView(name="Drive", origin="drive"),
+                ),
+            ),
+            row_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def identification_blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                *(rrb.TimeSeriesView(name=f"Fit: {k}", origin="/",
+                                     contents=[f"/identification/fit/{s}/{k}" for s in ("command", "measured", "predicted")])
+                  for k in ("v", "omega")),
+            ),
+            rrb.Horizontal(
+                *(rrb.TimeSeriesView(name=f"Held out: {k}", origin="/",
+                                     contents=[f"/identification/validation/{s}/{k}"
+                                               for s in ("command", "measured", "predicted")])
+                  for k in ("v", "omega")),
+                rrb.TextDocumentView(name="Identification", origin="info/identification"),
+            ),
+        ),
+        collapse_panels=True,
+    )
+
+
+# ------------------------------------------------------------------ helpers
+def _series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray, name: str, color) -> None:
+    rec.log(path, rr.SeriesLines(names=[name], colors=[color]), static=True)
+    rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _geom_archetype(mj: mujoco.MjModel, g: int):
+    size = mj.geom_size[g]
+    color = (np.clip(mj.geom_rgba[g], 0, 1) * 255).astype(np.uint8)
+    kind = mj.geom_type[g]
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[color])
+    return None
+
+
+def log_robot_geometry(rec: rr.RecordingStream, mj: mujoco.MjModel, root: str = "world/twin") -> dict[str, str]:
+    """Static geometry of every robot geom, under its body's entity. Returns body name -> entity path.
+
+    The wheels' collision spheres are left out: their visual cylinders show the wheels.
+    """
+    paths = {}
+    for b in range(1, mj.nbody):
+        name = mj.body(b).name or f"body{b}"
+        paths[name] = f"{root}/{name}"
+    for g in range(mj.ngeom):
+        b = int(mj.geom_bodyid[g])
+        name = mj.geom(g).name or f"geom{g}"
+        if b == 0 or name in WHEELS:
+            continue
+        archetype = _geom_archetype(mj, g)
+        if archetype is None:
+            continue
+        path = f"{paths[mj.body(b).name or f'body{b}']}/{name}"
+        rec.log(path, rr.Transform3D(translation=mj.geom_pos[g], quaternion=wxyz_to_xyzw(mj.geom_quat[g])),
+                static=True)
+        rec.log(path, archetype, static=True)
+    return paths
+
+
+@contextlib.contextmanager
+def recording_stream(path: Path, blueprint: rrb.Blueprint, recording_id: str | None = None):
+    """A RecordingStream saving to a temporary name beside ``path``; renamed onto it only after
+    ``disconnect()`` has written the footer, so a kill never leaves a complete-looking file."""
+    with atomic_path(path, suffix=".rrd.part") as tmp:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
+        rec.save(str(tmp), default_blueprint=blueprint)
+        yield rec
+        rec.flush()
+        rec.disconnect()
+
+
+def _link_latest(final: Path, latest: Path) -> Path:
+    """<name>-latest.rrd: a relative symlink, replaced atomically (a copy where links are not allowed)."""
+    tmp = latest.with_name(f".{latest.name}.{os.getpid()}.link")
+    try:
+        if tmp.exists() or tmp.is_symlink():
+            tmp.unlink()
+        os.symlink(final.name, tmp)
+        os.replace(tmp, latest)
+    except OSError:
+        import shutil
+
+        with atomic_path(latest, suffix=".rrd.part") as part:
+            shutil.copyfile(final, part)
+    return latest
+
+
+# ------------------------------------------------------------------ tracking
+def _metrics_markdown(result) -> str:
+    """Both plants beside the paper, as a markdown table (narrow enough for the viewer's panel)."""
+    from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION
+
+    res = result.results_dict()
+    head = ["", "twin", "reduced", "twin 2nd half", "paper sim.", "paper lab."]
+    rows = []
+    for key in ERROR_KEYS:
+        rows.append([f"max \\|{key}\\|", f"{res['twin']['max_abs'][key]:.4g}", f"{res['reduced']['max_abs'][key]:.4g}",
+                     f"{res['twin']['settled']['max_abs'][key]:.4g}", f"{PAPER_SIMULATION[key]:g}", f"{PAPER_LABORATORY[key]:g}"])
+    reg = [res[p]["regulation_time_s"] for p in ("twin", "reduced")]
+    rows.append(["regulation time [s]", *("never" if r is None else f"{r:.2f}" for r in reg), "",
+                 f"{PAPER_SIMULATION['regulation_time_s']:g}", f"{PAPER_LABORATORY['regulation_time_s']:g}"])
+    rows.append(["mean \\|e_xy\\| [m]", f"{res['twin']['mean_position_error_m']:.4g}",
+                 f"{res['reduced']['mean_position_error_m']:.4g}", "", "", f"{PAPER_LABORATORY['mean_position_error_m']:g}"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return (f"# {result.scenario.name}\n\nMaxima after the regulation time (errors against ground truth; "
+            f"units m, rad, m/s, rad/s).\n\n" + "\n".join(lines) + "\n")
+
+
+def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None = None,
+                             link_latest: bool = True) -> list[Path]:
+    """Write the .rrd of a tracking run (and, by default, <scenario>-latest.rrd beside it)."""
+    from twin.robot.build import load_twin
+
+    path = Path(path)
+    if mj is None:
+        mj = load_twin(result.scenario.model).mj
+    t = result.t
+    with recording_stream(path, tracking_blueprint()) as rec:
+        idx = [rr.TimeColumn(TIMELINE, duration=t)]
+        # --- static text
+        rec.log("info/scenario", rr.TextDocument("# Scenario\n\n```yaml\n" + yaml.safe_dump(result.scenario.raw, sort_keys=False)
+                                                 + "```\n", media_type=rr.MediaType.MARKDOWN), static=True)
+        d, a = result.delta_used, result.delta_analytic
+        rows = "\n".join(f"| {k} | {getattr(d, k):.6g} | {getattr(a, k):.6g} |" for k in ("delta1", "delta2", "delta3", "delta4"))
+        rec.log("info/delta", rr.TextDocument(f"# Delta\n\nsource: **{result.delta_source}**\n\n| | used | analytic |\n|---|---|---|\n{rows}\n",
+                                              media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.log("info/metrics", rr.TextDocument(_metrics_markdown(result), media_type=rr.MediaType.MARKDOWN), static=True)
+        # --- 3D scene
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        ref = result.reference
+        rec.log("world/paths/reference", rr.LineStrips3D([np.column_stack([ref[:, 0], ref[:, 1], np.zeros(t.size)])],
+                                                         colors=[COLORS["reference"]], radii=[0.004]), static=True)
+        rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref[:, 0], -ref[:, 1]])],
+                                                      colors=[COLORS["reference"]], radii=[0.004]), static=True)
+        paths = log_robot_geometry(rec, mj)
+        for body, poses in result.body_poses.items():
+            if body in paths:
+                rec.send_columns(paths[body], indexes=idx,
+                                 columns=rr.Transform3D.columns(translation=poses[:, :3],
+                                                                quaternion=wxyz_to_xyzw(poses[:, 3:])))
+        # the reduced plant as a translucent disc at its pose
+        red = result.plants["reduced"].pose
+        rec.log("world/reduced/robot", rr.Cylinders3D(lengths=[0.02], radii=[0.178], centers=[[0, 0, 0.06]],
+                                                      colors=[COLORS["reduced"] + [120]]), static=True)
+        half = red[:, 2] / 2
+        quat = np.column_stack([np.zeros(t.size), np.zeros(t.size), np.sin(half), np.cos(half)])
+        rec.send_columns("world/reduced/robot", indexes=idx,
+                         columns=rr.Transform3D.columns(translation=np.column_stack([red[:, 0], red[:, 1], np.zeros(t.size)]),
+                                                        quaternion=quat))
+        traces = {"twin": result.plants["twin"].pose, "reduced": red}
+        if result.scenario.controller.pose_source == "odometry":
+            traces["odometry"] = result.plants["twin"].measured_pose
+        for name, pose in traces.items():
+            rec.log(f"world/paths/{name}", rr.Points3D.from_fields(colors=[COLORS[name]], radii=[0.006]), static=True)
+            rec.send_columns(f"world/paths/{name}", indexes=idx,
+                             columns=rr.Points3D.columns(positions=np.column_stack([pose[:, 0], pose[:, 1], np.full(t.size, 0.002)])))
+            rec.log(f"top_view/{name}", rr.Points2D.from_fields(colors=[COLORS[name]], radii=[0.006]), static=True)
+            rec.send_columns(f"top_view/{name}", indexes=idx,
+                             columns=rr.Points2D.columns(positions=np.column_stack([pose[:, 0], -pose[:, 1]])))
+        # --- time series
+        for i, key in enumerate(("x", "y", "theta")):
+            _series(rec, f"state/reference/{key}", t, ref[:, i], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
+            for plant in ("twin", "reduced"):
+                _series(rec, f"state/{plant}/{key}", t, result.plants[plant].pose[:, i], f"{plant} {key} [{UNITS[key]}]",
+                        COLORS[plant])
+        for plant in ("twin", "reduced"):
+            errors = result.plants[plant].errors
+            for i, key in enumerate(("e_x", "e_y", "e_theta", "e_v", "e_omega")):
+                _series(rec, f"errors/{plant}/{key}", t, errors[:, i], f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
+        for i, key in enumerate(("v", "omega")):
+            _series(rec, f"velocity/reference/{key}", t, ref[:, 3 + i], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
+            _series(rec, f"velocity/command/{key}", t, result.plants["twin"].command[:, i],
+                    f"command to twin {key} [{UNITS[key]}]", COLORS["command"])
+            _series(rec, f"velocity/command_reduced/{key}", t, result.plants["reduced"].command[:, i],
+                    f"command to reduced {key} [{UNITS[key]}]", COLORS["command_reduced"])
+            for plant in ("twin", "reduced"):
+                _series(rec, f"velocity/{plant}/{key}", t, result.plants[plant].velocity[:, i],
+                        f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
+        drive = result.plants["twin"].drive
+        if drive is not None:
+            for side, offset in (("left", 0), ("right", 1)):
+                for j, key in enumerate(("voltage", "torque", "wheel_speed")):
+                    _series(rec, f"drive/{side}/{key}", t, drive[:, 2 * j + offset], f"{side} {key} [{UNITS[key]}]",
+                            COLORS["twin"] if side == "left" else COLORS["reduced"])
+    out = [path]
+    if link_latest:
+        out.append(_link_latest(path, path.with_name(f"{result.scenario.name}-latest.rrd")))
+    return out
+
+
+# ------------------------------------------------------------- identification
+def write_identification_recording(report, path: str | Path, name: str = "identify",
+                                   link_latest: bool = True) -> list[Path]:
+    from twin.studies.identification import format_comparison, format_table2
+    from twin.reduced.identify import predict
+
+    path = Path(path)
+    with recording_stream(path, identification_blueprint()) as rec:
+        text = ("# Identification\n\n```\n" + format_table2(report) + "\n\n" + format_comparison(report) + "\n```\n\n"
+                + "source: `" + yaml.safe_dump(report.source, default_flow_style=True).strip() + "`\n")
+        rec.log("info/identification", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+        measurement = report.result.measurement
+        for part, record in (("fit", report.fit_record), ("validation", report.validation_record)):
+            v_hat, w_hat = predict(record, report.result.delta, measurement)
+            t = record.t
+            for key, meas, cmd, pred in (("v", record.v, record.v_cmd, v_hat), ("omega", record.omega, record.omega_cmd, w_hat)):
+                unit = UNITS[key]
+                _series(rec, f"identification/{part}/measured/{key}", t, meas, f"measured {key} [{unit}]", COLORS["twin"])
+                _series(rec, f"identification/{part}/command/{key}", t, cmd, f"command {key} [{unit}]", COLORS["command"])
+                _series(rec, f"identification/{part}/predicted/{key}", t[1:], pred, f"predicted {key} [{unit}]",
+                        COLORS["reduced"])
+    out = [path]
+    if link_latest:
+        out.append(_link_latest(path, path.with_name(f"{name}-latest.rrd")))
+    return out
+
+
+def check_recording(path: str | Path) -> Path:
+    """Refuse a missing, non-.rrd or incomplete file with a one-line reason."""
+    import subprocess
+
+    from twin.io.viewer import rerun_executable
+
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"{path}: recording not found")
+    if path.suffix != ".rrd":
+        raise ConfigError(f"{path}: not a Rerun recording (expected a .rrd file)")
+    # `rerun rrd verify` decodes every message and needs the footer that a
+    # closed stream writes: a killed or truncated run fails it.
+    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        lines = [line.strip() for line in (proc.stderr or proc.stdout).splitlines() if line.strip()]
+        reason = lines[-1] if lines else f"exit code {proc.returncode}"
+        raise ConfigError(f"{path}: recording is incomplete or corrupt: the run that wrote it did not finish ({reason[:160]})")
+    return path

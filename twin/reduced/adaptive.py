@@ -1,0 +1,194 @@
+"""On-line identification and adaptive dynamic control (the paper's stated future work). Pure numerics.
+
+Each estimator follows delta during tracking, at the control rate, from what
+the controller sees (measured v, w and the commands it sent), and hands the
+inverse-dynamics law its current estimate:
+
+- :class:`RecursiveLeastSquares`: RLS with a forgetting factor on the
+  continuous-time regression  u_f = delta1 dy_f/dt + delta3 y_f  (and likewise
+  for w), with y_f, dy_f/dt, u_f from the state-variable filter
+  F(s) = a^2 / (s + a)^2 (two cascaded first-order stages, each discretised
+  exactly for a held input; dy_f/dt = a (z1 - y_f) is read off the filter's
+  state, so nothing is differenced). Odometry's velocity is a mean over the
+  last period, i.e. the velocity half a period ago, while the command sent a
+  period ago acted over that same period: so the filters see (u[k-1], y[k]).
+  Safeguards: no update while the regressor is below an excitation floor (the
+  robot at rest teaches nothing, and forgetting would wind the covariance
+  up); the covariance's trace is capped; estimates are projected into
+  [lower, upper] bounds.
+- :class:`MartinsAdaptive`: the adaptive dynamic controller of Martins et al.
+  2008: theta_dot = Gamma Y^T e - sigma theta with Y = (sigma_v, v) the
+  regressor of the inverse-dynamics law, e = u_k - v the velocity error and
+  sigma-modification (leakage). With V = delta1 e^2/2 + theta~^T Gamma^-1 theta~/2,
+  V_dot = -delta1 k e^2 without leakage.
+- :class:`FixedDelta` and :class:`ScheduledDelta` (a switch at given times, e.g.
+  to re-identified values) for comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.reduced.model import Delta
+from twin.state import PlanarState
+
+
+@dataclass(frozen=True)
+class EstimatorTick:
+    """What a delta estimator sees at one control tick."""
+
+    t_s: float
+    measured: PlanarState
+    previous_command: tuple[float, float]
+    """(v_d [m/s], w_d [rad/s]) in force over the last period."""
+    regressor: tuple[float, float]
+    """sigma = du_k/dt + k (u_k - measured) of eq. (11), for v [m/s^2] and omega [rad/s^2]."""
+    velocity_error: tuple[float, float]
+    """u_k - measured, for v [m/s] and omega [rad/s]."""
+
+
+class FixedDelta:
+    def __init__(self, delta: Delta):
+        self._delta = delta
+
+    def current(self) -> Delta:
+        return self._delta
+
+    def update(self, tick: EstimatorTick) -> None:
+        return None
+
+
+class ScheduledDelta(FixedDelta):
+    """delta switches to ``after`` at ``t_switch`` (as if re-identified at that moment)."""
+
+    def __init__(self, before: Delta, after: Delta, t_switch: float):
+        super().__init__(before)
+        self.after, self.t_switch = after, t_switch
+
+    def update(self, tick: EstimatorTick) -> None:
+        if tick.t_s >= self.t_switch:
+            self._delta = self.after
+
+
+class _StateVariableFilter:
+    """F(s) = a^2/(s + a)^2 in state space, z1' = a (x - z1), z2' = a (z1 - z2), discretised
+    exactly for a held input (scipy's ZOH); returns (y_f, dy_f/dt) = (z2, a (z1 - z2))."""
+
+    def __init__(self, bandwidth_rad_s: float, period_s: float):
+        from scipy.signal import cont2discrete
+
+        a = bandwidth_rad_s
+        A = np.array([[-a, 0.0], [a, -a]])
+        B = np.array([[a], [0.0]])
+        Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), period_s, method="zoh")
+        self.a = a
+        self.Ad, self.Bd = Ad, Bd[:, 0]
+        self.z = np.zeros(2)
+
+    def reset(self, value: float) -> None:
+        self.z[:] = value
+
+    def step(self, x: float) -> tuple[float, float]:
+        z1, z2 = self.z
+        out = (float(z2), float(self.a * (z1 - z2)))
+        self.z = self.Ad @ self.z + self.Bd * x
+        return out
+
+
+@dataclass(frozen=True)
+class RLSSettings:
+    forgetting: float = 0.995
+    """lambda: data older than 1/(1-lambda) ticks (4 s at 50 Hz) fade out."""
+    filter_bandwidth_rad_s: float = 15.0
+    """a of F(s) = a^2/(s+a)^2: above the loop's 5.7 rad/s, well below the 157 rad/s Nyquist rate."""
+    initial_covariance: float = 1.0
+    covariance_trace_max: float = 10.0
+    excitation_floor: float = 1e-3
+    """No update while |dy_f/dt| + |y_f| is below this (SI units of the channel)."""
+    lower: float = 1e-3
+    upper: float = 100.0
+
+
+class _ChannelRLS:
+    def __init__(self, theta0: tuple[float, float], settings: RLSSettings, period_s: float):
+        self.s = settings
+        self.theta = np.array(theta0, dtype=float)
+        self.P = np.eye(2) * settings.initial_covariance
+        self.fy = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
+        self.fu = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
+        self.updates = 0
+        self.started = False
+
+    def update(self, u_prev: float, y: float) -> None:
+        if not self.started:
+            self.fy.reset(y)
+            self.fu.reset(u_prev)
+            self.started = True
+        yf, dyf = self.fy.step(y)
+        uf, _ = self.fu.step(u_prev)
+        phi = np.array([dyf, yf])
+        if abs(dyf) + abs(yf) < self.s.excitation_floor:
+            return
+        P, lam = self.P, self.s.forgetting
+        Pphi = P @ phi
+        gain = Pphi / (lam + phi @ Pphi)
+        self.theta = self.theta + gain * (uf - phi @ self.theta)
+        self.P = (P - np.outer(gain, Pphi)) / lam
+        trace = np.trace(self.P)
+        if trace > self.s.covariance_trace_max:
+            self.P *= self.s.covariance_trace_max / trace
+        self.theta = np.clip(self.theta, self.s.lower, self.s.upper)
+        self.updates += 1
+
+
+class RecursiveLeastSquares:
+    """On-line delta by RLS with forgetting on filtered signals (see the module docstring)."""
+
+    def __init__(self, initial: Delta, period_s: float, settings: RLSSettings | None = None):
+        self.settings = settings or RLSSettings()
+        self.v = _ChannelRLS((initial.delta1, initial.delta3), self.settings, period_s)
+        self.w = _ChannelRLS((initial.delta2, initial.delta4), self.settings, period_s)
+
+    def current(self) -> Delta:
+        return Delta(float(self.v.theta[0]), float(self.w.theta[0]), float(self.v.theta[1]), float(self.w.theta[1]))
+
+    def observe(self, v: float, w: float, u_v_prev: float, u_w_prev: float) -> None:
+        """One tick: the velocities measured now and the command sent one tick ago."""
+        self.v.update(u_v_prev, v)
+        self.w.update(u_w_prev, w)
+
+    def update(self, tick: EstimatorTick) -> None:
+        self.observe(tick.measured.v, tick.measured.omega, *tick.previous_command)
+
+
+@dataclass(frozen=True)
+class MartinsSettings:
+    gamma: tuple[float, float] = (20.0, 20.0)
+    """Adaptation gains for (delta1 or delta2, delta3 or delta4)."""
+    sigma: float = 1e-3
+    """Leakage [1/s]."""
+    lower: float = 1e-3
+    upper: float = 100.0
+
+
+class MartinsAdaptive:
+    """Gradient adaptation of the inverse-dynamics parameters with sigma-modification (Martins et al. 2008)."""
+
+    def __init__(self, initial: Delta, period_s: float, settings: MartinsSettings | None = None):
+        self.s = settings or MartinsSettings()
+        self.h = period_s
+        self.theta_v = np.array([initial.delta1, initial.delta3])
+        self.theta_w = np.array([initial.delta2, initial.delta4])
+
+    def current(self) -> Delta:
+        return Delta(float(self.theta_v[0]), float(self.theta_w[0]), float(self.theta_v[1]), float(self.theta_w[1]))
+
+    def update(self, tick: EstimatorTick) -> None:
+        g = np.asarray(self.s.gamma)
+        (sigma_v, sigma_w), (e_v, e_w) = tick.regressor, tick.velocity_error
+        v, w = tick.measured.v, tick.measured.omega
+        for theta, Y, e in ((self.theta_v, np.array([sigma_v, v]), e_v), (self.theta_w, np.array([sigma_w, w]), e_w)):
+            theta += self.h * (g * Y * e - self.s.sigma * theta)
+            np.clip(theta, self.s.lower, self.s.upper, out=theta)

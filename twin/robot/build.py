@@ -1,0 +1,278 @@
+"""Load the TurtleBot 2 MJCF, read its parameters, and add the drive (eqs. 15-17) natively.
+
+The drive is expressed in MuJoCo's own elements, so that physics steps with
+``mj_step(..., nstep=N)`` between controller updates and the PD loop is
+integrated implicitly, in continuous time:
+
+- two fixed tendons whose velocities are v = r (q_l + q_r)/2 and
+  w = r (q_r - q_l)/(2 d);
+- a ``velocity`` actuator on each tendon: the proportional part of the loop,
+  k_a/R_a * k_P * (command - velocity), mapped to the wheels by the tendon;
+- tendon ``armature``: the derivative part, -k_a/R_a * k_D * acceleration, is
+  exactly an added inertia;
+- joint ``damping``: viscous friction B_e plus back-EMF k_a k_b / R_a;
+- one ``motor`` actuator per wheel with gear k_a / R_a and ctrl in volts, used
+  only while a wheel's voltage is saturated (twin/robot/sim.py switches to it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from twin.robot.delta import analytic_delta
+from twin.errors import ConfigError
+from twin.robot.params import DRIVE_NUMERICS, DriveParams, PlantParams
+from twin.reduced.model import Delta
+
+BASE_BODY = "base"
+WHEELS = ("wheel_left", "wheel_right")  # body, joint and collision geom share the name
+FORWARD_TENDON = "drive_forward"
+TURN_TENDON = "drive_turn"
+FORWARD_LOOP = "loop_forward"
+TURN_LOOP = "loop_turn"
+VOLTAGE_ACTUATORS = ("voltage_left", "voltage_right")
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_MODEL = REPO_ROOT / "models" / "scene.xml"
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    """Per-wheel rolling radii [m]; asymmetric wear makes them differ."""
+
+    radius_left_m: float
+    radius_right_m: float
+
+
+@dataclass
+class TwinModel:
+    """A compiled twin: the MjModel with its drive, and the parameters it was built from."""
+
+    path: Path
+    mj: mujoco.MjModel
+    plant: PlantParams
+    drive: DriveParams
+    wheels: WheelGeometry
+    delta: Delta
+    firmware_radius_m: float = 0.0
+    """The wheel radius the firmware and the odometry assume (the MJCF's, before any wear)."""
+
+    # Indices, resolved by name once.
+    base_body: int = -1
+    wheel_qpos: tuple[int, int] = (0, 0)
+    wheel_dof: tuple[int, int] = (0, 0)
+    loop_actuators: tuple[int, int] = (0, 0)
+    voltage_actuators: tuple[int, int] = (0, 0)
+    tendons: tuple[int, int] = (0, 0)
+
+    @property
+    def timestep_s(self) -> float:
+        return float(self.mj.opt.timestep)
+
+
+def default_model_path() -> Path:
+    return DEFAULT_MODEL
+
+
+def _first_line(exc: Exception) -> str:
+    """MuJoCo's errors run over several lines; the first says what went wrong."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _read_spec(path: Path) -> mujoco.MjSpec:
+    if not path.is_file():
+        raise ConfigError(f"{path}: model file not found")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with a multi-line parser message
+        raise ConfigError(f"{path}: malformed MJCF: {_first_line(exc)}") from None
+
+
+def _numeric(spec: mujoco.MjSpec, name: str, path: Path) -> float:
+    element = spec.numeric(name)
+    if element is None:
+        raise ConfigError(f"{path}: <custom><numeric name=\"{name}\"> is missing")
+    data = list(element.data)
+    if len(data) != 1:
+        raise ConfigError(f"{path}: numeric {name} must hold one value, got {len(data)}")
+    return float(data[0])
+
+
+def read_drive(spec: mujoco.MjSpec, path: Path) -> DriveParams:
+    values = {field: _numeric(spec, numeric, path) for field, numeric in DRIVE_NUMERICS.items()}
+    drive = DriveParams(**values)
+    drive.validate(str(path))
+    return drive
+
+
+def _require(spec: mujoco.MjSpec, path: Path) -> None:
+    if spec.body(BASE_BODY) is None:
+        raise ConfigError(f"{path}: body '{BASE_BODY}' is missing")
+    for name in WHEELS:
+        if spec.body(name) is None or spec.joint(name) is None or spec.geom(name) is None:
+            raise ConfigError(f"{path}: wheel '{name}' needs a body, a hinge joint and a collision geom of that name")
+
+
+def _check_physical(spec: mujoco.MjSpec, path: Path) -> None:
+    """Catch impossible values with a message naming them, before MuJoCo's own compile error."""
+    for body in spec.bodies:
+        if body.name and body.mass < 0:
+            raise ConfigError(f"{path}: body '{body.name}' mass must be >= 0, got {body.mass}")
+    for geom in spec.geoms:
+        if geom.mass is not None and not math.isnan(geom.mass) and geom.mass < 0:
+            raise ConfigError(f"{path}: geom '{geom.name}' mass must be >= 0, got {geom.mass}")
+    for name in WHEELS:
+        radius = spec.geom(name).size[0]
+        if not radius > 0:
+            raise ConfigError(f"{path}: wheel '{name}' radius must be > 0, got {radius}")
+        joint = spec.joint(name)
+        if joint.damping[0] < 0:
+            raise ConfigError(f"{path}: joint '{name}' damping (viscous friction) must be >= 0, got {joint.damping[0]}")
+        if joint.armature < 0:
+            raise ConfigError(f"{path}: joint '{name}' armature (rotor inertia) must be >= 0, got {joint.armature}")
+
+
+def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ConfigError(f"{path}: MJCF does not compile: {_first_line(exc)}") from None
+
+
+def read_plant(mj: mujoco.MjModel, viscous_friction: float) -> tuple[PlantParams, WheelGeometry]:
+    """Mass properties and geometry of a compiled model at its reference pose."""
+    data = mujoco.MjData(mj)
+    mujoco.mj_forward(mj, data)
+    base = mj.body(BASE_BODY).id
+    full = np.zeros((mj.nv, mj.nv))
+    mujoco.mj_fullM(mj, data, full)
+    root_dof = mj.body_dofadr[base]
+    radii = [float(mj.geom(name).size[0]) for name in WHEELS]
+    ys = [float(mj.body(name).pos[1]) for name in WHEELS]
+    wheel_inertia = float(np.mean([_spin_inertia(mj, name) for name in WHEELS]))
+    # The free joint's 6th dof is yaw about the base frame's z axis, the vertical
+    # through the axle midpoint: its diagonal entry is the composite yaw inertia
+    # (wheel masses at +/-d included, wheel spin not, since spin is about y).
+    yaw_inertia = float(full[root_dof + 5, root_dof + 5])
+    com_local = data.xmat[base].reshape(3, 3).T @ (data.subtree_com[base] - data.xpos[base])
+    plant = PlantParams(
+        mass_kg=float(mj.body_subtreemass[base]),
+        yaw_inertia_kg_m2=yaw_inertia,
+        wheel_radius_m=float(np.mean(radii)),
+        half_track_m=0.5 * abs(ys[0] - ys[1]),
+        wheel_inertia_kg_m2=wheel_inertia,
+        viscous_friction_N_m_s=viscous_friction,
+        com_offset_m=float(com_local[0]),
+    )
+    return plant, WheelGeometry(radius_left_m=radii[0], radius_right_m=radii[1])
+
+
+def _spin_inertia(mj: mujoco.MjModel, wheel: str) -> float:
+    """Everything that spins with a wheel about its axle: the wheel body's inertia about the hinge
+    axis plus the joint's armature (reflected rotor). Read from the model fields, not from the mass
+    matrix, which on a driven model also holds the D gain's tendon armature."""
+    joint = mj.joint(wheel)
+    body = mj.body(wheel)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, body.iquat)
+    rot = rot.reshape(3, 3)
+    axis = joint.axis
+    inertia = rot @ np.diag(body.inertia) @ rot.T
+    return float(axis @ inertia @ axis + mj.dof_armature[mj.jnt_dofadr[joint.id]])
+
+
+def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float, drive: DriveParams) -> None:
+    """Add tendons, loop actuators and voltage actuators; fold back-EMF into joint damping.
+
+    The tendons measure v and w as the firmware does: from wheel angular speed
+    times the radius it assumes (``firmware_radius_m``), not the true one, so a
+    worn wheel really does travel less for the same encoder rate.
+    """
+    d = plant.half_track_m
+    ka_over_R = drive.torque_per_volt_N_m_per_V
+    rl = rr = firmware_radius_m
+    for name in WHEELS:
+        joint = spec.joint(name)
+        joint.damping[0] = joint.damping[0] + drive.back_emf_damping_N_m_s
+
+    forward = spec.add_tendon(name=FORWARD_TENDON)
+    forward.wrap_joint(WHEELS[0], 0.5 * rl)
+    forward.wrap_joint(WHEELS[1], 0.5 * rr)
+    turn = spec.add_tendon(name=TURN_TENDON)
+    turn.wrap_joint(WHEELS[0], -0.5 * rl / d)
+    turn.wrap_joint(WHEELS[1], 0.5 * rr / d)
+
+    # A tendon force f puts torque coef * f on each wheel. With coef = r/2 (forward)
+    # the wanted wheel torque k_a/R k_PT (v_d - v) needs kv = 2 k_a k_PT / (R r);
+    # with coef = r/(2d) (turn) it needs kv = 2 d k_a k_PR / (R r). The D gains
+    # become tendon armature by the same mapping.
+    r = firmware_radius_m
+    kv_forward = 2.0 * ka_over_R * drive.kPT / r
+    kv_turn = 2.0 * d * ka_over_R * drive.kPR / r
+    forward.armature = 2.0 * ka_over_R * drive.kDT / r
+    turn.armature = 2.0 * d * ka_over_R * drive.kDR / r
+
+    for name, tendon, kv in ((FORWARD_LOOP, FORWARD_TENDON, kv_forward), (TURN_LOOP, TURN_TENDON, kv_turn)):
+        act = spec.add_actuator(name=name, target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON)
+        act.set_to_velocity(kv=kv)
+    for name, wheel in zip(VOLTAGE_ACTUATORS, WHEELS):
+        act = spec.add_actuator(name=name, target=wheel, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_motor()
+        # No ctrlrange: for a wheel that is not saturated, ctrl carries only the
+        # explicit part of its voltage, which may exceed the battery while the
+        # armature part brings the total back within it. twin/robot/sim.py clamps.
+        act.gear[0] = ka_over_R
+
+
+SpecEdit = Callable[[mujoco.MjSpec], None]
+
+
+def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = None,
+              edit: SpecEdit | None = None, drive_overrides: dict | None = None) -> TwinModel:
+    """Compile the twin from an MJCF scene.
+
+    ``edit`` changes the spec before anything is read (payloads, wear); ``drive``
+    or ``drive_overrides`` replace the file's drive constants. Every derived
+    quantity, the analytic delta included, follows from what is compiled.
+    """
+    path = Path(path) if path is not None else DEFAULT_MODEL
+    spec = _read_spec(path)
+    _require(spec, path)
+    firmware_radius = float(np.mean([spec.geom(name).size[0] for name in WHEELS]))
+    if edit is not None:
+        edit(spec)
+    _check_physical(spec, path)
+    if drive is None:
+        drive = read_drive(spec, path)
+    if drive_overrides:
+        unknown = sorted(set(drive_overrides) - {f.name for f in dataclasses.fields(DriveParams)})
+        if unknown:
+            raise ConfigError(f"drive.{unknown[0]}: unknown drive parameter")
+        drive = dataclasses.replace(drive, **drive_overrides)
+    drive.validate(str(path))
+    viscous = float(np.mean([spec.joint(name).damping[0] for name in WHEELS]))
+
+    physical = _compile(spec, path)
+    plant, wheels = read_plant(physical, viscous)
+    plant.validate(str(path))
+    delta = analytic_delta(plant, drive, firmware_radius)
+
+    add_drive(spec, plant, firmware_radius, drive)
+    mj = _compile(spec, path)
+    return TwinModel(
+        path=path, mj=mj, plant=plant, drive=drive, wheels=wheels, delta=delta, firmware_radius_m=firmware_radius,
+        base_body=mj.body(BASE_BODY).id,
+        wheel_qpos=tuple(int(mj.jnt_qposadr[mj.joint(n).id]) for n in WHEELS),
+        wheel_dof=tuple(int(mj.jnt_dofadr[mj.joint(n).id]) for n in WHEELS),
+        loop_actuators=(mj.actuator(FORWARD_LOOP).id, mj.actuator(TURN_LOOP).id),
+        voltage_actuators=tuple(mj.actuator(n).id for n in VOLTAGE_ACTUATORS),
+        tendons=(mj.tendon(FORWARD_TENDON).id, mj.tendon(TURN_TENDON).id),
+    )

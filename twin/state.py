@@ -1,0 +1,92 @@
+"""Named data every layer shares: the planar state of a robot, and time series with named columns. Pure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlanarState:
+    """A planar robot's pose and body velocity at ``time_s`` [s]: x [m], y [m], theta [rad] (positive
+    counter-clockwise), v [m/s] forward, omega [rad/s]. Ground truth, odometry, the reduced plant and
+    what the controller reads are all this record."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    v: float = 0.0
+    omega: float = 0.0
+    time_s: float = 0.0
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.theta)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        return (self.v, self.omega)
+
+
+class Signals:
+    """Time series whose columns have names: ``s["x"]`` or ``s.x`` is a column, ``s.array`` the (n, k) block.
+
+    Numeric indexing passes through to the array (``s[-1]`` is the last row), so code that held a plain
+    array keeps working; new code names its columns.
+    """
+
+    __slots__ = ("names", "array")
+
+    def __init__(self, names: tuple[str, ...], array: np.ndarray):
+        array = np.asarray(array)
+        if array.ndim != 2 or array.shape[1] != len(names):
+            raise ValueError(f"Signals: {len(names)} names for an array of shape {array.shape}")
+        object.__setattr__(self, "names", tuple(names))
+        object.__setattr__(self, "array", array)
+
+    @classmethod
+    def zeros(cls, names: tuple[str, ...], n: int) -> "Signals":
+        return cls(names, np.zeros((n, len(names))))
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            try:
+                return self.array[:, self.names.index(key)]
+            except ValueError:
+                raise KeyError(f"no signal {key!r} (have: {', '.join(self.names)})") from None
+        return self.array[key]
+
+    def __setitem__(self, key, value) -> None:
+        if isinstance(key, str):
+            self.array[:, self.names.index(key)] = value
+        else:
+            self.array[key] = value
+
+    def __getattr__(self, name: str):
+        if name in Signals.__slots__:
+            raise AttributeError(name)
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __array__(self, dtype=None, copy=None):
+        return self.array if dtype is None else self.array.astype(dtype)
+
+    def __len__(self) -> int:
+        return self.array.shape[0]
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return iter(self.array)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.array.shape
+
+    def items(self):
+        return ((name, self[name]) for name in self.names)
+
+    def __repr__(self) -> str:
+        return f"Signals({', '.join(self.names)}; {self.array.shape[0]} samples)"

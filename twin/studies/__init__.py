@@ -1,0 +1,11 @@
+"""Jobs: what a command runs, as a Python API a notebook can call.
+
+- ``excitation_run``: an excitation on the twin, recorded as /cmd_vel and /odom;
+- ``identification``: ``twin identify`` (excite or load, fit, validate, compare);
+- ``tracking``: a scenario on the twin and the reduced plant through the control loop;
+- ``run``: ``twin run`` (a scenario and its outputs);
+- ``sweep_spec``, ``sweep``, ``sweep_report``: ``twin sweep`` and its consumers;
+- ``payload_step``: a payload added mid-run.
+
+May import everything below it: the core, ``twin.reduced``, ``twin.control``, ``twin.robot``, ``twin.io``.
+"""

@@ -1,0 +1,61 @@
+"""Run an excitation on the twin and record it as a ROS user would: /cmd_vel in, /odom out.
+
+The record's measured v, omega are the odometry twist at 50 Hz. Ground truth
+(MuJoCo's own velocities and pose) is kept beside it for diagnosis only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.errors import ConfigError
+from twin.reduced.excitation import ExcitationSpec, generate
+from twin.robot.sim import Twin
+from twin.reduced.record import VelocityRecord
+
+
+@dataclass(frozen=True)
+class ExcitationRun:
+    spec: ExcitationSpec
+    record: VelocityRecord
+    """What the identifier sees: commands and odometry."""
+    truth_v: np.ndarray
+    truth_omega: np.ndarray
+    truth_pose: np.ndarray
+    """(n, 3): x [m], y [m], theta [rad] from MuJoCo."""
+    drive: np.ndarray
+    """(n, 6): voltage l/r [V], torque l/r [N m], wheel speed l/r [rad/s]."""
+
+
+def run_excitation(twin: Twin, spec: ExcitationSpec) -> ExcitationRun:
+    t, v_cmd, w_cmd = generate(spec)
+    rate = twin.model.drive.odometry_rate_Hz
+    if abs(spec.rate_Hz - rate) > 1e-9:
+        raise ConfigError(f"excitation.rate_Hz: must equal the odometry rate ({rate} Hz) on the twin")
+    twin.reset()
+    period = 1.0 / rate
+    n = t.size
+    v = np.zeros(n)
+    w = np.zeros(n)
+    tv = np.zeros(n)
+    tw = np.zeros(n)
+    pose = np.zeros((n, 3))
+    drive = np.zeros((n, 6))
+    for k in range(n):
+        if k > 0:
+            twin.advance(period)
+            odo = twin.odometry()
+            v[k], w[k] = odo.v, odo.omega
+        g = twin.ground_truth()
+        tv[k], tw[k] = g.v, g.omega
+        pose[k] = (g.x, g.y, g.theta)
+        ds = twin.drive_state()
+        drive[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
+                    ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        twin.command(float(v_cmd[k]), float(w_cmd[k]))
+    record = VelocityRecord(t, v_cmd, w_cmd, v, w, source=f"twin excitation ({spec.kind}, seed {spec.seed})",
+                            meta={"model": str(twin.model.path), "excitation": spec.kind, "seed": spec.seed,
+                                  "duration_s": spec.duration_s})
+    return ExcitationRun(spec, record, tv, tw, pose, drive)

@@ -1,0 +1,169 @@
+"""The ``twin identify`` job as a Python API: excite (or load), fit, validate, compare.
+
+The identifier itself (twin/reduced/identify.py) is pure numerics; this module wires it
+to the twin or to a user's CSV and returns one result object that the CLI, the
+JSON, the YAML file and the recording all consume.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from twin.io.config import check_range
+from twin.errors import ParameterError
+from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
+from twin.reduced.identify import IdentificationResult, Validation, identify, relative_difference, validate
+from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
+from twin.reduced.record import VelocityRecord
+
+#: With --data, the last part of the record is held out for validation.
+HOLDOUT_FRACTION = 0.3
+
+
+@dataclass
+class IdentifyReport:
+    result: IdentificationResult
+    validation: Validation
+    fit_record: VelocityRecord
+    validation_record: VelocityRecord
+    delta_analytic: Delta | None
+    source: dict
+    timings_s: dict = field(default_factory=dict)
+    excitation_runs: dict = field(default_factory=dict)
+    """name -> twin.studies.excitation_run.ExcitationRun, for twin runs (ground truth for diagnosis)."""
+
+    def as_dict(self) -> dict:
+        r = self.result.as_dict()
+        out = {}
+        if self.delta_analytic is not None:
+            out["delta_analytic"] = self.delta_analytic.as_dict()
+        out.update({
+            "starts": r["starts"],
+            "mean": r["mean"],
+            "variance": r["variance"],
+            "std": r["std"],
+            "status_counts": r["status_counts"],
+            "consensus_starts": r["consensus_starts"],
+            "ci95": r["ci95"],
+            "ci_method": r["ci_method"],
+            "noise_model": r["noise_model"],
+            "validation": self.validation.as_dict(),
+            "correlation": r["correlation"],
+            "equation_error": r["equation_error"],
+            "delta_paper_table2": PAPER_TABLE2_DELTA.as_dict(),
+            "relative_difference": self.comparison(),
+            "warnings": r["warnings"],
+            "measurement": r["measurement"],
+            "source": self.source,
+            "timings_s": self.timings_s,
+        })
+        return out
+
+    def comparison(self) -> dict:
+        out = {"identified_vs_paper": relative_difference(self.result.delta, PAPER_TABLE2_DELTA)}
+        if self.delta_analytic is not None:
+            out["identified_vs_analytic"] = relative_difference(self.result.delta, self.delta_analytic)
+        return out
+
+
+def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s: float = 60.0,
+                  signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean",
+                  twin=None) -> IdentifyReport:
+    """Excite the twin, identify from its odometry, validate on another signal and seed."""
+    from twin.reduced.excitation import ExcitationSpec
+    from twin.studies.excitation_run import run_excitation
+    from twin.robot.sim import Twin
+
+    if signal == validation_signal:
+        raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
+    check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
+    check_range("starts", starts, 1, MAX_STARTS)
+    check_range("seed", seed, 0, MAX_SEED)
+    tic = time.perf_counter()
+    twin = twin or Twin.load(model_path)
+    fit_spec = ExcitationSpec(kind=signal, duration_s=duration_s, seed=seed)
+    val_spec = ExcitationSpec(kind=validation_signal, duration_s=duration_s, seed=seed + 1)
+    fit_run = run_excitation(twin, fit_spec)
+    val_run = run_excitation(twin, val_spec)
+    t_sim = time.perf_counter() - tic
+    result = identify(fit_run.record, starts=starts, seed=seed, measurement=measurement)
+    t_fit = time.perf_counter() - tic - t_sim
+    validation = validate(val_run.record, result.delta, measurement)
+    source = {"kind": "identified", "model": str(twin.model.path), "excitation": signal, "seed": seed,
+              "duration_s": duration_s, "validation_excitation": validation_signal,
+              "validation_seed": seed + 1, "measurement": measurement}
+    return IdentifyReport(result, validation, fit_run.record, val_run.record, twin.model.delta, source,
+                          {"excitation_runs": t_sim, "fit": t_fit, "total": time.perf_counter() - tic},
+                          {"fit": fit_run, "validation": val_run})
+
+
+def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str = "mean") -> IdentifyReport:
+    """Identify from a user's CSV; the last 30 % of it is held out for validation."""
+    from twin.io.datafiles import read_velocity_csv
+
+    tic = time.perf_counter()
+    record = read_velocity_csv(path)
+    split = int(round(record.n * (1.0 - HOLDOUT_FRACTION)))
+    fit_record, val_record = record.slice(0, split), record.slice(split - 1, record.n)
+    fit_record.validate()
+    result = identify(fit_record, starts=starts, seed=seed, measurement=measurement)
+    validation = validate(val_record, result.delta, measurement)
+    source = {"kind": "identified", "data": str(path), "seed": seed, "samples": record.n,
+              "fit_samples": fit_record.n, "holdout_samples": val_record.n, "measurement": measurement}
+    return IdentifyReport(result, validation, fit_record, val_record, None, source,
+                          {"fit": time.perf_counter() - tic, "total": time.perf_counter() - tic})
+
+
+# --------------------------------------------------------------------- tables
+def format_table2(report: IdentifyReport) -> str:
+    """Shaped like the paper's Table 2: per start, the start and identified values and the time."""
+    res = report.result
+    head = (f"{'No. of test':<12}{'':<18}" + "".join(f"{k:>11}" for k in DELTA_KEYS) + f"{'time [ms]':>11}{'iter':>6}"
+            + f"  {'status'}")
+    lines = [head, "-" * len(head)]
+    for i, s in enumerate(res.starts, start=1):
+        lines.append(f"{i:<12}{'start values':<18}" + "".join(f"{x:>11.4f}" for x in s.start.as_array()))
+        lines.append(f"{'':<12}{'identified values':<18}" + "".join(f"{x:>11.4f}" for x in s.identified.as_array())
+                     + f"{s.seconds * 1e3:>11.2f}{s.iterations:>6}  {_status_cell(s)}")
+    mean_ms = 1e3 * sum(s.seconds for s in res.starts) / len(res.starts)
+    lines.append("-" * len(head))
+    counts = ", ".join(f"{k} {n}" for k, n in res.consensus.items())
+    lines.append(f"{'Consensus (' + counts + ')':<30}" + "".join(f"{x:>11.4f}" for x in res.delta.as_array()) + f"{mean_ms:>11.2f}")
+    lines.append(f"{'Variance':<30}" + "".join(f"{x:>11.2e}" for x in res.variance.as_array()))
+    lines.append(f"{'Standard deviation':<30}" + "".join(f"{x:>11.2e}" for x in res.std.as_array()))
+    lines.append(f"{'95 % CI half-width':<30}" + "".join(f"{(res.ci95[k][1] - res.ci95[k][0]) / 2:>11.2e}"
+                                                         for k in DELTA_KEYS))
+    return "\n".join(lines)
+
+
+def _status_cell(start) -> str:
+    if start.status == "converged":
+        return "converged"
+    return ", ".join(f"{k}: {v}" for k, v in start.channel_status.items() if v != "converged")
+
+
+def format_comparison(report: IdentifyReport) -> str:
+    res = report.result
+    rows = [("identified (consensus)", res.delta), ("equation error", res.equation_error)]
+    if report.delta_analytic is not None:
+        rows.append(("analytic (twin model)", report.delta_analytic))
+    rows.append(("paper Table 2", PAPER_TABLE2_DELTA))
+    head = f"{'':<26}" + "".join(f"{k:>11}" for k in DELTA_KEYS) + f"{'tau_v [s]':>11}{'tau_w [s]':>11}"
+    lines = [head, "-" * len(head)]
+    for name, d in rows:
+        if d is None:
+            continue
+        lines.append(f"{name:<26}" + "".join(f"{x:>11.4f}" for x in d.as_array())
+                     + f"{d.time_constant_v_s:>11.4f}{d.time_constant_omega_s:>11.4f}")
+    for name, diff in report.comparison().items():
+        label = "rel. diff " + name.split("_vs_")[1]
+        lines.append(f"{label:<26}" + "".join(f"{100 * diff[k]:>10.2f}%" for k in DELTA_KEYS))
+    v = report.validation
+    lines += ["", f"held-out fit: v {v.fit_v_percent:.2f} %, omega {v.fit_omega_percent:.2f} %"]
+    corr = res.correlation
+    lines.append(f"correlation: delta1-delta3 {corr[0, 2]:+.3f}, delta2-delta4 {corr[1, 3]:+.3f}")
+    for note in res.warnings:
+        lines.append(f"warning: {note}")
+    return "\n".join(lines)

@@ -1,0 +1,383 @@
+"""Perturbation sweeps: for every variant, analytic and re-identified delta and tracking with
+(a) the nominal robot's delta (stale), (b) re-identified delta, (c) on-line adaptation.
+
+Execution is local (a process pool over every core) or on Ray; each variant is a
+pure function of its spec, so both give the same rows. The results table is
+appended one complete, flushed and fsynced line per finished variant, keyed by
+a hash of the variant's spec: ``--resume`` skips keys already present and a
+sweep killed at any moment ends, once resumed, with every variant exactly once.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import ConfigError, ParameterError, TwinError
+from twin.limits import MAX_WORKERS
+from twin.reduced.model import DELTA_KEYS, Delta
+from twin.studies.sweep_spec import FIELD_UNITS, SweepSpec
+
+STUDIES = ("a_stale", "b_reidentified", "c_online")
+METRIC_COLUMNS = ("max_position_error_m", "mean_position_error_m", "max_e_theta_rad", "rms_e_v_m_s")
+RESULTS = "results.csv"
+SIDECAR = "sweep.json"
+TRACE_DIR = "traces"
+
+
+def field_column(name: str) -> str:
+    """CSV column of a perturbation field: its name carries its unit already (payload_kg, ...)."""
+    return name
+
+
+def columns(spec: SweepSpec) -> list[str]:
+    cols = ["variant"] + [field_column(f) for f in spec.swept_fields + spec.fixed_fields]
+    cols += [f"{k}_analytic" for k in DELTA_KEYS] + [f"{k}_identified" for k in DELTA_KEYS]
+    cols += ["fit_v_percent", "fit_omega_percent"]
+    cols += [f"{s}_{m}" for s in STUDIES for m in METRIC_COLUMNS]
+    cols += ["status", "error", "seconds"]
+    return cols
+
+
+COLUMN_DOCS = {
+    "variant": "hash of the variant's spec (perturbation + sweep settings): the resume key",
+    "delta1_analytic": "delta1 [s] from the perturbed twin's physics (likewise delta2 [s], delta3, delta4 [-])",
+    "delta1_identified": "delta1 [s] re-identified on the perturbed twin by the Table 2 protocol",
+    "fit_v_percent": "held-out fit of the re-identified model, v [%] (likewise omega)",
+    "a_stale_max_position_error_m": "(a) the nominal robot's analytic delta: max position error over the 2nd half [m]",
+    "b_reidentified_max_position_error_m": "(b) re-identified delta: the same [m]",
+    "c_online_max_position_error_m": "(c) on-line adaptation from the nominal delta: the same [m]",
+    "*_mean_position_error_m": "mean position error after the regulation time [m]",
+    "*_max_e_theta_rad": "max heading error over the 2nd half [rad]",
+    "*_rms_e_v_m_s": "RMS speed error after the regulation time [m/s]",
+    "status": "ok or error",
+    "error": "the one-line error of a failed variant",
+    "seconds": "wall time of the variant [s] (the only column that differs between runs)",
+}
+
+
+@dataclass(frozen=True)
+class VariantTask:
+    """Everything a worker needs, picklable."""
+
+    key: str
+    perturbation: dict
+    scenario_path: str
+    tracking_duration_s: float | None
+    identification: dict
+    adaptation: str
+    nominal_delta: tuple[float, float, float, float]
+    trace_path: str | None
+    recording_dir: str | None = None
+    """Where to write this variant's own recordings of (a), (b), (c), when the sweep asks for them."""
+
+
+def _tracking_metrics(result) -> dict:
+    m = result.plants["twin"].metrics
+    return {"max_position_error_m": m["settled"]["max_position_error_m"],
+            "mean_position_error_m": m["mean_position_error_m"],
+            "max_e_theta_rad": m["settled"]["max_abs"]["e_theta_rad"],
+            "rms_e_v_m_s": m["rms"]["e_v_m_s"]}
+
+
+def run_variant(task: VariantTask) -> dict:
+    """One variant, start to finish. Never raises for a variant's own failure: the row says so."""
+    tic = time.perf_counter()
+    row: dict = {"variant": task.key, **task.perturbation, "status": "ok", "error": ""}
+    try:
+        from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
+        from twin.studies.identification import identify_twin
+        from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
+        from twin.io.scenario import load_scenario
+        from twin.robot.sim import Twin
+        from twin.studies.tracking import run_tracking
+
+        perturbation = Perturbation.from_mapping(task.perturbation)
+        model = perturbed_twin_model(perturbation)
+        for k, v in model.delta.as_dict().items():
+            row[f"{k}_analytic"] = v
+        scenario = load_scenario(task.scenario_path)
+        radii = odometry_radii(perturbation, scenario.odometry_radii)
+        ident = task.identification
+        # Re-identification sees the robot through its own odometry, mis-calibrated or not.
+        report = identify_twin(twin=Twin(model, odometry_radii_m=odometry_radii(perturbation)),
+                               starts=ident["starts"], seed=ident["seed"],
+                               duration_s=ident["duration_s"], signal=ident["signal"],
+                               validation_signal=ident["validation_signal"])
+        for k, v in report.result.delta.as_dict().items():
+            row[f"{k}_identified"] = v
+        row["fit_v_percent"] = report.validation.fit_v_percent
+        row["fit_omega_percent"] = report.validation.fit_omega_percent
+        twin = Twin(model, odometry_radii_m=radii)
+        nominal = Delta(*task.nominal_delta)
+        estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
+        bodies = task.recording_dir is not None
+        runs = {
+            "a_stale": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
+                                    controller_delta=nominal),
+            "b_reidentified": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin,
+                                           record_bodies=bodies, controller_delta=report.result.delta),
+            "c_online": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
+                                     controller_delta=nominal,
+                                     adapter=lambda name, d, period: estimator(d, period)),
+        }
+        if task.recording_dir is not None:
+            from twin.io.recording import write_tracking_recording
+
+            for study, result in runs.items():
+                write_tracking_recording(result, Path(task.recording_dir) / f"{task.key}-{study}.rrd", twin.mj,
+                                         link_latest=False)
+        for study, result in runs.items():
+            for metric, value in _tracking_metrics(result).items():
+                row[f"{study}_{metric}"] = value
+        if task.trace_path:
+            _save_traces(task.trace_path, runs)
+    except TwinError as exc:
+        row.update(status="error", error=str(exc).splitlines()[0])
+    except Exception as exc:  # a variant's crash must not stop the sweep; the row carries it
+        row.update(status="error", error=f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+    row["seconds"] = time.perf_counter() - tic
+    return row
+
+
+def _save_traces(path: str, runs: dict) -> None:
+    """The paths and position errors of (a), (b), (c), subsampled to 10 Hz, for the sweep's recording."""
+    from twin.io.atomic import atomic_path
+
+    arrays = {}
+    for study, result in runs.items():
+        step = max(1, int(round(0.1 * result.scenario.controller.rate_Hz)))
+        sl = slice(None, None, step)
+        trace = result.plants["twin"]
+        arrays[f"{study}/t"] = result.t[sl]
+        arrays[f"{study}/pose"] = trace.pose[sl]
+        arrays[f"{study}/position_error"] = np.hypot(trace.errors[sl, 0], trace.errors[sl, 1])
+        arrays["reference"] = result.reference[sl, :3]
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as handle:
+            np.savez_compressed(handle, **arrays)
+
+
+# ------------------------------------------------------------------ the table
+class ResultsTable:
+    """results.csv, appended durably one complete line per variant."""
+
+    def __init__(self, path: Path, cols: list[str]):
+        self.path = path
+        self.cols = cols
+
+    def read_done(self) -> dict[str, dict]:
+        """Rows already present, keyed by variant. A partial last line (a kill mid-write) is dropped."""
+        if not self.path.exists():
+            return {}
+        data = self.path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            data = data[: data.rfind(b"\n") + 1]
+            with open(self.path, "r+b") as handle:
+                handle.truncate(len(data))
+                os.fsync(handle.fileno())
+        reader = csv.DictReader(io.StringIO(data.decode()))
+        if reader.fieldnames and list(reader.fieldnames) != self.cols:
+            raise ConfigError(f"{self.path}: its columns do not match this sweep (another sweep's results?)")
+        return {row["variant"]: row for row in reader}
+
+    def start(self) -> None:
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            self._write_line(self.cols)
+
+    def append(self, row: dict) -> None:
+        self._write_line([_cell(row.get(c, "")) for c in self.cols])
+
+    def _write_line(self, cells: list) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(cells)
+        with open(self.path, "a", newline="") as handle:
+            handle.write(buf.getvalue())  # one write of one whole line
+            handle.flush()
+            os.fsync(handle.fileno())
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return "" if value is None else str(value)
+
+
+# ------------------------------------------------------------------ backends
+def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
+    """Fail fast, with a clear line, when nothing answers at a Ray address (host:port)."""
+    target = address.split("://")[-1]
+    host, _, port = target.rpartition(":")
+    if not host or not port.isdigit():
+        raise ParameterError("ray_address", f"{address}: expected host:port (e.g. 10.0.0.5:6379)")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ParameterError("ray_address", f"{address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+
+
+#: One BLAS thread per worker: the pool already uses every core, and OpenBLAS's
+#: own threads would oversubscribe them (measured: 2-worker speed-up 1.49 -> 1.55).
+_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _run_local(tasks, workers, on_row):
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import multiprocessing
+
+    if workers == 1:
+        for task in tasks:
+            on_row(run_variant(task))
+        return
+    # forkserver: workers fork from a clean server that has imported the heavy
+    # modules once, so they start fast, and no state of this (threaded) process
+    # crosses a fork.
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["twin.studies.sweep", "twin.studies.identification", "twin.studies.tracking", "twin.robot.sim"])
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)  # inherited by the fork server, which starts at the first submit
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = [pool.submit(run_variant, t) for t in tasks]
+            for future in as_completed(futures):
+                on_row(future.result())
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_ray(tasks, workers, address, on_row):
+    try:
+        import ray
+    except ImportError:
+        raise ParameterError("backend", "ray: Ray is not installed (pip install 'twin[ray]' or 'ray>=2.60')") from None
+    if address:
+        _check_ray_address(address)
+    started = False
+    if not ray.is_initialized():
+        kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                      runtime_env={"env_vars": dict(_WORKER_ENV)})
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=workers, **kwargs)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_variant)
+        pending = [remote.remote(t) for t in tasks]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            on_row(ray.get(done[0]))
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# ------------------------------------------------------------------ the sweep
+@dataclass
+class SweepOutcome:
+    spec: SweepSpec
+    out_dir: Path
+    rows: list[dict]
+    skipped: int
+    ran: int
+    wall_s: float
+    outputs: list[Path]
+
+    def as_dict(self) -> dict:
+        return {"sweep": self.spec.name, "out": str(self.out_dir), "variants": len(self.rows), "ran": self.ran,
+                "skipped": self.skipped, "wall_s": self.wall_s, "outputs": [str(p) for p in self.outputs],
+                "rows": self.rows}
+
+
+def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: str = "local",
+              ray_address: str | None = None, resume: bool = False, progress: bool = False,
+              plots: bool = True, record: bool = True) -> SweepOutcome:
+    from twin.io.atomic import write_text
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+
+    tic = time.perf_counter()
+    out = Path(out_dir)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not 1 <= workers <= MAX_WORKERS:
+        raise ParameterError("workers", f"must be in [1, {MAX_WORKERS}], got {workers}")
+    if backend not in ("local", "ray"):
+        raise ParameterError("backend", f"must be local or ray, got {backend!r}")
+    if ray_address and backend != "ray":
+        raise ParameterError("ray_address", "only with the ray backend (--backend ray)")
+    if backend == "ray" and ray_address:
+        _check_ray_address(ray_address)
+    cols = columns(spec)
+    table = ResultsTable(out / RESULTS, cols)
+    if (out / RESULTS).exists() and not resume:
+        raise ParameterError("out_dir", f"{out / RESULTS} exists: pass --resume (resume=True) to continue that sweep, or choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
+    done = table.read_done() if resume else {}
+    nominal = perturbed_twin_model(Perturbation()).delta
+    tasks = []
+    keys = []
+    for variant in spec.variants:
+        key = spec.variant_key(variant)
+        keys.append(key)
+        if key in done:
+            continue
+        trace = str(out / TRACE_DIR / f"{key}.npz") if record else None
+        recordings = str(out / "variants") if spec.record_variants else None
+        tasks.append(VariantTask(key, variant, str(spec.scenario_path), spec.tracking_duration_s,
+                                 spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), trace,
+                                 recordings))
+    table.start()
+    sidecar = {
+        "sweep": spec.name, "file": str(spec.path) if spec.path else None, "raw": spec.raw,
+        "scenario": str(spec.scenario_path), "swept_fields": {f: FIELD_UNITS[f] for f in spec.swept_fields},
+        "fixed_fields": {f: FIELD_UNITS[f] for f in spec.fixed_fields},
+        "variants": len(spec.variants), "nominal_delta": nominal.as_dict(), "backend": backend, "workers": workers,
+        "columns": cols, "column_docs": COLUMN_DOCS,
+    }
+    write_text(out / SIDECAR, json.dumps(sidecar, indent=2) + "\n")
+
+    bar = None
+    if progress and tasks:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), unit="variant", desc=spec.name)
+
+    def on_row(row):
+        table.append(row)
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if tasks:
+            if backend == "ray":
+                _run_ray(tasks, workers, ray_address, on_row)
+            else:
+                _run_local(tasks, workers, on_row)
+    finally:
+        if bar is not None:
+            bar.close()
+    all_rows = table.read_done()
+    rows = [all_rows[k] for k in keys if k in all_rows]
+    outputs = [out / RESULTS, out / SIDECAR]
+    if plots:
+        from twin.studies.sweep_report import write_plots
+
+        outputs += write_plots(spec, rows, out)
+    if record:
+        from twin.studies.sweep_report import write_sweep_recording
+
+        outputs += write_sweep_recording(spec, rows, out)
+    return SweepOutcome(spec, out, rows, len(spec.variants) - len(tasks), len(tasks), time.perf_counter() - tic, outputs)

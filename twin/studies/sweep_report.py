@@ -1,0 +1,120 @@
+"""The consumers of a sweep's rows: the terminal summary, the plots (PNG) and the overlay recording."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from twin.io.atomic import atomic_path
+from twin.reduced.model import DELTA_KEYS
+from twin.studies.sweep import STUDIES, TRACE_DIR
+
+STUDY_LABELS = {"a_stale": "(a) stale delta", "b_reidentified": "(b) re-identified", "c_online": "(c) on-line"}
+
+
+def _f(row, key):
+    try:
+        return float(row.get(key, "nan"))
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def format_summary(spec, rows: list[dict]) -> str:
+    fields = spec.swept_fields
+    head = ("".join(f"{f:>22}" for f in fields) + f"{'d1 an.':>9}{'d1 id.':>9}{'d3 an.':>9}{'d3 id.':>9}"
+            + "".join(f"{s[:1] + ' max|e_xy| mm':>16}" for s in STUDIES) + f"{'status':>8}")
+    lines = [head, "-" * len(head)]
+    for row in rows:
+        cells = "".join(f"{_f(row, f):>22.4g}" for f in fields)
+        cells += "".join(f"{_f(row, k):>9.4f}" for k in ("delta1_analytic", "delta1_identified", "delta3_analytic",
+                                                           "delta3_identified"))
+        cells += "".join(f"{1e3 * _f(row, s + '_max_position_error_m'):>16.3f}" for s in STUDIES)
+        lines.append(cells + f"{row.get('status', ''):>8}")
+        if row.get("status") == "error":
+            lines.append(f"    error: {row.get('error')}")
+    return "\n".join(lines)
+
+
+def write_plots(spec, rows: list[dict], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r.get("status") == "ok"]
+    paths = []
+    folder = out / "plots"
+    for field in spec.swept_fields:
+        x = np.array([_f(r, field) for r in ok])
+        order = np.argsort(x)
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        for ax, key in zip(axes.ravel(), DELTA_KEYS):
+            ax.plot(x[order], [_f(ok[i], f"{key}_analytic") for i in order], "-", color="0.3", label="analytic")
+            ax.plot(x[order], [_f(ok[i], f"{key}_identified") for i in order], "o", color="tab:orange",
+                    label="re-identified")
+            ax.set_ylabel(key)
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend()
+        for ax in axes[1]:
+            ax.set_xlabel(field)
+        fig.suptitle(f"{spec.name}: delta against {field}")
+        paths.append(_save(fig, folder / f"delta-vs-{field}.png", plt))
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for study in STUDIES:
+            ax.plot(x[order], [1e3 * _f(ok[i], f"{study}_max_position_error_m") for i in order], "o-",
+                    label=STUDY_LABELS[study])
+        ax.set_xlabel(field)
+        ax.set_ylabel("max position error, 2nd half [mm]")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        ax.set_title(f"{spec.name}: tracking against {field}")
+        paths.append(_save(fig, folder / f"tracking-vs-{field}.png", plt))
+    return paths
+
+
+def _save(fig, target: Path, plt) -> Path:
+    with atomic_path(target, suffix=".part.png") as tmp:
+        fig.savefig(tmp, dpi=130, bbox_inches="tight", format="png")
+    plt.close(fig)
+    return target
+
+
+def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
+    """One .rrd overlaying every variant's paths and position errors for (a), (b), (c)."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from twin.io.recording import TIMELINE, recording_stream
+
+    traces = [(r, out / TRACE_DIR / f"{r['variant']}.npz") for r in rows if r.get("status") == "ok"]
+    traces = [(r, p) for r, p in traces if p.exists()]
+    if not traces:
+        return []
+    target = out / f"{spec.name}.rrd"
+    blueprint = rrb.Blueprint(rrb.Horizontal(
+        rrb.Spatial2DView(name="Paths (top view, y flipped)", origin="top_view"),
+        rrb.Vertical(*(rrb.TimeSeriesView(name=f"{STUDY_LABELS[s]}: position error", origin=f"errors/{s}")
+                       for s in STUDIES)),
+    ), collapse_panels=True)
+    with recording_stream(target, blueprint, recording_id=f"sweep-{spec.name}") as rec:
+        first = True
+        for row, path in traces:
+            label = ", ".join(f"{f}={_f(row, f):g}" for f in spec.swept_fields)
+            with np.load(path) as data:
+                if first:
+                    ref = data["reference"]
+                    rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref[:, 0], -ref[:, 1]])],
+                                                                  colors=[[200, 200, 200]]), static=True)
+                    first = False
+                for study in STUDIES:
+                    t = data[f"{study}/t"]
+                    pose = data[f"{study}/pose"]
+                    entity = f"errors/{study}/{row['variant']}"
+                    rec.log(entity, rr.SeriesLines(names=[f"{label} [m]"]), static=True)
+                    rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                                     columns=rr.Scalars.columns(scalars=data[f"{study}/position_error"]))
+                    if study == "a_stale":
+                        rec.log(f"top_view/{row['variant']}", rr.LineStrips2D([np.column_stack([pose[:, 0], -pose[:, 1]])],
+                                                                             labels=[label]), static=True)
+    return [target]

@@ -1,0 +1,166 @@
+"""A scenario on the MuJoCo twin and the reduced model, through the control loop (twin/control/loop.py).
+
+The same controller code drives both plants in the same run: the twin, and the
+reduced model of eqs. (3) + (5) with the delta the controller uses. Errors are
+always measured against each plant's ground truth.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.control.interfaces import Observation
+from twin.control.loop import DRIVE, ERRORS, CommandLimits, Controller, DynamicCompensation, PlantTrace, run_loop
+from twin.control.metrics import tracking_errors, plant_metrics
+from twin.control.trajectory import stack as stack_references
+from twin.errors import ConfigError, ParameterError
+from twin.io.config import check_range
+from twin.io.scenario import Scenario
+from twin.limits import MAX_DURATION_S
+from twin.reduced.adaptive import FixedDelta
+from twin.reduced.model import Delta, ReducedPlant
+from twin.robot.sim import Twin
+from twin.state import PlanarState, Signals
+
+PLANTS = ("twin", "reduced")
+BODY_POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
+
+
+@dataclass
+class TrackingResult:
+    scenario: Scenario
+    t: np.ndarray
+    reference: Signals
+    """x, y, theta (unwrapped), v, omega, v_dot, omega_dot of the reference at each tick."""
+    plants: dict[str, PlantTrace]
+    delta_used: Delta
+    delta_source: str
+    delta_analytic: Delta
+    wall_s: float
+    body_poses: dict[str, Signals] = field(default_factory=dict)
+    """Twin bodies' world poses at each tick: name -> position x, y, z [m] and quaternion qw..qz."""
+
+    def results_dict(self) -> dict:
+        return {name: trace.metrics.as_dict() for name, trace in self.plants.items()}
+
+
+class TwinPlant:
+    """The MuJoCo twin as a :class:`~twin.control.interfaces.Plant`: the controller reads its odometry or
+    its ground truth."""
+
+    def __init__(self, twin: Twin, pose_source: str):
+        self.twin = twin
+        self.pose_source = pose_source
+
+    def measure(self) -> Observation:
+        truth = self.twin.ground_truth()
+        return Observation(truth if self.pose_source == "ground_truth" else self.twin.odometry(), truth)
+
+    def command(self, v_m_s: float, omega_rad_s: float) -> None:
+        self.twin.command(v_m_s, omega_rad_s)
+
+    def advance(self, duration_s: float) -> None:
+        self.twin.advance(duration_s)
+
+
+class ReducedModelPlant:
+    """The reduced plant as a :class:`~twin.control.interfaces.Plant`: it measures its own exact state."""
+
+    def __init__(self, plant: ReducedPlant):
+        self.plant = plant
+        self.cmd = (0.0, 0.0)
+
+    def measure(self) -> Observation:
+        state = self.plant.state
+        return Observation(state, state)
+
+    def command(self, v_m_s: float, omega_rad_s: float) -> None:
+        self.cmd = (v_m_s, omega_rad_s)
+
+    def advance(self, duration_s: float) -> None:
+        self.plant.advance(self.cmd[0], self.cmd[1], duration_s)
+
+
+def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
+    """The control period [s], refused unless it is a whole number of physics steps."""
+    period = 1.0 / rate_Hz
+    if period < physics_step_s - 1e-12:
+        raise ConfigError(f"controller.rate_Hz: {rate_Hz:g} Hz is above the physics rate ({1 / physics_step_s:g} Hz)")
+    if abs(period / physics_step_s - round(period / physics_step_s)) > 1e-6:
+        raise ConfigError(f"controller.rate_Hz: its period {period:g} s is not a whole number of "
+                          f"{physics_step_s:g} s physics steps")
+    return period
+
+
+def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
+                 record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None
+                 ) -> TrackingResult:
+    """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model.
+
+    ``adapter(plant_name, initial_delta, period_s)`` makes a per-plant delta estimator
+    (twin.reduced.adaptive) that the dynamic law then uses tick by tick; by default delta is
+    fixed. ``events`` are (time_s, callable(twin)) run once at the first tick at or
+    after their time (a payload added mid-run, say). ``controller_delta`` overrides
+    the scenario's delta source (a sweep's stale or re-identified delta).
+    """
+    tic = time.perf_counter()
+    spec = scenario.controller
+    duration = scenario.duration_s if duration_s is None else duration_s
+    check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
+    if duration < spec.period_s:
+        raise ParameterError("duration_s", f"{duration:g} s is shorter than one control period ({spec.period_s:g} s)")
+    if twin is None:
+        twin = Twin.load(scenario.model, odometry_radii_m=scenario.odometry_radii)
+    dt_phys = twin.model.timestep_s
+    period = check_control_period(spec.rate_Hz, dt_phys)
+    if controller_delta is not None:
+        delta, delta_source = controller_delta, "given"
+    else:
+        delta, delta_source = scenario.resolve_delta(twin.model.delta)
+    n = int(round(duration * spec.rate_Hz))
+    t = np.arange(n + 1) * period
+
+    x0, y0, th0 = scenario.initial_pose.as_tuple()
+    twin.reset(x0, y0, th0)
+    plants = {"twin": TwinPlant(twin, spec.pose_source),
+              "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys))}
+    dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
+    limits = CommandLimits(spec.limits.v_max_m_s, spec.limits.omega_max_rad_s)
+    controllers = {name: Controller(scenario.kinematic_law(), adapter(name, delta, period) if adapter is not None
+                                    else FixedDelta(delta), dynamic, limits) for name in PLANTS}
+    ref_rows = [scenario.trajectory.sample(float(tk)) for tk in t]
+
+    pending = sorted(events, key=lambda e: e[0])
+
+    def apply_events(k: int, t_k: float) -> None:
+        while pending and pending[0][0] <= t[k] + 1e-12:
+            pending.pop(0)[1](twin)
+
+    drive = Signals.zeros(DRIVE, n + 1)
+    body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)] if record_bodies else []
+    bodies = {name: Signals.zeros(BODY_POSE, n + 1) for name, _ in body_ids}
+
+    def log_twin(k: int, t_k: float) -> None:
+        ds = twin.drive_state()
+        drive.array[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
+                          ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        if body_ids:
+            xpos, xquat = twin.body_poses()
+            for name, i in body_ids:
+                bodies[name].array[k, :3] = xpos[i]
+                bodies[name].array[k, 3:] = xquat[i]
+
+    traces = run_loop(plants, controllers, ref_rows, t, period, dynamic=dynamic is not None,
+                      before_tick=[apply_events], after_tick=[log_twin])
+    reference = stack_references(ref_rows)
+    traces["twin"].drive = drive
+    for trace in traces.values():
+        trace.pose["theta"] = np.unwrap(trace.pose["theta"])
+        trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))
+        trace.metrics = plant_metrics(t, trace.errors.array, scenario.metrics.regulation_band_m,
+                                      scenario.metrics.regulation_band_rad)
+    return TrackingResult(scenario, t, reference, traces, delta, delta_source, twin.model.delta,
+                          time.perf_counter() - tic, bodies)
