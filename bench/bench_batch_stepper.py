@@ -45,21 +45,21 @@ def main() -> None:
     datas = [mujoco.MjData(m) for m in models]
 
     tic = time.perf_counter()
-    for k in range(ticks):
-        for m, d in zip(models, datas):
+    for _k in range(ticks):
+        for m, d in zip(models, datas, strict=True):
             d.ctrl[0], d.ctrl[1] = 0.1, 0.1
             mujoco.mj_step(m, d, nstep=nstep)
     sequential = time.perf_counter() - tic
 
     datas = [mujoco.MjData(m) for m in models]
     states = np.array([np.zeros(mujoco.mj_stateSize(m, spec)) for m in models])
-    for i, (m, d) in enumerate(zip(models, datas)):
+    for i, (m, d) in enumerate(zip(models, datas, strict=True)):
         mujoco.mj_getState(m, d, states[i], spec)
     control = np.tile(np.array([0.1, 0.1, 0.0, 0.0]), (len(models), nstep, 1))
     threads = min(2, os.cpu_count() or 1)
     with rollout.Rollout(nthread=threads) as runner:
         tic = time.perf_counter()
-        for k in range(ticks):
+        for _k in range(ticks):
             out_state, _ = runner.rollout(models, datas[:threads], states, control)
             states = out_state[:, -1, :]
         batched = time.perf_counter() - tic

@@ -42,7 +42,7 @@ def native(twin, v_d, steps):
     twin.reset()
     t, v = [], []
     tic = time.perf_counter()
-    for k in range(steps // twin.steps_per_odometry):
+    for _k in range(steps // twin.steps_per_odometry):
         twin.command(v_d, 0.0)
         twin.advance(twin.steps_per_odometry * twin.model.timestep_s)
         g = twin.ground_truth()

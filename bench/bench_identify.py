@@ -20,9 +20,9 @@ import time
 from pathlib import Path
 
 from twin.reduced.excitation import ExcitationSpec
-from twin.studies.excitation_run import run_excitation
 from twin.reduced.identify import identify
 from twin.robot.sim import Twin
+from twin.studies.excitation_run import run_excitation
 
 
 def main() -> None:

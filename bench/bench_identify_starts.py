@@ -21,9 +21,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twin.reduced.excitation import ExcitationSpec
-from twin.studies.excitation_run import run_excitation
 from twin.reduced.identify import CHANNELS, DELTA_RANGE, STATUSES, _channel_residuals, identify, paper_starts
 from twin.robot.sim import Twin
+from twin.studies.excitation_run import run_excitation
 
 TOLERANCE = 0.005
 

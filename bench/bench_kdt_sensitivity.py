@@ -17,8 +17,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from twin.robot.build import load_twin
 from twin.io.scenario import load_scenario
+from twin.robot.build import load_twin
 from twin.robot.sim import Twin
 from twin.studies.tracking import run_tracking
 

@@ -37,8 +37,8 @@ def _cpu_task(_):
 
 def _ceiling(jobs: int = 6) -> float:
     """Speed-up of 2 processes over 1 on identical independent jobs: what this machine allows."""
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:

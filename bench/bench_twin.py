@@ -25,7 +25,6 @@ import mujoco
 
 from twin.robot.sim import Twin
 
-
 PROFILES = {
     "circle": lambda t: (0.1 + 0.01 * math.sin(0.5 * t), 0.1 + 0.01 * math.cos(0.5 * t)),
     "sweep": lambda t: (0.3 + 0.2 * math.sin(0.2 * t), 0.8 * math.sin(0.13 * t)),

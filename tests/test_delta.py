@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from twin.robot.delta import analytic_delta, saturated_top_speed_m_s
 from twin.errors import ConfigError
+from twin.robot.delta import analytic_delta, saturated_top_speed_m_s
 from twin.robot.params import DriveParams, PlantParams
 
 

@@ -12,7 +12,9 @@ from twin.reduced.record import VelocityRecord
 
 #: A twin-like delta: fast (0.18 s) and with a gain near 1, unlike the Pioneer's.
 TWIN_LIKE = Delta(0.21, 0.19, 1.17, 1.14)
-PIONEER = Delta(0.5338, 0.2168, 0.9560, 1.0590)  # literature.md, Pioneer 3-DX without laser (theta1, theta2, theta4, theta6)
+PIONEER = Delta(
+    0.5338, 0.2168, 0.9560, 1.0590
+)  # literature.md, Pioneer 3-DX without laser (theta1, theta2, theta4, theta6)
 
 
 def synthetic(delta, seed, duration=60.0, rate=50.0, noise=(0.003, 0.01), t=None, measurement="mean",
@@ -67,8 +69,12 @@ def test_analytic_sensitivities_equal_finite_differences(measurement, even):
     u = np.repeat(rng.uniform(-1, 1, 40), 40)[: t.size]
     tau, gain, eps = 0.18, 0.86, 1e-6
     _, s_tau, s_gain = simulate(t, u, tau, gain, 0.1, measurement, sensitivities=True)
-    fd_tau = (simulate(t, u, tau + eps, gain, 0.1, measurement) - simulate(t, u, tau - eps, gain, 0.1, measurement)) / (2 * eps)
-    fd_gain = (simulate(t, u, tau, gain + eps, 0.1, measurement) - simulate(t, u, tau, gain - eps, 0.1, measurement)) / (2 * eps)
+    fd_tau = (simulate(t, u, tau + eps, gain, 0.1, measurement) - simulate(t, u, tau - eps, gain, 0.1, measurement)) / (
+        2 * eps
+    )
+    fd_gain = (
+        simulate(t, u, tau, gain + eps, 0.1, measurement) - simulate(t, u, tau, gain - eps, 0.1, measurement)
+    ) / (2 * eps)
     np.testing.assert_allclose(s_tau, fd_tau, atol=1e-7 * np.abs(fd_tau).max())
     np.testing.assert_allclose(s_gain, fd_gain, atol=1e-7 * np.abs(fd_gain).max())
 

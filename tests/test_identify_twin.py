@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 import yaml
-
 from conftest import assert_one_line_error, run_cli
+
 from twin.io.datafiles import load_delta, read_velocity_csv, save_delta
-from twin.studies.identification import identify_data, identify_twin
 from twin.reduced.identify import identify
 from twin.robot.sim import Twin
+from twin.studies.identification import identify_data, identify_twin
 
 
 @pytest.fixture(scope="module")
@@ -157,14 +157,18 @@ def test_bad_csv_time_not_increasing(tmp_path):
 
 
 def test_bad_csv_too_few_samples(tmp_path):
-    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, _good_rows()[:6]))), "too few", "4 parameters"[2:])
+    assert_one_line_error(
+        run_cli("identify", "--data", str(_csv(tmp_path, _good_rows()[:6]))), "too few", "4 parameters"[2:]
+    )
 
 
 def test_bad_csv_constant_command(tmp_path):
     rows = _good_rows()
     for row in rows:
         row[1] = 0.2
-    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "v_cmd is constant", "cannot be told")
+    assert_one_line_error(
+        run_cli("identify", "--data", str(_csv(tmp_path, rows))), "v_cmd is constant", "cannot be told"
+    )
 
 
 def test_bad_csv_non_positive_delta(tmp_path):
@@ -177,7 +181,9 @@ def test_bad_csv_non_positive_delta(tmp_path):
 def test_bad_csv_not_a_number(tmp_path):
     rows = _good_rows()
     rows[5][2] = "fast"
-    assert_one_line_error(run_cli("identify", "--data", str(_csv(tmp_path, rows))), "line 7", "omega_cmd", "not a number")
+    assert_one_line_error(
+        run_cli("identify", "--data", str(_csv(tmp_path, rows))), "line 7", "omega_cmd", "not a number"
+    )
 
 
 def test_bad_starts():

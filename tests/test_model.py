@@ -8,8 +8,8 @@ import shutil
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import assert_one_line_error, run_cli
+
 from twin.robot.build import DEFAULT_MODEL, load_twin
 
 
@@ -123,7 +123,9 @@ def test_zero_wheel_radius(tmp_path):
 
 
 def test_unstable_firmware_gain(tmp_path):
-    scene = _copy_models(tmp_path, 'name="firmware_kDT_V_s2_per_m" data="20"', 'name="firmware_kDT_V_s2_per_m" data="-50"')
+    scene = _copy_models(
+        tmp_path, 'name="firmware_kDT_V_s2_per_m" data="20"', 'name="firmware_kDT_V_s2_per_m" data="-50"'
+    )
     assert_one_line_error(run_cli("model", "--model", str(scene)), "kDT", "unstable")
 
 

@@ -11,14 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import assert_one_line_error, run_cli
+
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.firstorder import simulate
-from twin.studies.identification import identify_twin
-from twin.robot.perturb import Perturbation, perturbed_twin_model
 from twin.reduced.model import Delta
+from twin.robot.perturb import Perturbation, perturbed_twin_model
 from twin.robot.sim import Twin
+from twin.studies.identification import identify_twin
 from twin.studies.sweep import RESULTS, run_sweep
 from twin.studies.sweep_spec import parse_sweep
 
@@ -120,7 +120,9 @@ def test_martins_adaptation_moves_toward_the_plant():
     est = MartinsAdaptive(Delta(0.2, 0.2, 1.0, 1.0), 0.02)
     for k in range(3000):
         t = 0.02 * k
-        target = KinematicOutput(0.2 + 0.1 * math.sin(t), 0.5 * math.cos(0.7 * t), 0.1 * math.cos(t), -0.35 * math.sin(0.7 * t))
+        target = KinematicOutput(
+            0.2 + 0.1 * math.sin(t), 0.5 * math.cos(0.7 * t), 0.1 * math.cos(t), -0.35 * math.sin(0.7 * t)
+        )
         m = plant.state
         sv, sw = regressors(target, m, 5.0, 5.0)
         est.update(EstimatorTick(t, m, (0.0, 0.0), (sv, sw), (target.v - m.v, target.omega - m.omega)))
@@ -138,7 +140,8 @@ def payload_rows(tmp_path_factory):
 
 def test_stale_delta_degrade_and_reidentified_and_online_recover(payload_rows):
     rows = {float(r["payload_kg"]): r for r in payload_rows.rows}
-    f = lambda r, k: float(r[k])
+    def f(r, k):
+        return float(r[k])
     light, heavy = rows[0.0], rows[5.0]
     assert light["status"] == heavy["status"] == "ok"
     stale = f(heavy, "a_stale_max_position_error_m")
@@ -224,8 +227,8 @@ def test_payload_step_scenario():
     that of the 10 s before, and no jump); re-identified and on-line delta track better than the fixed one
     afterwards. The on-line delta1 does not follow the step: on this circle v barely changes, so RLS
     cannot see a 1.1 % change of inertia (its delta1 moved by -0.01 %): docs/perturbation.md."""
-    from twin.studies.payload_step import run_payload_study
     from twin.io.scenario import load_scenario
+    from twin.studies.payload_step import run_payload_study
 
     study = run_payload_study(load_scenario(SCENARIOS / "payload_step.yaml"), duration_s=50.0, identification_s=15.0)
     analytic = study.delta_after.delta1 / study.delta_before.delta1 - 1.0
@@ -291,6 +294,8 @@ def test_ray_address_that_does_not_answer(tmp_path):
         port = s.getsockname()[1]  # closed once the block ends: nothing listens there
     path = _sweep_file(tmp_path, "grid: {payload_kg: [0]}\n")
     tic = time.monotonic()
-    proc = run_cli("sweep", str(path), "--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--out", str(tmp_path / "o"))
+    proc = run_cli(
+        "sweep", str(path), "--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")
+    )
     assert time.monotonic() - tic < 30
     assert_one_line_error(proc, "--ray-address", "no Ray cluster answers")

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+from conftest import assert_one_line_error, run_cli
 from rerun.chunk import RrdReader
 
-from conftest import assert_one_line_error, run_cli
 from twin.io.recording import write_identification_recording, write_tracking_recording
 from twin.io.scenario import load_scenario
+from twin.io.viewer import rerun_executable, vulkan_available
 from twin.robot.sim import Twin
 from twin.studies.tracking import run_tracking
-from twin.io.viewer import rerun_executable, vulkan_available
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 #: Documented in docs/recording.md: a 120 s run records to about 6.6 MB.
@@ -103,8 +103,9 @@ def test_a_killed_run_leaves_no_file_under_the_final_name(recorded, tmp_path):
             if calls == 10:
                 os.kill(os.getpid(), signal.SIGKILL)
         recording._series = dying
-        result = run_tracking(load_scenario({str(SCENARIOS / 'paper_circle.yaml')!r}), duration_s=5.0, record_bodies=False)
-        recording.write_tracking_recording(result, {str(tmp_path / 'killed.rrd')!r})
+        scenario = load_scenario({str(SCENARIOS / "paper_circle.yaml")!r})
+        result = run_tracking(scenario, duration_s=5.0, record_bodies=False)
+        recording.write_tracking_recording(result, {str(tmp_path / "killed.rrd")!r})
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert proc.returncode == -9, proc.stderr
@@ -147,8 +148,12 @@ def test_snapshot_without_a_vulkan_driver(recorded, tmp_path, monkeypatch):
 
 def test_view_needs_a_display(recorded, monkeypatch):
     _, path, _ = recorded
-    proc = subprocess.run([sys.executable, "-m", "twin.cli", "view", str(path)], capture_output=True, text=True,
-                          env={k: v for k, v in __import__("os").environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")})
+    proc = subprocess.run(
+        [sys.executable, "-m", "twin.cli", "view", str(path)],
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in __import__("os").environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")},
+    )
     assert_one_line_error(proc, "no display")
 
 
@@ -220,9 +225,12 @@ def test_snapshot_renders_the_expected_view(recorded, tmp_path):
         r, g, b = region[..., 0], region[..., 1], region[..., 2]
         return float(np.mean(test(r, g, b)))
 
-    blue = lambda r, g, b: (b > r + 80) & (b > g + 40)             # the reduced plant's path (60, 140, 255)
-    grey = lambda r, g, b: (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 130)  # the reference
-    brown = lambda r, g, b: (r > b + 25) & (g > b + 10) & (r > g) & (r > 60)        # plates (0.45 0.35 0.25)
+    def blue(r, g, b):
+        return (b > r + 80) & (b > g + 40)             # the reduced plant's path (60, 140, 255)
+    def grey(r, g, b):
+        return (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 130)  # the reference
+    def brown(r, g, b):
+        return (r > b + 25) & (g > b + 10) & (r > g) & (r > 60)        # plates (0.45 0.35 0.25)
     top_view = image[int(0.06 * h):int(0.58 * h), int(0.38 * w):int(0.74 * w)]
     # thresholds at about half of what a 20 s run draws (measured 0.0035 blue, 0.0027 grey)
     assert share(top_view, blue) > 0.0015

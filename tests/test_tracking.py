@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import assert_one_line_error, run_cli
+
 from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_errors
-from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 from twin.io.scenario import load_scenario
+from twin.reduced.model import Delta, ReducedPlant, ReducedState
 from twin.robot.sim import Twin
 from twin.studies.tracking import run_tracking
-from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -28,8 +28,11 @@ def _run(name, twin, duration=60.0):
                         record_bodies=False)
 
 
-@pytest.mark.parametrize("curve", [Eq12(), Circle(), FigureEight(), Line(0.2, 0.3), Circle(reverse=True),
-                                   Eq12(reverse=True)], ids=lambda c: f"{type(c).__name__}{'-rev' if c.reverse else ''}")
+@pytest.mark.parametrize(
+    "curve",
+    [Eq12(), Circle(), FigureEight(), Line(0.2, 0.3), Circle(reverse=True), Eq12(reverse=True)],
+    ids=lambda c: f"{type(c).__name__}{'-rev' if c.reverse else ''}",
+)
 def test_reference_derivatives_are_consistent(curve):
     """theta' = w, v' and w' match central differences of the analytic v and w; the pose moves as a unicycle."""
     t = np.linspace(2.0, 40.0, 3801)
@@ -67,12 +70,16 @@ def test_kinematic_output_rate_is_its_true_derivative():
         # a robot on a known smooth path near the reference
         x, y = 0.05 * math.sin(t), -0.03 + 0.02 * t
         dx, dy = 0.05 * math.cos(t), 0.02
-        return Measured(x, y, math.atan2(dy, dx), math.hypot(dx, dy), (-0.05 * math.sin(t) * 0.02) / (dx * dx + dy * dy) * -1)
+        return Measured(
+            x, y, math.atan2(dy, dx), math.hypot(dx, dy), (-0.05 * math.sin(t) * 0.02) / (dx * dx + dy * dy) * -1
+        )
+
     for t in (1.0, 2.5, 4.0):
         h = 1e-5
         m = at(t)
         # omega must be the heading rate of the measured path for the chain rule to hold
-        th = lambda s: at(s).theta
+        def th(s):
+            return at(s).theta
         m = Measured(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
         out = law(curve.sample(t), m)
         plus, minus = law(curve.sample(t + h), at(t + h)), law(curve.sample(t - h), at(t - h))
@@ -205,26 +212,36 @@ def _scenario(tmp_path, text):
     return path
 
 
-@pytest.mark.parametrize("old,new,fragments", [
-    ("zeta: 0.9", "zetta: 0.9", ("controller.kinematic.zetta", "unknown key")),
-    ("duration_s: 10", "duration_s: ten", ("duration_s", "must be a number")),
-    ("zeta: 0.9", "zeta: 1.5", ("controller.kinematic.zeta: must be in (0, 1), got 1.5",)),
-    ("k_v: 5", "k_v: -1", ("controller.dynamic.k_v", "must be in (0, 1000], got -1")),
-    ("{source: analytic}", "{source: file, path: nowhere.yaml}", ("controller.dynamic.delta.path", "nowhere.yaml", "not found")),
-    ("duration_s: 10", "duration_s: 0", ("duration_s: must be in (0, 3600], got 0",)),
-    ("duration_s: 10", "duration_s: 1.0e+9", ("duration_s: must be in (0, 3600], got 1e+09",)),
-    ("duration_s: 10", "duration_s: .inf", ("duration_s: must be finite, got inf",)),
-    ("duration_s: 10", "duration_s: 0.001", ("duration_s", "shorter than one control period (0.02 s)")),
-    ("controller:\n", "controller:\n  rate_Hz: 1000\n", ("controller.rate_Hz", "must be in (0, 500]")),
-    ("controller:\n", "controller:\n  rate_Hz: 30\n", ("controller.rate_Hz", "whole number")),
-    ("{x_m: 0.0", "{x_m: 1e5", ("initial_pose.x_m", "[-1000, 1000]")),
-    ("radius_m: 1.0", "radius_m: 1e3", ("trajectory.radius_m", "(0, 100]")),
-    ("{source: analytic}", "{source: inline, delta1: 0.2, delta2: 0.2, delta3: 1.1, delta4: -1}",
-     ("controller.dynamic.delta.delta4", "(0, 1e+06]")),
-    ("{source: analytic}", "{source: file, path: .}", ("controller.dynamic.delta.path", "is a folder")),
-    ("type: circle", "type: spiral", ("trajectory.type", "must be one of")),
-    ("enabled: true", "enabled: yes please", ("controller.dynamic.enabled", "true or false")),
-])
+@pytest.mark.parametrize(
+    "old,new,fragments",
+    [
+        ("zeta: 0.9", "zetta: 0.9", ("controller.kinematic.zetta", "unknown key")),
+        ("duration_s: 10", "duration_s: ten", ("duration_s", "must be a number")),
+        ("zeta: 0.9", "zeta: 1.5", ("controller.kinematic.zeta: must be in (0, 1), got 1.5",)),
+        ("k_v: 5", "k_v: -1", ("controller.dynamic.k_v", "must be in (0, 1000], got -1")),
+        (
+            "{source: analytic}",
+            "{source: file, path: nowhere.yaml}",
+            ("controller.dynamic.delta.path", "nowhere.yaml", "not found"),
+        ),
+        ("duration_s: 10", "duration_s: 0", ("duration_s: must be in (0, 3600], got 0",)),
+        ("duration_s: 10", "duration_s: 1.0e+9", ("duration_s: must be in (0, 3600], got 1e+09",)),
+        ("duration_s: 10", "duration_s: .inf", ("duration_s: must be finite, got inf",)),
+        ("duration_s: 10", "duration_s: 0.001", ("duration_s", "shorter than one control period (0.02 s)")),
+        ("controller:\n", "controller:\n  rate_Hz: 1000\n", ("controller.rate_Hz", "must be in (0, 500]")),
+        ("controller:\n", "controller:\n  rate_Hz: 30\n", ("controller.rate_Hz", "whole number")),
+        ("{x_m: 0.0", "{x_m: 1e5", ("initial_pose.x_m", "[-1000, 1000]")),
+        ("radius_m: 1.0", "radius_m: 1e3", ("trajectory.radius_m", "(0, 100]")),
+        (
+            "{source: analytic}",
+            "{source: inline, delta1: 0.2, delta2: 0.2, delta3: 1.1, delta4: -1}",
+            ("controller.dynamic.delta.delta4", "(0, 1e+06]"),
+        ),
+        ("{source: analytic}", "{source: file, path: .}", ("controller.dynamic.delta.path", "is a folder")),
+        ("type: circle", "type: spiral", ("trajectory.type", "must be one of")),
+        ("enabled: true", "enabled: yes please", ("controller.dynamic.enabled", "true or false")),
+    ],
+)
 def test_bad_scenarios(tmp_path, old, new, fragments):
     assert old in BASE
     assert_one_line_error(run_cli("run", str(_scenario(tmp_path, BASE.replace(old, new, 1))), "--out", str(tmp_path)),
@@ -253,8 +270,10 @@ def test_scenario_readme_schema_is_generated_from_the_dataclasses():
     begin, end = "<!-- schema:begin -->\n", "<!-- schema:end -->"
     assert begin in text and end in text
     stored = text[text.index(begin) + len(begin):text.index(end)]
-    assert stored == schema_markdown(), ("scenarios/README.md is stale: regenerate it with "
-                                         "python -c 'from twin.io.scenario import write_schema_readme; write_schema_readme()'")
+    assert stored == schema_markdown(), (
+        "scenarios/README.md is stale: regenerate it with "
+        "python -c 'from twin.io.scenario import write_schema_readme; write_schema_readme()'"
+    )
 
 
 def test_bad_duration_override(tmp_path):

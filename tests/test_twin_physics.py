@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from twin.robot.delta import saturated_top_speed_m_s
 from twin.errors import PhysicsError
+from twin.robot.delta import saturated_top_speed_m_s
 from twin.robot.sim import Twin
 
 

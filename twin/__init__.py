@@ -30,7 +30,66 @@ _LAZY = {
     "TwinError": "twin.errors",
     "ConfigError": "twin.errors",
     "PhysicsError": "twin.errors",
+    "IdentificationError": "twin.errors",
+    "PlanarState": "twin.state",
+    "Signals": "twin.state",
+    "Perturbation": "twin.robot.perturb",
+    "load_scenario": "twin.io.scenario",
+    "run_tracking": "twin.studies.tracking",
+    "identify_twin": "twin.studies.identification",
+    "identify_data": "twin.studies.identification",
 }
+
+#: The flat module names of version 0.1, kept as aliases of where each module lives now, so that
+#: ``from twin.sim import Twin`` and pickles that name ``twin.sweep.VariantTask`` keep working. They
+#: resolve lazily: nothing is imported until an old name is.
+MOVED = {
+    "twin.params": "twin.robot.params", "twin.delta": "twin.robot.delta", "twin.odometry": "twin.robot.odometry",
+    "twin.build": "twin.robot.build", "twin.sim": "twin.robot.sim", "twin.perturb": "twin.robot.perturb",
+    "twin.summary": "twin.robot.summary", "twin.firstorder": "twin.reduced.firstorder",
+    "twin.identify": "twin.reduced.identify", "twin.adaptive": "twin.reduced.adaptive",
+    "twin.excitation": "twin.reduced.excitation", "twin.velocity_record": "twin.reduced.record",
+    "twin.trajectory": "twin.control.trajectory", "twin.controllers": "twin.control.laws",
+    "twin.metrics": "twin.control.metrics", "twin.config": "twin.io.config", "twin.scenario": "twin.io.scenario",
+    "twin.atomic": "twin.io.atomic", "twin.data_io": "twin.io.datafiles", "twin.results_io": "twin.io.results",
+    "twin.recording": "twin.io.recording", "twin.viewer": "twin.io.viewer", "twin.figures": "twin.io.figures",
+    "twin.experiment": "twin.studies.excitation_run", "twin.identification": "twin.studies.identification",
+    "twin.tracking": "twin.studies.tracking", "twin.run": "twin.studies.run", "twin.sweep": "twin.studies.sweep",
+    "twin.sweep_spec": "twin.studies.sweep_spec", "twin.sweep_report": "twin.studies.sweep_report",
+    "twin.payload_study": "twin.studies.payload_step",
+}
+
+
+class _MovedModules:
+    """A meta-path finder that answers an old module name with the module at its new place."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name not in MOVED:
+            return None
+        import importlib.util
+
+        return importlib.util.spec_from_loader(name, _MovedModules)
+
+    @staticmethod
+    def create_module(spec):
+        import importlib
+
+        return importlib.import_module(MOVED[spec.name])
+
+    @staticmethod
+    def exec_module(module):
+        return None
+
+
+def _install_aliases() -> None:
+    import sys
+
+    if not any(isinstance(f, type) and f is _MovedModules for f in sys.meta_path):
+        sys.meta_path.append(_MovedModules)
+
+
+_install_aliases()
 
 __all__ = sorted(_LAZY)
 

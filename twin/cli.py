@@ -36,7 +36,9 @@ def _number(low: float, high: float, *, integer: bool = False, low_open: bool = 
         try:
             value = int(text) if integer else float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"must be {'an integer' if integer else 'a number'}, got {text!r}"
+            ) from None
         ok = math.isfinite(value) and (value > low if low_open else value >= low) and value <= high
         if not ok:
             shown = (f"{low}, {high}" if integer else f"{low:g}, {high:g}")
@@ -118,8 +120,12 @@ def _parser() -> argparse.ArgumentParser:
                                    "Prints both plants' tracking metrics beside the paper's.")
     p.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
     p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/)")
-    p.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
-                   help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control period")
+    p.add_argument(
+        "--duration",
+        type=_number(0.0, MAX_DURATION_S, low_open=True),
+        metavar="SECONDS",
+        help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control period",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
@@ -174,7 +180,6 @@ def _cmd_model(args) -> int:
 
 def _cmd_identify(args) -> int:
     from twin.io.datafiles import save_delta
-    from twin.errors import ConfigError
     from twin.studies.identification import format_comparison, format_table2, identify_data, identify_twin
 
     if args.data:
@@ -210,8 +215,8 @@ def _cmd_identify(args) -> int:
 
 def _cmd_run(args) -> int:
     from twin.control.metrics import format_metrics_table
-    from twin.studies.run import run_scenario
     from twin.io.scenario import load_scenario
+    from twin.studies.run import run_scenario
 
     if load_scenario(args.scenario).payload_step is not None:
         return _run_payload_study(args)
@@ -258,9 +263,9 @@ def _run_payload_study(args) -> int:
     from pathlib import Path
 
     from twin.io.atomic import write_text
+    from twin.io.scenario import load_scenario
     from twin.studies.payload_step import format_payload_study, run_payload_study
     from twin.studies.run import utc_stamp
-    from twin.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     study = run_payload_study(scenario, duration_s=args.duration)

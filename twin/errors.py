@@ -1,4 +1,5 @@
-"""Errors the CLI turns into one-line messages with exit code 2."""
+"""The package's errors. Each is also a builtin type, so a caller may catch ``ValueError`` or ``RuntimeError``;
+the CLI turns every ``TwinError`` into one line on stderr and exit code 2."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ class TwinError(Exception):
     """Bad input or a run that cannot go on. The message is one line, for the user."""
 
 
-class ConfigError(TwinError):
+class ConfigError(TwinError, ValueError):
     """A model, scenario, data file or parameter that is wrong before anything runs."""
 
 
@@ -21,9 +22,9 @@ class ParameterError(ConfigError):
         self.detail = message
 
 
-class PhysicsError(TwinError):
+class PhysicsError(TwinError, RuntimeError):
     """MuJoCo warned or the state diverged during a run: the result would be garbage."""
 
 
-class IdentificationError(TwinError):
+class IdentificationError(TwinError, RuntimeError):
     """No start of the fit converged: the message says what happened to the starts."""

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 
@@ -47,7 +47,7 @@ class Signals:
         object.__setattr__(self, "array", array)
 
     @classmethod
-    def zeros(cls, names: tuple[str, ...], n: int) -> "Signals":
+    def zeros(cls, names: tuple[str, ...], n: int) -> Signals:
         return cls(names, np.zeros((n, len(names))))
 
     def __getitem__(self, key):

@@ -21,9 +21,9 @@ import math
 from dataclasses import dataclass
 
 from twin.control.interfaces import KinematicOutput
+from twin.control.trajectory import Reference
 from twin.reduced.model import Delta
 from twin.state import PlanarState
-from twin.control.trajectory import Reference
 
 
 def wrap(angle: float) -> float:

@@ -10,8 +10,8 @@ each tick (timed events: a payload added mid-run) and after it (telemetry of one
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 

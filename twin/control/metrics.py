@@ -117,7 +117,7 @@ class PlantMetrics(_Record):
 
 
 def _errors(values) -> ErrorSet:
-    return ErrorSet(**{k: float(v) for k, v in zip(ERROR_KEYS, values)})
+    return ErrorSet(**{k: float(v) for k, v in zip(ERROR_KEYS, values, strict=True)})
 
 
 def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: float) -> PlantMetrics:
@@ -147,7 +147,11 @@ def format_metrics_table(results: dict) -> str:
     """Both plants' steady-state maxima beside the paper's simulation and laboratory figures."""
     cols = [("e_x [m]", "e_x_m"), ("e_y [m]", "e_y_m"), ("e_theta [rad]", "e_theta_rad"),
             ("e_v [m/s]", "e_v_m_s"), ("e_omega [rad/s]", "e_omega_rad_s")]
-    head = f"{'max |error| after regulation':<30}" + "".join(f"{c[0]:>16}" for c in cols) + f"{'t_reg [s]':>11}{'mean |e_xy| [m]':>17}"
+    head = (
+        f"{'max |error| after regulation':<30}"
+        + "".join(f"{c[0]:>16}" for c in cols)
+        + f"{'t_reg [s]':>11}{'mean |e_xy| [m]':>17}"
+    )
     lines = [head, "-" * len(head)]
     for plant in ("twin", "reduced"):
         m = results[plant]

@@ -88,7 +88,9 @@ def _reverse():
 class _Periodic(Curve):
     """The fields the paper's curves share: a size, an angular rate and an origin."""
 
-    radius_m: float = param(1.0, low=0.0, high=100.0, low_open=True, unit="m", doc="radius R (eq12, circle) or r (figure8)")
+    radius_m: float = param(
+        1.0, low=0.0, high=100.0, low_open=True, unit="m", doc="radius R (eq12, circle) or r (figure8)"
+    )
     omega_rad_s: float = param(0.1, low=0.0, high=math.pi, low_open=True, unit="rad/s",
                                doc="angular rate of the parameter: the speed is R omega")
     x0_m: float = _origin("x")

@@ -142,7 +142,7 @@ class Section:
                 raise TypeError(f"{cls.__name__}.{f.name}: no reader for {tp}")
         return out
 
-    def section(self, name: str) -> "Section":
+    def section(self, name: str) -> Section:
         self.used.add(name)
         return Section(self.data.get(name), self.key(name))
 

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import yaml
 
+from twin.errors import ConfigError
 from twin.io.atomic import write_text
 from twin.io.config import read_yaml
-from twin.errors import ConfigError
 from twin.reduced.model import Delta
 from twin.reduced.record import COLUMNS, VelocityRecord
 
@@ -43,7 +43,9 @@ def read_velocity_csv(path: str | Path) -> VelocityRecord:
                         columns[j].append(float(row[i]))
                     except (ValueError, IndexError):
                         cell = row[i] if i < len(row) else ""
-                        raise ConfigError(f"{path}: line {line}, column {COLUMNS[j]}: not a number ({cell!r})") from None
+                        raise ConfigError(
+                            f"{path}: line {line}, column {COLUMNS[j]}: not a number ({cell!r})"
+                        ) from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text CSV file") from None
     record = VelocityRecord(*columns, source=str(path), meta={"data": str(path)})
@@ -59,7 +61,7 @@ def save_delta(path: str | Path, delta: Delta, *, source: dict, ci95: dict | Non
         "delta": delta.as_dict(),
         "ci95": {k: [float(lo), float(hi)] for k, (lo, hi) in (ci95 or {}).items()} or None,
         "validation": validation,
-        "source": {**source, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")},
+        "source": {**source, "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")},
     }
     text = "# delta1..delta4 of the reduced model, written by `twin identify`\n" + yaml.safe_dump(doc, sort_keys=False)
     return write_text(path, text)

@@ -44,7 +44,7 @@ def write_figures(result_path: str | Path, out_dir: str | Path) -> list[Path]:
     for stem, rows, title in (("pose-errors", ((0, "e_x [m]"), (1, "e_y [m]"), (2, "e_theta [rad]")), "pose errors"),
                               ("velocity-errors", ((3, "e_v [m/s]"), (4, "e_omega [rad/s]")), "velocity errors")):
         fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows)), sharex=True)
-        for axis, (col, label) in zip(axes, rows):
+        for axis, (col, label) in zip(axes, rows, strict=True):
             for plant in ("twin", "reduced"):
                 axis.plot(t, run[f"{plant}/errors"][:, col], color=COLORS[plant], lw=1, label=plant)
             axis.set_ylabel(label)

@@ -34,9 +34,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 import yaml
 
+from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION
 from twin.io.atomic import atomic_path
-from twin.robot.build import WHEELS
-from twin.errors import ConfigError
+from twin.reduced.identify import predict
+from twin.robot.build import WHEELS, load_twin
 
 APP_ID = "twin"
 TIMELINE = "sim_time"
@@ -73,10 +74,16 @@ def tracking_blueprint() -> rrb.Blueprint:
                 column_shares=[3, 3, 2],
             ),
             rrb.Horizontal(
-                rrb.TimeSeriesView(name="Pose errors (Fig. 6a)", origin="/",
-                                   contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta")]),
-                rrb.TimeSeriesView(name="Velocity errors (Fig. 6b)", origin="/",
-                                   contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_v", "e_omega")]),
+                rrb.TimeSeriesView(
+                    name="Pose errors (Fig. 6a)",
+                    origin="/",
+                    contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta")],
+                ),
+                rrb.TimeSeriesView(
+                    name="Velocity errors (Fig. 6b)",
+                    origin="/",
+                    contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_v", "e_omega")],
+                ),
                 rrb.Tabs(
                     rrb.TimeSeriesView(name="Velocities", origin="velocity"),
                     rrb.TimeSeriesView(name="Pose", origin="state"),
@@ -93,15 +100,24 @@ def identification_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                *(rrb.TimeSeriesView(name=f"Fit: {k}", origin="/",
-                                     contents=[f"/identification/fit/{s}/{k}" for s in ("command", "measured", "predicted")])
-                  for k in ("v", "omega")),
+                *(
+                    rrb.TimeSeriesView(
+                        name=f"Fit: {k}",
+                        origin="/",
+                        contents=[f"/identification/fit/{s}/{k}" for s in ("command", "measured", "predicted")],
+                    )
+                    for k in ("v", "omega")
+                ),
             ),
             rrb.Horizontal(
-                *(rrb.TimeSeriesView(name=f"Held out: {k}", origin="/",
-                                     contents=[f"/identification/validation/{s}/{k}"
-                                               for s in ("command", "measured", "predicted")])
-                  for k in ("v", "omega")),
+                *(
+                    rrb.TimeSeriesView(
+                        name=f"Held out: {k}",
+                        origin="/",
+                        contents=[f"/identification/validation/{s}/{k}" for s in ("command", "measured", "predicted")],
+                    )
+                    for k in ("v", "omega")
+                ),
                 rrb.TextDocumentView(name="Identification", origin="info/identification"),
             ),
         ),
@@ -188,19 +204,33 @@ def _link_latest(final: Path, latest: Path) -> Path:
 # ------------------------------------------------------------------ tracking
 def _metrics_markdown(result) -> str:
     """Both plants beside the paper, as a markdown table (narrow enough for the viewer's panel)."""
-    from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION
-
     res = result.results_dict()
     head = ["", "twin", "reduced", "twin 2nd half", "paper sim.", "paper lab."]
     rows = []
     for key in ERROR_KEYS:
-        rows.append([f"max \\|{key}\\|", f"{res['twin']['max_abs'][key]:.4g}", f"{res['reduced']['max_abs'][key]:.4g}",
-                     f"{res['twin']['settled']['max_abs'][key]:.4g}", f"{PAPER_SIMULATION[key]:g}", f"{PAPER_LABORATORY[key]:g}"])
+        rows.append(
+            [
+                f"max \\|{key}\\|",
+                f"{res['twin']['max_abs'][key]:.4g}",
+                f"{res['reduced']['max_abs'][key]:.4g}",
+                f"{res['twin']['settled']['max_abs'][key]:.4g}",
+                f"{PAPER_SIMULATION[key]:g}",
+                f"{PAPER_LABORATORY[key]:g}",
+            ]
+        )
     reg = [res[p]["regulation_time_s"] for p in ("twin", "reduced")]
     rows.append(["regulation time [s]", *("never" if r is None else f"{r:.2f}" for r in reg), "",
                  f"{PAPER_SIMULATION['regulation_time_s']:g}", f"{PAPER_LABORATORY['regulation_time_s']:g}"])
-    rows.append(["mean \\|e_xy\\| [m]", f"{res['twin']['mean_position_error_m']:.4g}",
-                 f"{res['reduced']['mean_position_error_m']:.4g}", "", "", f"{PAPER_LABORATORY['mean_position_error_m']:g}"])
+    rows.append(
+        [
+            "mean \\|e_xy\\| [m]",
+            f"{res['twin']['mean_position_error_m']:.4g}",
+            f"{res['reduced']['mean_position_error_m']:.4g}",
+            "",
+            "",
+            f"{PAPER_LABORATORY['mean_position_error_m']:g}",
+        ]
+    )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return (f"# {result.scenario.name}\n\nMaxima after the regulation time (errors against ground truth; "
@@ -210,8 +240,6 @@ def _metrics_markdown(result) -> str:
 def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None = None,
                              link_latest: bool = True) -> list[Path]:
     """Write the .rrd of a tracking run (and, by default, <scenario>-latest.rrd beside it)."""
-    from twin.robot.build import load_twin
-
     path = Path(path)
     if mj is None:
         mj = load_twin(result.scenario.model).mj
@@ -219,13 +247,29 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
     with recording_stream(path, tracking_blueprint()) as rec:
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
         # --- static text
-        rec.log("info/scenario", rr.TextDocument("# Scenario\n\n```yaml\n" + yaml.safe_dump(result.scenario.raw, sort_keys=False)
-                                                 + "```\n", media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.log(
+            "info/scenario",
+            rr.TextDocument(
+                "# Scenario\n\n```yaml\n" + yaml.safe_dump(result.scenario.raw, sort_keys=False) + "```\n",
+                media_type=rr.MediaType.MARKDOWN,
+            ),
+            static=True,
+        )
         d, a = result.delta_used, result.delta_analytic
-        rows = "\n".join(f"| {k} | {getattr(d, k):.6g} | {getattr(a, k):.6g} |" for k in ("delta1", "delta2", "delta3", "delta4"))
-        rec.log("info/delta", rr.TextDocument(f"# Delta\n\nsource: **{result.delta_source}**\n\n| | used | analytic |\n|---|---|---|\n{rows}\n",
-                                              media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.log("info/metrics", rr.TextDocument(_metrics_markdown(result), media_type=rr.MediaType.MARKDOWN), static=True)
+        rows = "\n".join(
+            f"| {k} | {getattr(d, k):.6g} | {getattr(a, k):.6g} |" for k in ("delta1", "delta2", "delta3", "delta4")
+        )
+        rec.log(
+            "info/delta",
+            rr.TextDocument(
+                f"# Delta\n\nsource: **{result.delta_source}**\n\n| | used | analytic |\n|---|---|---|\n{rows}\n",
+                media_type=rr.MediaType.MARKDOWN,
+            ),
+            static=True,
+        )
+        rec.log(
+            "info/metrics", rr.TextDocument(_metrics_markdown(result), media_type=rr.MediaType.MARKDOWN), static=True
+        )
         # --- 3D scene
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         ref = result.reference
@@ -245,16 +289,25 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
                                                       colors=[COLORS["reduced"] + [120]]), static=True)
         half = red[:, 2] / 2
         quat = np.column_stack([np.zeros(t.size), np.zeros(t.size), np.sin(half), np.cos(half)])
-        rec.send_columns("world/reduced/robot", indexes=idx,
-                         columns=rr.Transform3D.columns(translation=np.column_stack([red[:, 0], red[:, 1], np.zeros(t.size)]),
-                                                        quaternion=quat))
+        rec.send_columns(
+            "world/reduced/robot",
+            indexes=idx,
+            columns=rr.Transform3D.columns(
+                translation=np.column_stack([red[:, 0], red[:, 1], np.zeros(t.size)]), quaternion=quat
+            ),
+        )
         traces = {"twin": result.plants["twin"].pose, "reduced": red}
         if result.scenario.controller.pose_source == "odometry":
             traces["odometry"] = result.plants["twin"].measured_pose
         for name, pose in traces.items():
             rec.log(f"world/paths/{name}", rr.Points3D.from_fields(colors=[COLORS[name]], radii=[0.006]), static=True)
-            rec.send_columns(f"world/paths/{name}", indexes=idx,
-                             columns=rr.Points3D.columns(positions=np.column_stack([pose[:, 0], pose[:, 1], np.full(t.size, 0.002)])))
+            rec.send_columns(
+                f"world/paths/{name}",
+                indexes=idx,
+                columns=rr.Points3D.columns(
+                    positions=np.column_stack([pose[:, 0], pose[:, 1], np.full(t.size, 0.002)])
+                ),
+            )
             rec.log(f"top_view/{name}", rr.Points2D.from_fields(colors=[COLORS[name]], radii=[0.006]), static=True)
             rec.send_columns(f"top_view/{name}", indexes=idx,
                              columns=rr.Points2D.columns(positions=np.column_stack([pose[:, 0], -pose[:, 1]])))
@@ -262,14 +315,27 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
         for i, key in enumerate(("x", "y", "theta")):
             _series(rec, f"state/reference/{key}", t, ref[:, i], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
             for plant in ("twin", "reduced"):
-                _series(rec, f"state/{plant}/{key}", t, result.plants[plant].pose[:, i], f"{plant} {key} [{UNITS[key]}]",
-                        COLORS[plant])
+                _series(
+                    rec,
+                    f"state/{plant}/{key}",
+                    t,
+                    result.plants[plant].pose[:, i],
+                    f"{plant} {key} [{UNITS[key]}]",
+                    COLORS[plant],
+                )
         for plant in ("twin", "reduced"):
             errors = result.plants[plant].errors
             for i, key in enumerate(("e_x", "e_y", "e_theta", "e_v", "e_omega")):
                 _series(rec, f"errors/{plant}/{key}", t, errors[:, i], f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
         for i, key in enumerate(("v", "omega")):
-            _series(rec, f"velocity/reference/{key}", t, ref[:, 3 + i], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
+            _series(
+                rec,
+                f"velocity/reference/{key}",
+                t,
+                ref[:, 3 + i],
+                f"reference {key} [{UNITS[key]}]",
+                COLORS["reference"],
+            )
             _series(rec, f"velocity/command/{key}", t, result.plants["twin"].command[:, i],
                     f"command to twin {key} [{UNITS[key]}]", COLORS["command"])
             _series(rec, f"velocity/command_reduced/{key}", t, result.plants["reduced"].command[:, i],
@@ -292,46 +358,29 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
 # ------------------------------------------------------------- identification
 def write_identification_recording(report, path: str | Path, name: str = "identify",
                                    link_latest: bool = True) -> list[Path]:
-    from twin.studies.identification import format_comparison, format_table2
-    from twin.reduced.identify import predict
-
     path = Path(path)
     with recording_stream(path, identification_blueprint()) as rec:
-        text = ("# Identification\n\n```\n" + format_table2(report) + "\n\n" + format_comparison(report) + "\n```\n\n"
+        text = ("# Identification\n\n```\n" + report.tables() + "\n```\n\n"
                 + "source: `" + yaml.safe_dump(report.source, default_flow_style=True).strip() + "`\n")
         rec.log("info/identification", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
         measurement = report.result.measurement
         for part, record in (("fit", report.fit_record), ("validation", report.validation_record)):
             v_hat, w_hat = predict(record, report.result.delta, measurement)
             t = record.t
-            for key, meas, cmd, pred in (("v", record.v, record.v_cmd, v_hat), ("omega", record.omega, record.omega_cmd, w_hat)):
+            for key, meas, cmd, pred in (
+                ("v", record.v, record.v_cmd, v_hat),
+                ("omega", record.omega, record.omega_cmd, w_hat),
+            ):
                 unit = UNITS[key]
-                _series(rec, f"identification/{part}/measured/{key}", t, meas, f"measured {key} [{unit}]", COLORS["twin"])
-                _series(rec, f"identification/{part}/command/{key}", t, cmd, f"command {key} [{unit}]", COLORS["command"])
+                _series(
+                    rec, f"identification/{part}/measured/{key}", t, meas, f"measured {key} [{unit}]", COLORS["twin"]
+                )
+                _series(
+                    rec, f"identification/{part}/command/{key}", t, cmd, f"command {key} [{unit}]", COLORS["command"]
+                )
                 _series(rec, f"identification/{part}/predicted/{key}", t[1:], pred, f"predicted {key} [{unit}]",
                         COLORS["reduced"])
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{name}-latest.rrd")))
     return out
-
-
-def check_recording(path: str | Path) -> Path:
-    """Refuse a missing, non-.rrd or incomplete file with a one-line reason."""
-    import subprocess
-
-    from twin.io.viewer import rerun_executable
-
-    path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"{path}: recording not found")
-    if path.suffix != ".rrd":
-        raise ConfigError(f"{path}: not a Rerun recording (expected a .rrd file)")
-    # `rerun rrd verify` decodes every message and needs the footer that a
-    # closed stream writes: a killed or truncated run fails it.
-    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True)
-    if proc.returncode != 0:
-        lines = [line.strip() for line in (proc.stderr or proc.stdout).splitlines() if line.strip()]
-        reason = lines[-1] if lines else f"exit code {proc.returncode}"
-        raise ConfigError(f"{path}: recording is incomplete or corrupt: the run that wrote it did not finish ({reason[:160]})")
-    return path

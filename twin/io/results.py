@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.io.atomic import atomic_path
 from twin.errors import ConfigError
+from twin.io.atomic import atomic_path
 
 TRACE_FIELDS = ("pose", "velocity", "measured_pose", "measured_velocity", "kinematic", "command", "errors")
 
@@ -41,9 +41,8 @@ def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
         **(extra_meta or {}),
     }
     arrays["meta"] = np.array(json.dumps(meta))
-    with atomic_path(path, suffix=".npz") as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
+    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
     return Path(path)
 
 

@@ -15,13 +15,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from twin.io.config import Section, read_yaml
-from twin.errors import ConfigError
-from twin.limits import MAX_DURATION_S
-from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
-from twin.schema import param, schema_rows
 from twin.control.laws import KINEMATIC_MODES
 from twin.control.trajectory import ORIGIN_LIMIT_M, TRAJECTORIES, Curve
+from twin.errors import ConfigError
+from twin.io.atomic import write_text
+from twin.io.config import Section, read_yaml
+from twin.io.datafiles import load_delta
+from twin.limits import MAX_DURATION_S
+from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
+from twin.robot.perturb import Perturbation
+from twin.schema import param, schema_rows
 
 DeltaSourceKind = Literal["analytic", "file", "paper_table2", "inline"]
 PoseSource = Literal["odometry", "ground_truth"]
@@ -48,7 +51,9 @@ class DeltaSource:
 @dataclass(frozen=True)
 class KinematicSpec:
     mode: KinematicMode = param("klancar", doc="klancar (with feed-forward) or paper (eqs. 8-9 as printed)")
-    zeta: float = param(0.9, low=0.0, high=1.0, low_open=True, high_open=True, doc="damping of eq. (10), the paper's epsilon")
+    zeta: float = param(
+        0.9, low=0.0, high=1.0, low_open=True, high_open=True, doc="damping of eq. (10), the paper's epsilon"
+    )
     b: float = param(800.0, low=0.0, high=1e6, low_open=True, unit="1/m^2", doc="b of eq. (10)")
 
 
@@ -141,8 +146,6 @@ class Scenario:
 
     def resolve_delta(self, analytic: Delta) -> tuple[Delta, str]:
         """The delta the controller and the reduced plant use, and a description of where it came from."""
-        from twin.io.datafiles import load_delta
-
         src = self.controller.dynamic.delta
         if src.source == "analytic":
             return analytic, "analytic (twin model)"
@@ -253,8 +256,6 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
         sec = root.section("payload_step")
         step = PayloadStep(**sec.read(PayloadStep))
         sec.done()
-        from twin.robot.perturb import Perturbation
-
         Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m).validate("payload_step")
         if step.time_s >= top["duration_s"]:
             raise ConfigError(f"payload_step.time_s: must be before the end of the run ({top['duration_s']:g} s), "
@@ -323,8 +324,6 @@ _BEGIN, _END = "<!-- schema:begin -->\n", "<!-- schema:end -->"
 
 def write_schema_readme(path: Path = README) -> Path:
     """Replace the generated part of scenarios/README.md with :func:`schema_markdown`."""
-    from twin.io.atomic import write_text
-
     text = path.read_text()
     head, rest = text.split(_BEGIN, 1)
     tail = rest.split(_END, 1)[1]

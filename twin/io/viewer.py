@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from twin.errors import ConfigError
+from twin.io.atomic import atomic_path
 
 TIMELINE = "sim_time"
 
@@ -41,7 +42,6 @@ def latest_recording(folder: str | Path = "recordings") -> Path:
 
 def view(path: str | Path) -> None:
     """Open the viewer on a recording (needs a display)."""
-    from twin.io.recording import check_recording
 
     path = check_recording(path)
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and sys.platform.startswith("linux"):
@@ -66,8 +66,6 @@ def snapshot(path: str | Path, out: str | Path, *, at_s: float | None = None, wi
     """Render the recording's default layout at ``at_s`` (default: the end) to a PNG."""
     import rerun.experimental as rx
 
-    from twin.io.atomic import atomic_path
-    from twin.io.recording import check_recording
 
     path = check_recording(path)
     if not vulkan_available():
@@ -143,3 +141,22 @@ def _end_time(path: Path) -> float:
         if len(column):
             end = max(end, column.cast("int64").to_numpy().max() / 1e9)
     return end
+
+
+def check_recording(path: str | Path) -> Path:
+    """Refuse a missing, non-.rrd or incomplete file with a one-line reason."""
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"{path}: recording not found")
+    if path.suffix != ".rrd":
+        raise ConfigError(f"{path}: not a Rerun recording (expected a .rrd file)")
+    # `rerun rrd verify` decodes every message and needs the footer that a
+    # closed stream writes: a killed or truncated run fails it.
+    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        lines = [line.strip() for line in (proc.stderr or proc.stdout).splitlines() if line.strip()]
+        reason = lines[-1] if lines else f"exit code {proc.returncode}"
+        raise ConfigError(
+            f"{path}: recording is incomplete or corrupt: the run that wrote it did not finish ({reason[:160]})"
+        )
+    return path

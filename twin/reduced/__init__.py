@@ -13,6 +13,16 @@ May import: the core (``twin.errors``, ``twin.limits``, ``twin.schema``, ``twin.
 The model's main names are re-exported here (``from twin.reduced import Delta``).
 """
 
-from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta, ReducedPlant, ReducedState
+from twin.reduced.model import (
+                                DELTA_KEYS,
+                                PAPER_TABLE2_DELTA,
+                                Delta,
+                                ReducedPlant,
+                                ReducedState,
+                                arc_step,
+                                velocity_step,
+                                zoh_response,
+)
 
-__all__ = ["DELTA_KEYS", "PAPER_TABLE2_DELTA", "Delta", "ReducedPlant", "ReducedState"]
+__all__ = ["DELTA_KEYS", "PAPER_TABLE2_DELTA", "Delta", "ReducedPlant", "ReducedState", "arc_step", "velocity_step",
+           "zoh_response"]

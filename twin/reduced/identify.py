@@ -39,8 +39,8 @@ from scipy.optimize import least_squares
 from scipy.signal import cont2discrete, lfilter
 from scipy.stats import truncnorm
 
-from twin.reduced.covariance import CI_METHOD, NoiseModel, sandwich_covariance
 from twin.errors import ConfigError, IdentificationError
+from twin.reduced.covariance import CI_METHOD, NoiseModel, sandwich_covariance
 from twin.reduced.firstorder import simulate
 from twin.reduced.model import DELTA_KEYS, Delta
 from twin.reduced.record import VelocityRecord
@@ -304,7 +304,7 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
         identified: dict[str, float] = {}
         status = {}
         for name, _, _, keys in CHANNELS:
-            identified.update(zip(keys, fits[name][i].estimate))
+            identified.update(zip(keys, fits[name][i].estimate, strict=True))
             status[name] = fits[name][i].status
         results.append(StartResult(
             start, Delta(**identified), sum(fits[n][i].cost for n in fits), sum(fits[n][i].iterations for n in fits),
@@ -328,7 +328,7 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
         cov, sigma, noise[name] = _channel_covariance(best)
         residual_std[name] = sigma
         half = 1.96 * np.sqrt(np.diag(cov))
-        for key, hw in zip(keys, half):
+        for key, hw in zip(keys, half, strict=True):
             ci95[key] = (mean[key] - float(hw), mean[key] + float(hw))
         r = cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]) if np.all(np.isfinite(cov)) else 1.0
         i, j = index[keys[0]], index[keys[1]]

@@ -39,12 +39,12 @@ class Delta:
         return np.array([self.delta1, self.delta2, self.delta3, self.delta4], dtype=float)
 
     @classmethod
-    def from_array(cls, values) -> "Delta":
+    def from_array(cls, values) -> Delta:
         v = [float(x) for x in values]
         return cls(*v)
 
     @classmethod
-    def from_mapping(cls, mapping, where: str = "delta") -> "Delta":
+    def from_mapping(cls, mapping, where: str = "delta") -> Delta:
         if not isinstance(mapping, dict):
             raise ConfigError(f"{where}: must be a mapping with keys {', '.join(DELTA_KEYS)}")
         unknown = sorted(set(mapping) - set(DELTA_KEYS))

@@ -78,6 +78,6 @@ class VelocityRecord:
                     f"with no change in the command there is no transient, so delta1/delta2 (inertia) "
                     f"cannot be told from delta3/delta4 (gain)")
 
-    def slice(self, start: int, stop: int) -> "VelocityRecord":
+    def slice(self, start: int, stop: int) -> VelocityRecord:
         return VelocityRecord(*(getattr(self, c)[start:stop] for c in COLUMNS), source=self.source,
                               meta=dict(self.meta))

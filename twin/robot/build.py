@@ -19,17 +19,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import mujoco
 import numpy as np
 
-from twin.robot.delta import analytic_delta
 from twin.errors import ConfigError
-from twin.robot.params import DRIVE_NUMERICS, DriveParams, PlantParams
 from twin.reduced.model import Delta
+from twin.robot.delta import analytic_delta
+from twin.robot.params import DRIVE_NUMERICS, DriveParams, PlantParams
 
 BASE_BODY = "base"
 WHEELS = ("wheel_left", "wheel_right")  # body, joint and collision geom share the name
@@ -223,7 +223,7 @@ def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float,
     for name, tendon, kv in ((FORWARD_LOOP, FORWARD_TENDON, kv_forward), (TURN_LOOP, TURN_TENDON, kv_turn)):
         act = spec.add_actuator(name=name, target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON)
         act.set_to_velocity(kv=kv)
-    for name, wheel in zip(VOLTAGE_ACTUATORS, WHEELS):
+    for name, wheel in zip(VOLTAGE_ACTUATORS, WHEELS, strict=True):
         act = spec.add_actuator(name=name, target=wheel, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()
         # No ctrlrange: for a wheel that is not saturated, ctrl carries only the

@@ -23,8 +23,8 @@ then uses the mean radius (an approximation, docs/perturbation.md).
 from __future__ import annotations
 
 from twin.errors import ConfigError
-from twin.robot.params import DriveParams, PlantParams
 from twin.reduced.model import Delta
+from twin.robot.params import DriveParams, PlantParams
 
 
 def forward_inertia_kg_m2(plant: PlantParams) -> float:

@@ -8,9 +8,9 @@ circular arc, and into the reported twist (increment / period).
 from __future__ import annotations
 
 import math
+
 from twin.reduced.model import arc_step
 from twin.state import PlanarState
-
 
 OdometryState = PlanarState
 """What the base reports: the shared planar record (the old name is kept for callers)."""

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 import mujoco
 
-from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, _read_spec, load_twin, read_drive
 from twin.errors import ConfigError
+from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, _read_spec, load_twin, read_drive
 from twin.schema import param
 
 #: Kobuki payload limit on a hard floor [kg] (specifications.rst).
@@ -59,7 +59,7 @@ class Perturbation:
         return tuple(f.name for f in fields(cls))
 
     @classmethod
-    def from_mapping(cls, mapping: dict, where: str = "perturbation") -> "Perturbation":
+    def from_mapping(cls, mapping: dict, where: str = "perturbation") -> Perturbation:
         unknown = sorted(set(mapping) - set(cls.field_names()))
         if unknown:
             raise ConfigError(f"{where}.{unknown[0]}: unknown perturbation field "
@@ -120,7 +120,7 @@ class Perturbation:
             body = spec.body("base").add_body(name="payload", pos=[self.payload_x_m, self.payload_y_m, z])
             body.add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAYLOAD_HALF_SIZE_M),
                           mass=self.payload_kg, rgba=[0.8, 0.2, 0.2, 1], contype=0, conaffinity=0)
-        for name, wear_mm in zip(WHEELS, (self.wheel_wear_left_mm, self.wheel_wear_right_mm)):
+        for name, wear_mm in zip(WHEELS, (self.wheel_wear_left_mm, self.wheel_wear_right_mm), strict=True):
             if wear_mm:
                 wear = wear_mm / 1000.0
                 spec.geom(name).size[0] -= wear
@@ -158,7 +158,9 @@ def perturbed_twin_model(perturbation: Perturbation, model_path=None) -> TwinMod
     perturbation.validate()
     path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     base_drive = read_drive(_read_spec(path), path)
-    return load_twin(path, edit=perturbation.edit_spec, drive_overrides=perturbation.drive_overrides(base_drive) or None)
+    return load_twin(
+        path, edit=perturbation.edit_spec, drive_overrides=perturbation.drive_overrides(base_drive) or None
+    )
 
 
 def odometry_radii(perturbation: Perturbation, default: str | tuple[float, float] = "nominal"):

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from twin.errors import ConfigError, PhysicsError
 from twin.robot.build import WHEELS as WHEEL_NAMES
 from twin.robot.build import TwinModel, load_twin
-from twin.errors import ConfigError, PhysicsError
 from twin.robot.odometry import WheelOdometry
 from twin.state import PlanarState
 
@@ -118,7 +118,9 @@ class Twin:
         elif odometry_radii_m == "calibrated":
             radii = self._calibrate_rolling_radii()
         elif isinstance(odometry_radii_m, str):
-            raise ConfigError(f"odometry radii: must be nominal, calibrated or (left, right) in m, got {odometry_radii_m!r}")
+            raise ConfigError(
+                f"odometry radii: must be nominal, calibrated or (left, right) in m, got {odometry_radii_m!r}"
+            )
         else:
             radii = tuple(float(r) for r in odometry_radii_m)
             if len(radii) != 2 or min(radii) <= 0:
@@ -128,7 +130,7 @@ class Twin:
         self.reset()
 
     @classmethod
-    def load(cls, path=None, *, odometry_radii_m=None, **kwargs) -> "Twin":
+    def load(cls, path=None, *, odometry_radii_m=None, **kwargs) -> Twin:
         """Compile the model at ``path`` (default models/scene.xml) and make a twin of it.
 
         Keyword arguments other than ``odometry_radii_m`` go to :func:`twin.robot.build.load_twin`."""

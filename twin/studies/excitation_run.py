@@ -12,8 +12,8 @@ import numpy as np
 
 from twin.errors import ConfigError
 from twin.reduced.excitation import ExcitationSpec, generate
-from twin.robot.sim import Twin
 from twin.reduced.record import VelocityRecord
+from twin.robot.sim import Twin
 
 
 @dataclass(frozen=True)

@@ -11,12 +11,16 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from twin.io.config import check_range
 from twin.errors import ParameterError
+from twin.io.config import check_range
+from twin.io.datafiles import read_velocity_csv
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
+from twin.reduced.excitation import ExcitationSpec
 from twin.reduced.identify import IdentificationResult, Validation, identify, relative_difference, validate
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.reduced.record import VelocityRecord
+from twin.robot.sim import Twin
+from twin.studies.excitation_run import run_excitation
 
 #: With --data, the last part of the record is held out for validation.
 HOLDOUT_FRACTION = 0.3
@@ -61,6 +65,10 @@ class IdentifyReport:
         })
         return out
 
+    def tables(self) -> str:
+        """The Table-2-shaped table and the comparison, as the terminal prints them."""
+        return format_table2(self) + "\n\n" + format_comparison(self)
+
     def comparison(self) -> dict:
         out = {"identified_vs_paper": relative_difference(self.result.delta, PAPER_TABLE2_DELTA)}
         if self.delta_analytic is not None:
@@ -72,10 +80,6 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
                   signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean",
                   twin=None) -> IdentifyReport:
     """Excite the twin, identify from its odometry, validate on another signal and seed."""
-    from twin.reduced.excitation import ExcitationSpec
-    from twin.studies.excitation_run import run_excitation
-    from twin.robot.sim import Twin
-
     if signal == validation_signal:
         raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
     check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
@@ -101,8 +105,6 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
 
 def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str = "mean") -> IdentifyReport:
     """Identify from a user's CSV; the last 30 % of it is held out for validation."""
-    from twin.io.datafiles import read_velocity_csv
-
     tic = time.perf_counter()
     record = read_velocity_csv(path)
     split = int(round(record.n * (1.0 - HOLDOUT_FRACTION)))
@@ -130,7 +132,11 @@ def format_table2(report: IdentifyReport) -> str:
     mean_ms = 1e3 * sum(s.seconds for s in res.starts) / len(res.starts)
     lines.append("-" * len(head))
     counts = ", ".join(f"{k} {n}" for k, n in res.consensus.items())
-    lines.append(f"{'Consensus (' + counts + ')':<30}" + "".join(f"{x:>11.4f}" for x in res.delta.as_array()) + f"{mean_ms:>11.2f}")
+    lines.append(
+        f"{'Consensus (' + counts + ')':<30}"
+        + "".join(f"{x:>11.4f}" for x in res.delta.as_array())
+        + f"{mean_ms:>11.2f}"
+    )
     lines.append(f"{'Variance':<30}" + "".join(f"{x:>11.2e}" for x in res.variance.as_array()))
     lines.append(f"{'Standard deviation':<30}" + "".join(f"{x:>11.2e}" for x in res.std.as_array()))
     lines.append(f"{'95 % CI half-width':<30}" + "".join(f"{(res.ci95[k][1] - res.ci95[k][0]) / 2:>11.2e}"

@@ -20,11 +20,15 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from twin.errors import ConfigError
 from twin.reduced.adaptive import RecursiveLeastSquares, ScheduledDelta
-from twin.robot.build import read_plant
-from twin.robot.delta import analytic_delta
-from twin.robot.perturb import PAYLOAD_HALF_SIZE_M, Perturbation
 from twin.reduced.model import Delta
+from twin.robot.build import load_twin, read_plant
+from twin.robot.delta import analytic_delta
+from twin.robot.perturb import PAYLOAD_HALF_SIZE_M, Perturbation, perturbed_twin_model
+from twin.robot.sim import Twin
+from twin.studies.identification import identify_twin
+from twin.studies.tracking import run_tracking
 
 _NEGLIGIBLE_KG = 1e-6
 STUDIES = ("a_fixed", "b_reidentified", "c_online")
@@ -63,12 +67,22 @@ class PayloadStudy:
     """tolerance -> time after the step for the on-line delta to stay within it of delta_after (None: never)."""
 
     def as_dict(self) -> dict:
-        return {"step_time_s": self.step_time_s, "payload_kg": self.payload_kg,
-                "delta_before": self.delta_before.as_dict(), "delta_after": self.delta_after.as_dict(),
-                "delta_reidentified": self.delta_reidentified.as_dict(), "windows": self.windows,
-                "online_convergence_s": self.convergence_s,
-                "online_delta_final": dict(zip(("delta1", "delta2", "delta3", "delta4"),
-                                               self.runs["c_online"].plants["twin"].delta_estimates[-1].tolist()))}
+        return {
+            "step_time_s": self.step_time_s,
+            "payload_kg": self.payload_kg,
+            "delta_before": self.delta_before.as_dict(),
+            "delta_after": self.delta_after.as_dict(),
+            "delta_reidentified": self.delta_reidentified.as_dict(),
+            "windows": self.windows,
+            "online_convergence_s": self.convergence_s,
+            "online_delta_final": dict(
+                zip(
+                    ("delta1", "delta2", "delta3", "delta4"),
+                    self.runs["c_online"].plants["twin"].delta_estimates[-1].tolist(),
+                    strict=True,
+                )
+            ),
+        }
 
 
 def _convergence(t, estimates, target: Delta, t_step: float, tolerance: float) -> float | None:
@@ -82,14 +96,6 @@ def _convergence(t, estimates, target: Delta, t_step: float, tolerance: float) -
 
 
 def run_payload_study(scenario, *, duration_s: float | None = None, identification_s: float = 30.0) -> PayloadStudy:
-    from twin.robot.build import load_twin
-    from twin.studies.identification import identify_twin
-    from twin.robot.perturb import perturbed_twin_model
-    from twin.robot.sim import Twin
-    from twin.studies.tracking import run_tracking
-
-    from twin.errors import ConfigError
-
     step = scenario.payload_step
     duration = scenario.duration_s if duration_s is None else duration_s
     if not duration > step.time_s:

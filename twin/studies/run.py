@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from twin.io.atomic import write_text
+from twin.io.results import save_npz
 from twin.io.scenario import load_scenario
 from twin.studies.tracking import TrackingResult, run_tracking
 
@@ -32,7 +33,7 @@ class RunOutputs:
 
 
 def utc_stamp() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
 
 
 def run_scenario(path: str | Path, *, out_dir: str | Path | None = None, duration_s: float | None = None,
@@ -43,8 +44,6 @@ def run_scenario(path: str | Path, *, out_dir: str | Path | None = None, duratio
     arrays are written (the Rerun recording is one).
     """
     import json
-
-    from twin.io.results import save_npz
 
     scenario = load_scenario(path)
     result = run_tracking(scenario, duration_s=duration_s)

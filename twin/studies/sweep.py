@@ -22,15 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ConfigError, ParameterError, TwinError
+from twin.io.atomic import atomic_path, write_text
+from twin.io.recording import write_tracking_recording
+from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
+from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.model import DELTA_KEYS, Delta
-from twin.studies.sweep_spec import FIELD_UNITS, SweepSpec
+from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
+from twin.robot.sim import Twin
+from twin.studies.identification import identify_twin
+from twin.studies.sweep_report import write_plots, write_sweep_recording
+from twin.studies.sweep_spec import FIELD_UNITS, RESULTS, SIDECAR, STUDIES, TRACE_DIR, SweepSpec
+from twin.studies.tracking import run_tracking
 
-STUDIES = ("a_stale", "b_reidentified", "c_online")
 METRIC_COLUMNS = ("max_position_error_m", "mean_position_error_m", "max_e_theta_rad", "rms_e_v_m_s")
-RESULTS = "results.csv"
-SIDECAR = "sweep.json"
-TRACE_DIR = "traces"
 
 
 def field_column(name: str) -> str:
@@ -93,13 +98,6 @@ def run_variant(task: VariantTask) -> dict:
     tic = time.perf_counter()
     row: dict = {"variant": task.key, **task.perturbation, "status": "ok", "error": ""}
     try:
-        from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
-        from twin.studies.identification import identify_twin
-        from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
-        from twin.io.scenario import load_scenario
-        from twin.robot.sim import Twin
-        from twin.studies.tracking import run_tracking
-
         perturbation = Perturbation.from_mapping(task.perturbation)
         model = perturbed_twin_model(perturbation)
         for k, v in model.delta.as_dict().items():
@@ -130,8 +128,6 @@ def run_variant(task: VariantTask) -> dict:
                                      adapter=lambda name, d, period: estimator(d, period)),
         }
         if task.recording_dir is not None:
-            from twin.io.recording import write_tracking_recording
-
             for study, result in runs.items():
                 write_tracking_recording(result, Path(task.recording_dir) / f"{task.key}-{study}.rrd", twin.mj,
                                          link_latest=False)
@@ -150,8 +146,6 @@ def run_variant(task: VariantTask) -> dict:
 
 def _save_traces(path: str, runs: dict) -> None:
     """The paths and position errors of (a), (b), (c), subsampled to 10 Hz, for the sweep's recording."""
-    from twin.io.atomic import atomic_path
-
     arrays = {}
     for study, result in runs.items():
         step = max(1, int(round(0.1 * result.scenario.controller.rate_Hz)))
@@ -161,9 +155,8 @@ def _save_traces(path: str, runs: dict) -> None:
         arrays[f"{study}/pose"] = trace.pose[sl]
         arrays[f"{study}/position_error"] = np.hypot(trace.errors[sl, 0], trace.errors[sl, 1])
         arrays["reference"] = result.reference[sl, :3]
-    with atomic_path(path, suffix=".npz") as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
+    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
 
 
 # ------------------------------------------------------------------ the table
@@ -222,7 +215,9 @@ def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
         with socket.create_connection((host, int(port)), timeout=timeout_s):
             pass
     except OSError as exc:
-        raise ParameterError("ray_address", f"{address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+        raise ParameterError(
+            "ray_address", f"{address}: no Ray cluster answers there ({exc.strerror or exc})"
+        ) from None
 
 
 #: One BLAS thread per worker: the pool already uses every core, and OpenBLAS's
@@ -231,8 +226,8 @@ _WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THR
 
 
 def _run_local(tasks, workers, on_row):
-    from concurrent.futures import ProcessPoolExecutor, as_completed
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     if workers == 1:
         for task in tasks:
@@ -242,7 +237,9 @@ def _run_local(tasks, workers, on_row):
     # modules once, so they start fast, and no state of this (threaded) process
     # crosses a fork.
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["twin.studies.sweep", "twin.studies.identification", "twin.studies.tracking", "twin.robot.sim"])
+    ctx.set_forkserver_preload(
+        ["twin.studies.sweep", "twin.studies.identification", "twin.studies.tracking", "twin.robot.sim"]
+    )
     saved = {k: os.environ.get(k) for k in _WORKER_ENV}
     os.environ.update(_WORKER_ENV)  # inherited by the fork server, which starts at the first submit
     try:
@@ -305,9 +302,6 @@ class SweepOutcome:
 def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: str = "local",
               ray_address: str | None = None, resume: bool = False, progress: bool = False,
               plots: bool = True, record: bool = True) -> SweepOutcome:
-    from twin.io.atomic import write_text
-    from twin.robot.perturb import Perturbation, perturbed_twin_model
-
     tic = time.perf_counter()
     out = Path(out_dir)
     if workers is None:
@@ -323,7 +317,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     cols = columns(spec)
     table = ResultsTable(out / RESULTS, cols)
     if (out / RESULTS).exists() and not resume:
-        raise ParameterError("out_dir", f"{out / RESULTS} exists: pass --resume (resume=True) to continue that sweep, or choose another folder")
+        raise ParameterError(
+            "out_dir",
+            f"{out / RESULTS} exists: pass --resume (resume=True) to continue that sweep, or choose another folder",
+        )
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
     nominal = perturbed_twin_model(Perturbation()).delta
@@ -373,11 +370,9 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     rows = [all_rows[k] for k in keys if k in all_rows]
     outputs = [out / RESULTS, out / SIDECAR]
     if plots:
-        from twin.studies.sweep_report import write_plots
-
         outputs += write_plots(spec, rows, out)
     if record:
-        from twin.studies.sweep_report import write_sweep_recording
-
         outputs += write_sweep_recording(spec, rows, out)
-    return SweepOutcome(spec, out, rows, len(spec.variants) - len(tasks), len(tasks), time.perf_counter() - tic, outputs)
+    return SweepOutcome(
+        spec, out, rows, len(spec.variants) - len(tasks), len(tasks), time.perf_counter() - tic, outputs
+    )

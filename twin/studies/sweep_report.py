@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from twin.io.atomic import atomic_path
+from twin.io.recording import TIMELINE, recording_stream
 from twin.reduced.model import DELTA_KEYS
-from twin.studies.sweep import STUDIES, TRACE_DIR
+from twin.studies.sweep_spec import STUDIES, TRACE_DIR
 
 STUDY_LABELS = {"a_stale": "(a) stale delta", "b_reidentified": "(b) re-identified", "c_online": "(c) on-line"}
 
@@ -49,7 +50,7 @@ def write_plots(spec, rows: list[dict], out: Path) -> list[Path]:
         x = np.array([_f(r, field) for r in ok])
         order = np.argsort(x)
         fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
-        for ax, key in zip(axes.ravel(), DELTA_KEYS):
+        for ax, key in zip(axes.ravel(), DELTA_KEYS, strict=True):
             ax.plot(x[order], [_f(ok[i], f"{key}_analytic") for i in order], "-", color="0.3", label="analytic")
             ax.plot(x[order], [_f(ok[i], f"{key}_identified") for i in order], "o", color="tab:orange",
                     label="re-identified")
@@ -85,8 +86,6 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from twin.io.recording import TIMELINE, recording_stream
-
     traces = [(r, out / TRACE_DIR / f"{r['variant']}.npz") for r in rows if r.get("status") == "ok"]
     traces = [(r, p) for r, p in traces if p.exists()]
     if not traces:
@@ -115,6 +114,9 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
                     rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                                      columns=rr.Scalars.columns(scalars=data[f"{study}/position_error"]))
                     if study == "a_stale":
-                        rec.log(f"top_view/{row['variant']}", rr.LineStrips2D([np.column_stack([pose[:, 0], -pose[:, 1]])],
-                                                                             labels=[label]), static=True)
+                        rec.log(
+                            f"top_view/{row['variant']}",
+                            rr.LineStrips2D([np.column_stack([pose[:, 0], -pose[:, 1]])], labels=[label]),
+                            static=True,
+                        )
     return [target]

@@ -12,10 +12,18 @@ from typing import Any
 import numpy as np
 
 from twin.errors import ConfigError
-from twin.reduced.excitation import KINDS
-from twin.robot.perturb import Perturbation
 from twin.io.config import Section, read_yaml
+from twin.io.scenario import load_scenario
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MAX_SWEEP_VARIANTS, MIN_IDENTIFICATION_DURATION_S
+from twin.reduced.excitation import KINDS
+from twin.robot.build import DEFAULT_MODEL, _read_spec
+from twin.robot.perturb import Perturbation
+
+STUDIES = ("a_stale", "b_reidentified", "c_online")
+"""The three tracking runs of every variant: (a) the nominal delta, (b) re-identified delta, (c) on-line."""
+RESULTS = "results.csv"
+SIDECAR = "sweep.json"
+TRACE_DIR = "traces"
 
 FIELD_UNITS = {
     "payload_kg": "kg", "payload_x_m": "m", "payload_y_m": "m", "wheel_wear_left_mm": "mm",
@@ -50,9 +58,15 @@ class SweepSpec:
 
     def settings_fingerprint(self) -> str:
         """What, besides the perturbation, decides a variant's row: scenario, durations, methods."""
-        return json.dumps({"scenario": Path(self.scenario_path).read_text(), "tracking_duration_s": self.tracking_duration_s,
-                           "identification": self.identification.__dict__, "adaptation": self.adaptation},
-                          sort_keys=True)
+        return json.dumps(
+            {
+                "scenario": Path(self.scenario_path).read_text(),
+                "tracking_duration_s": self.tracking_duration_s,
+                "identification": self.identification.__dict__,
+                "adaptation": self.adaptation,
+            },
+            sort_keys=True,
+        )
 
     def variant_key(self, variant: dict) -> str:
         text = json.dumps({"perturbation": variant, "settings": self.settings_fingerprint()}, sort_keys=True)
@@ -116,7 +130,7 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         if size > MAX_SWEEP_VARIANTS:
             raise ConfigError(f"grid: {size} variants is more than the {MAX_SWEEP_VARIANTS} a sweep may hold")
         for combo in itertools.product(*lists):
-            variants.append({**fixed_raw, **dict(zip(names, combo))})
+            variants.append({**fixed_raw, **dict(zip(names, combo, strict=True))})
     else:
         rnd = root.section("random")
         samples = rnd.get("samples", kind=int)
@@ -142,9 +156,6 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         rng = np.random.default_rng(seed)
         for _ in range(samples):
             variants.append({**fixed_raw, **{n: float(rng.uniform(*bounds[n])) for n in names}})
-    from twin.robot.build import DEFAULT_MODEL, _read_spec
-    from twin.io.scenario import load_scenario
-
     model = load_scenario(scenario_path).model or DEFAULT_MODEL
     robot = _read_spec(Path(model))
     for i, v in enumerate(variants):

@@ -14,7 +14,7 @@ import numpy as np
 
 from twin.control.interfaces import Observation
 from twin.control.loop import DRIVE, ERRORS, CommandLimits, Controller, DynamicCompensation, PlantTrace, run_loop
-from twin.control.metrics import tracking_errors, plant_metrics
+from twin.control.metrics import plant_metrics, tracking_errors
 from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
 from twin.io.config import check_range
