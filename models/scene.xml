@@ -1,6 +1,6 @@
 <!-- The TurtleBot 2 on a flat floor, in the MuJoCo Menagerie style. -->
 <mujoco model="turtlebot2 scene">
-  <include file="turtlebot2.xml"/>
+  <include file="turtlebot2_driven.xml"/>
 
   <statistic center="0 0 0.2" extent="1.5"/>
 

@@ -235,6 +235,24 @@ def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float,
 SpecEdit = Callable[[mujoco.MjSpec], None]
 
 
+def remove_drive(spec: mujoco.MjSpec) -> bool:
+    """Delete the drive's tendons and actuators if the spec has them (models/turtlebot2_driven.xml, written by
+    twin/robot/generate.py, adds them to the physical robot for MuJoCo's own viewer). load_twin then adds
+    the drive again from the firmware numerics, so the twin's drive is always the one derived here."""
+    found = False
+    for name in (FORWARD_LOOP, TURN_LOOP, *VOLTAGE_ACTUATORS):
+        actuator = spec.actuator(name)
+        if actuator is not None:
+            spec.delete(actuator)
+            found = True
+    for name in (FORWARD_TENDON, TURN_TENDON):
+        tendon = spec.tendon(name)
+        if tendon is not None:
+            spec.delete(tendon)
+            found = True
+    return found
+
+
 def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = None,
               edit: SpecEdit | None = None, drive_overrides: dict | None = None) -> TwinModel:
     """Compile the twin from an MJCF scene.
@@ -245,6 +263,7 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     """
     path = Path(path) if path is not None else DEFAULT_MODEL
     spec = _read_spec(path)
+    remove_drive(spec)
     _require(spec, path)
     firmware_radius = float(np.mean([spec.geom(name).size[0] for name in WHEELS]))
     if edit is not None:
