@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.robot import generate
+from twin.io import driven_model as generate
 from twin.robot.build import load_twin
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
@@ -18,7 +18,7 @@ SCENES = sorted(MODELS.glob("scene*.xml"))
 
 def test_the_generated_driven_model_is_current():
     assert (MODELS / "turtlebot2_driven.xml").read_text() == generate.driven_xml(), \
-        "models/turtlebot2_driven.xml is stale: run python -m twin.robot.generate"
+        "models/turtlebot2_driven.xml is stale: run python -m twin.io.driven_model"
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)

@@ -37,6 +37,17 @@ class Observation:
     truth: PlanarState
 
 
+@dataclass(frozen=True)
+class TickResult:
+    """One controller tick's output."""
+
+    kinematic: KinematicOutput
+    command: tuple[float, float]
+    """(v_d [m/s], w_d [rad/s]) sent, after the limits."""
+    delta: Delta | None
+    """The delta the dynamic law used (None without dynamic compensation)."""
+
+
 @runtime_checkable
 class Trajectory(Protocol):
     """A reference path with analytic derivatives."""
@@ -71,4 +82,22 @@ class Plant(Protocol):
     def advance(self, duration_s: float) -> None: ...
 
 
-__all__ = ["DeltaEstimator", "EstimatorTick", "KinematicLaw", "KinematicOutput", "Observation", "Plant", "Trajectory"]
+__all__ = [
+    "ControllerTick",
+    "TickResult",
+    "DeltaEstimator",
+    "EstimatorTick",
+    "KinematicLaw",
+    "KinematicOutput",
+    "Observation",
+    "Plant",
+    "Trajectory",
+]
+
+
+@runtime_checkable
+class ControllerTick(Protocol):
+    """A whole controller: given the reference and what it reads, the command to send this tick."""
+
+    def tick(self, t_s: float, ref: Reference, measured: PlanarState,
+             previous_command: tuple[float, float]) -> TickResult: ...

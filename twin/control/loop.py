@@ -15,13 +15,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.control.interfaces import DeltaEstimator, KinematicLaw, KinematicOutput, Observation, Plant
+from twin.control.interfaces import (
+    ControllerTick,
+    DeltaEstimator,
+    KinematicLaw,
+    Observation,
+    Plant,
+    TickResult,
+)
 from twin.control.laws import inverse_dynamics, regressors
 from twin.control.metrics import PlantMetrics
 from twin.control.trajectory import Reference
 from twin.errors import PhysicsError
 from twin.reduced.adaptive import EstimatorTick
-from twin.reduced.model import DELTA_KEYS, Delta
+from twin.reduced.model import DELTA_KEYS
 from twin.state import Signals
 
 POSE = ("x", "y", "theta")
@@ -44,15 +51,6 @@ class DynamicCompensation:
 class CommandLimits:
     v_max_m_s: float
     omega_max_rad_s: float
-
-
-@dataclass(frozen=True)
-class TickResult:
-    kinematic: KinematicOutput
-    command: tuple[float, float]
-    """(v_d [m/s], w_d [rad/s]) sent, after the limits."""
-    delta: Delta | None
-    """The delta the dynamic law used (None without dynamic compensation)."""
 
 
 class Controller:
@@ -131,7 +129,7 @@ class TraceLogger:
             tr.delta_estimates.array[k] = (d.delta1, d.delta2, d.delta3, d.delta4)
 
 
-def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, Controller], references: Sequence[Reference],
+def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, ControllerTick], references: Sequence[Reference],
              t: np.ndarray, period_s: float, *, dynamic: bool, before_tick: Sequence[Hook] = (),
              after_tick: Sequence[Hook] = ()) -> dict[str, PlantTrace]:
     """Drive every plant with its controller over the ticks t[0..n]; returns each plant's trace."""

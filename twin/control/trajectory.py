@@ -152,3 +152,52 @@ class Line(Curve):
 
 
 TRAJECTORIES = {"eq12": Eq12, "circle": Circle, "figure8": FigureEight, "line": Line}
+
+
+class Waypoints(Curve):
+    """A smooth path through given points: a cubic spline in time (scipy's CubicSpline), with p', p'', p'''
+    from the spline's own polynomial pieces, so the reference's rates are exact for the path it describes.
+
+    Times: given per point, or the cumulative chord length over ``speed_m_s`` (the speed along the spline
+    then varies a little around it). ``closed``: a periodic spline through the points and back to the
+    first, so a lap joins smoothly. Beyond the last time the path is not defined: a scenario's duration
+    must end within it.
+    """
+
+    def __init__(self, points, times_s=None, speed_m_s: float = 0.2, closed: bool = False, reverse: bool = False):
+        from scipy.interpolate import CubicSpline
+
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
+            raise ValueError("waypoints: need at least three (x, y) points")
+        if closed and not np.allclose(pts[0], pts[-1]):
+            pts = np.vstack([pts, pts[:1]])
+        if times_s is None:
+            chord = np.hypot(*np.diff(pts, axis=0).T)
+            if np.any(chord <= 0):
+                raise ValueError("waypoints: two consecutive points coincide")
+            times = np.concatenate([[0.0], np.cumsum(chord) / speed_m_s])
+        else:
+            times = np.asarray(times_s, dtype=float)
+            if closed and times.size == pts.shape[0] - 1:
+                raise ValueError("waypoints: a closed path with times needs a time for the return to the start")
+            if times.shape != (pts.shape[0],) or np.any(np.diff(times) <= 0):
+                raise ValueError("waypoints: times must increase, one per point")
+        self.points, self.times_s, self.closed, self.reverse = pts, times, closed, reverse
+        self.speed_m_s = speed_m_s
+        self._spline = CubicSpline(times, pts, bc_type="periodic" if closed else "not-a-knot")
+        self._d = [self._spline.derivative(k) for k in (1, 2, 3)]
+
+    @property
+    def duration_s(self) -> float:
+        """How long the path lasts [s] (a closed path repeats after it)."""
+        return float(self.times_s[-1] - self.times_s[0])
+
+    def derivatives(self, t):
+        if self.closed:
+            t = self.times_s[0] + (t - self.times_s[0]) % self.duration_s
+        p, d1, d2, d3 = self._spline(t), self._d[0](t), self._d[1](t), self._d[2](t)
+        return tuple((float(a[0]), float(a[1])) for a in (p, d1, d2, d3))
+
+    def __repr__(self) -> str:
+        return f"Waypoints({len(self.points)} points, {self.duration_s:g} s, closed={self.closed})"

@@ -10,13 +10,17 @@ schema tables in scenarios/README.md are generated from the same fields
 
 from __future__ import annotations
 
+import csv
+import importlib
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from twin.control.interfaces import ControllerTick, KinematicLaw
 from twin.control.laws import KINEMATIC_MODES
-from twin.control.trajectory import ORIGIN_LIMIT_M, TRAJECTORIES, Curve
+from twin.control.trajectory import ORIGIN_LIMIT_M, TRAJECTORIES, Circle, Curve, Waypoints
 from twin.errors import ConfigError
 from twin.io.atomic import write_text
 from twin.io.config import Section, read_yaml
@@ -25,6 +29,7 @@ from twin.limits import MAX_DURATION_S
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.robot.perturb import Perturbation
 from twin.schema import param, schema_rows
+from twin.state import PlanarState
 
 DeltaSourceKind = Literal["analytic", "file", "paper_table2", "inline"]
 PoseSource = Literal["odometry", "ground_truth"]
@@ -82,10 +87,30 @@ class ControllerSpec:
     kinematic: KinematicSpec = field(default_factory=KinematicSpec)
     dynamic: DynamicSpec = field(default_factory=DynamicSpec)
     limits: LimitsSpec = field(default_factory=LimitsSpec)
+    law: UserLaw | None = None
+    """The user's own kinematic law or whole controller (``controller.law``), instead of ``kinematic``."""
 
     @property
     def period_s(self) -> float:
         return 1.0 / self.rate_Hz
+
+
+@dataclass(frozen=True)
+class UserLaw:
+    """``controller.law: "module:Name"`` with ``controller.params``: ``Name(**params)`` is either a
+    :class:`~twin.control.interfaces.KinematicLaw` (the paper's dynamic compensation then runs on it) or
+    a :class:`~twin.control.interfaces.ControllerTick`, which replaces the whole controller."""
+
+    path: str
+    params: dict
+    factory: object
+
+    def make(self):
+        return self.factory(**self.params)
+
+    @property
+    def is_controller(self) -> bool:
+        return hasattr(self.make(), "tick")
 
 
 @dataclass(frozen=True)
@@ -140,7 +165,9 @@ class Scenario:
         return r if isinstance(r, str) else (r, r)
 
     def kinematic_law(self):
-        """A fresh instance of the scenario's kinematic law."""
+        """A fresh instance of the scenario's kinematic law (the user's own, or a built-in one)."""
+        if self.controller.law is not None:
+            return self.controller.law.make()
         k = self.controller.kinematic
         return KINEMATIC_MODES[k.mode](k.zeta, k.b)
 
@@ -157,8 +184,102 @@ class Scenario:
 
 
 # ------------------------------------------------------------------ reading
-def _trajectory(sec: Section) -> tuple[Curve, dict]:
-    kind = sec.choice("type", tuple(TRAJECTORIES))
+WAYPOINTS = "waypoints"
+#: A waypoint file's columns: x_m, y_m [m] and, optionally, t_s [s] per point.
+WAYPOINT_COLUMNS = ("x_m", "y_m")
+MAX_WAYPOINTS = 100_000
+
+
+def _read_waypoint_file(raw: str, base: Path, key: str) -> tuple[list, list | None]:
+    path = _relative_file(raw, base)
+    if path.is_dir():
+        raise ConfigError(f"{key}: {raw}: is a folder, expected a CSV file")
+    if not path.is_file():
+        raise ConfigError(f"{key}: {raw}: waypoint file not found")
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{key}: {raw}: not a UTF-8 text CSV file") from None
+    if not rows:
+        raise ConfigError(f"{key}: {raw}: empty file (expected a header with x_m, y_m and optionally t_s)")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in WAYPOINT_COLUMNS if c not in header]
+    if missing:
+        raise ConfigError(f"{key}: {raw}: column {missing[0]} is missing (header has: {', '.join(header)})")
+    cols = [header.index(c) for c in WAYPOINT_COLUMNS] + ([header.index("t_s")] if "t_s" in header else [])
+    points, times = [], []
+    for line, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        try:
+            values = [float(row[i]) for i in cols]
+        except (ValueError, IndexError):
+            raise ConfigError(f"{key}: {raw}: line {line}: not a number") from None
+        if not all(math.isfinite(v) and abs(v) <= ORIGIN_LIMIT_M * (1 if i < 2 else 10) for i, v in enumerate(values)):
+            raise ConfigError(f"{key}: {raw}: line {line}: a value is not finite or beyond {ORIGIN_LIMIT_M:g} m")
+        points.append(values[:2])
+        if len(values) == 3:
+            times.append(values[2])
+    return points, (times if "t_s" in header else None)
+
+
+@dataclass(frozen=True)
+class WaypointSpec:
+    """A smooth path (a cubic spline) through given points: ``points: [[x, y], ...]`` or ``file: path.csv``."""
+
+    speed_m_s: float = param(0.2, low=0.0, high=2.0, low_open=True, unit="m/s",
+                             doc="sets the times from the chord lengths, unless the file has a t_s column")
+    closed: bool = param(False, doc="a periodic spline that returns to the first point: a lap that repeats")
+    reverse: bool = param(False, doc="drive the path backwards")
+
+
+def _waypoints(sec: Section, base: Path) -> tuple[Curve, dict]:
+    has_points, has_file = "points" in sec.data, "file" in sec.data
+    if has_points == has_file:
+        raise ConfigError(f"{sec.key('points')}: give exactly one of points (a list of [x, y]) or file (a CSV)")
+    times = None
+    if has_file:
+        raw = sec.get("file", kind=str)
+        points, times = _read_waypoint_file(raw, base, sec.key("file"))
+    else:
+        raw_points = sec.get("points", kind=list)
+        if not isinstance(raw_points, list):
+            raise ConfigError(f"{sec.key('points')}: must be a list of [x, y] pairs in m")
+        points = []
+        for i, p in enumerate(raw_points):
+            ok = (
+                isinstance(p, list)
+                and len(p) == 2
+                and all(
+                    isinstance(v, (int, float))
+                    and not isinstance(v, bool)
+                    and math.isfinite(v)
+                    and abs(v) <= ORIGIN_LIMIT_M
+                    for v in p
+                )
+            )
+            if not ok:
+                raise ConfigError(f"{sec.key('points')}[{i}]: must be [x, y] in m within {ORIGIN_LIMIT_M:g}, got {p!r}")
+            points.append([float(v) for v in p])
+    if not 3 <= len(points) <= MAX_WAYPOINTS:
+        raise ConfigError(f"{sec.key('points')}: need 3 to {MAX_WAYPOINTS} points, got {len(points)}")
+    options = WaypointSpec(**sec.read(WaypointSpec))
+    speed, closed, reverse = options.speed_m_s, options.closed, options.reverse
+    sec.done()
+    try:
+        curve = Waypoints(points, times, speed_m_s=speed, closed=closed, reverse=reverse)
+    except ValueError as exc:
+        raise ConfigError(f"{sec.key('points')}: {str(exc).removeprefix('waypoints: ')}") from None
+    spec = {"type": WAYPOINTS, "points": len(points), "duration_s": curve.duration_s, "speed_m_s": speed,
+            "closed": closed, "reverse": reverse}
+    return curve, spec
+
+
+def _trajectory(sec: Section, base: Path) -> tuple[Curve, dict]:
+    kind = sec.choice("type", (*TRAJECTORIES, WAYPOINTS))
+    if kind == WAYPOINTS:
+        return _waypoints(sec, base)
     values = sec.read(TRAJECTORIES[kind])
     sec.done()
     return TRAJECTORIES[kind](**values), {"type": kind, **values}
@@ -191,8 +312,71 @@ def _delta_source(sec: Section, base: Path) -> DeltaSource:
     return DeltaSource(source)
 
 
+def _import_object(text: str, base: Path, key: str):
+    """``module:Name`` (a module on the path, or a .py file beside the scenario) -> the object."""
+    module_name, sep, attr = text.partition(":")
+    if not sep or not module_name or not attr:
+        raise ConfigError(f"{key}: must be 'module:Name' (e.g. mypkg.laws:MyLaw), got {text!r}")
+    added = str(base) not in sys.path
+    if added:
+        sys.path.insert(0, str(base))  # a module beside the scenario file
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(f"{key}: cannot import {module_name!r} ({exc.msg})") from None
+    except Exception as exc:  # the user's module raised while importing
+        raise ConfigError(f"{key}: importing {module_name!r} raised {type(exc).__name__}: {exc}") from None
+    finally:
+        if added:
+            sys.path.remove(str(base))
+    try:
+        return getattr(module, attr)
+    except AttributeError:
+        raise ConfigError(f"{key}: module {module_name!r} has no {attr!r}") from None
+
+
+def _user_law(sec: Section, base: Path) -> UserLaw | None:
+    if "law" not in sec.data:
+        if "params" in sec.data:
+            raise ConfigError(f"{sec.key('params')}: only with controller.law")
+        return None
+    if "kinematic" in sec.data:
+        raise ConfigError(f"{sec.key('law')}: give either law (your own) or kinematic (a built-in law), not both")
+    path = sec.get("law", kind=str)
+    params = sec.get("params", {}, kind=dict)
+    if not isinstance(params, dict):
+        raise ConfigError(f"{sec.key('params')}: must be a mapping of keyword arguments, got {params!r}")
+    factory = _import_object(path, base, sec.key("law"))
+    law = UserLaw(path, dict(params), factory)
+    check_user_law(law, sec.key("law"))
+    return law
+
+
+def check_user_law(law: UserLaw, key: str) -> None:
+    """Build the law and call it once on a sample reference and state: the Protocol, checked at load."""
+    try:
+        obj = law.make()
+    except Exception as exc:
+        raise ConfigError(f"{key}: {law.path}(**params) raised {type(exc).__name__}: {exc}") from None
+    ref, state = Circle().sample(1.0), PlanarState(0.0, -0.05, 0.0, 0.1, 0.1)
+    if isinstance(obj, ControllerTick):
+        return
+    if not isinstance(obj, KinematicLaw):
+        raise ConfigError(f"{key}: {law.path} is neither a kinematic law (callable as law(ref, measured)) nor a "
+                          f"controller (with tick(t_s, ref, measured, previous_command))")
+    try:
+        out = obj(ref, state)
+        values = [float(getattr(out, k)) for k in ("v", "omega", "v_dot", "omega_dot")]
+    except Exception as exc:
+        raise ConfigError(f"{key}: {law.path}(ref, measured) must return v, omega, v_dot, omega_dot; it raised "
+                          f"{type(exc).__name__}: {exc}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{key}: {law.path} returned a non-finite command on a sample reference")
+
+
 def _controller(sec: Section, base: Path) -> ControllerSpec:
     top = sec.read(ControllerSpec)
+    law = _user_law(sec, base)
     kin = sec.section("kinematic")
     kinematic = KinematicSpec(**kin.read(KinematicSpec))
     kin.done()
@@ -210,7 +394,7 @@ def _controller(sec: Section, base: Path) -> ControllerSpec:
     limits = LimitsSpec(**lim.read(LimitsSpec))
     lim.done()
     sec.done()
-    return ControllerSpec(**top, kinematic=kinematic, dynamic=dynamic, limits=limits)
+    return ControllerSpec(**top, kinematic=kinematic, dynamic=dynamic, limits=limits, law=law)
 
 
 def _odometry_radius(sec: Section) -> str | float:
@@ -242,11 +426,14 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
             raise ConfigError(f"model: {model_raw}: is a folder, expected an MJCF file")
         if not model.is_file():
             raise ConfigError(f"model: {model_raw}: model file not found")
-    trajectory, traj_spec = _trajectory(root.section("trajectory"))
+    trajectory, traj_spec = _trajectory(root.section("trajectory"), base)
     pose = root.section("initial_pose")
     initial = InitialPose(**pose.read(InitialPose))
     pose.done()
     controller = _controller(root.section("controller"), base)
+    if isinstance(trajectory, Waypoints) and not trajectory.closed and top["duration_s"] > trajectory.duration_s:
+        raise ConfigError(f"duration_s: {top['duration_s']:g} s runs past the end of the waypoint path "
+                          f"({trajectory.duration_s:g} s at its speed); shorten it or close the path (closed: true)")
     if top["duration_s"] < controller.period_s:
         raise ConfigError(f"duration_s: {top['duration_s']:g} s is shorter than one control period "
                           f"({controller.period_s:g} s)")
@@ -295,8 +482,17 @@ def schema_markdown() -> str:
                                                           "directory")]) + [""]
     for kind, cls in TRAJECTORIES.items():
         lines += [f"### `trajectory` with `type: {kind}`", "", (cls.__doc__ or "").strip().splitlines()[0], ""]
-        lines += _table([("trajectory.type", "string", "required", " \\| ".join(TRAJECTORIES), "the reference curve")]
-                        + schema_rows(cls, "trajectory.")) + [""]
+        lines += _table(
+            [("trajectory.type", "string", "required", " \\| ".join((*TRAJECTORIES, WAYPOINTS)), "the reference curve")]
+            + schema_rows(cls, "trajectory.")
+        ) + [""]
+    lines += [f"### `trajectory` with `type: {WAYPOINTS}`", "", WaypointSpec.__doc__.strip(), ""]
+    lines += _table([("trajectory.type", "string", "required", WAYPOINTS, "the reference curve"),
+                     ("trajectory.points", "list of [x, y]", "-", f"3 to {MAX_WAYPOINTS} points, each within "
+                      f"[-{ORIGIN_LIMIT_M:g}, {ORIGIN_LIMIT_M:g}]", "the waypoints [m]; or:"),
+                     ("trajectory.file", "string", "-", "", "a CSV with columns x_m, y_m and optionally t_s [m, m, s], "
+                      "relative to the scenario file or the working directory")]
+                    + schema_rows(WaypointSpec, "trajectory.")) + [""]
     sections = [("initial_pose", InitialPose), ("controller", ControllerSpec), ("controller.kinematic", KinematicSpec),
                 ("controller.dynamic", DynamicSpec), ("controller.dynamic.delta", DeltaSource),
                 ("controller.limits", LimitsSpec), ("metrics", MetricsSpec), ("payload_step", PayloadStep)]
@@ -307,6 +503,11 @@ def schema_markdown() -> str:
                                                                           "file or the working directory"),
                      ("controller.dynamic.delta.delta1 .. delta4", "number", "-", f"(0, {DELTA_LIMIT:g}]",
                       "with source: inline [s, s, -, -]")]
+        if cls is ControllerSpec:
+            rows += [("controller.law", "string", "-", "module:Name", "your own kinematic law or whole controller "
+                      "(twin.control.interfaces), imported from beside the scenario file or the path; instead of "
+                      "controller.kinematic"),
+                     ("controller.params", "mapping", "{}", "", "keyword arguments for Name, with controller.law")]
         if cls is PayloadStep:
             rows = [(k, t, d, v, m + " (optional section: makes `twin run` the payload-step study)" if i == 0 else m)
                     for i, (k, t, d, v, m) in enumerate(rows)]

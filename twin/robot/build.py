@@ -237,7 +237,7 @@ SpecEdit = Callable[[mujoco.MjSpec], None]
 
 def remove_drive(spec: mujoco.MjSpec) -> bool:
     """Delete the drive's tendons and actuators if the spec has them (models/turtlebot2_driven.xml, written by
-    twin/robot/generate.py, adds them to the physical robot for MuJoCo's own viewer). load_twin then adds
+    twin/io/driven_model.py, adds them to the physical robot for MuJoCo's own viewer). load_twin then adds
     the drive again from the firmware numerics, so the twin's drive is always the one derived here."""
     found = False
     for name in (FORWARD_LOOP, TURN_LOOP, *VOLTAGE_ACTUATORS):

@@ -129,8 +129,12 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
               "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys))}
     dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
     limits = CommandLimits(spec.limits.v_max_m_s, spec.limits.omega_max_rad_s)
-    controllers = {name: Controller(scenario.kinematic_law(), adapter(name, delta, period) if adapter is not None
-                                    else FixedDelta(delta), dynamic, limits) for name in PLANTS}
+    law = scenario.controller.law
+    if law is not None and law.is_controller:  # the user's whole controller, one instance per plant
+        controllers = {name: law.make() for name in PLANTS}
+    else:
+        controllers = {name: Controller(scenario.kinematic_law(), adapter(name, delta, period) if adapter is not None
+                                        else FixedDelta(delta), dynamic, limits) for name in PLANTS}
     ref_rows = [scenario.trajectory.sample(float(tk)) for tk in t]
 
     pending = sorted(events, key=lambda e: e[0])
