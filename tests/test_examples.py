@@ -4,8 +4,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import assert_one_line_error, run_cli
+
 from twin.control.interfaces import TickResult
 from twin.control.trajectory import Waypoints
 from twin.io.scenario import load_scenario
