@@ -19,7 +19,7 @@ def write_figures(result_path: str | Path, out_dir: str | Path) -> list[Path]:
     run = load_npz(result_path)
     out = Path(out_dir)
     name = run.meta.get("scenario", Path(result_path).stem)
-    t, ref = run["t"], run["reference"]
+    t, ref = run["t"], run.signals("reference")
     paths = []
 
     def save(fig, stem):
@@ -30,10 +30,10 @@ def write_figures(result_path: str | Path, out_dir: str | Path) -> list[Path]:
         paths.append(target)
 
     fig, ax = plt.subplots(figsize=(6, 6))
-    ax.plot(ref[:, 0], ref[:, 1], color=COLORS["reference"], lw=2, label="reference")
+    ax.plot(ref.x, ref.y, color=COLORS["reference"], lw=2, label="reference")
     for plant in ("twin", "reduced"):
-        pose = run[f"{plant}/pose"]
-        ax.plot(pose[:, 0], pose[:, 1], color=COLORS[plant], lw=1, label=plant)
+        pose = run.signals(f"{plant}/pose")
+        ax.plot(pose.x, pose.y, color=COLORS[plant], lw=1, label=plant)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
@@ -41,12 +41,14 @@ def write_figures(result_path: str | Path, out_dir: str | Path) -> list[Path]:
     ax.set_title(f"{name}: reference and actual paths")
     save(fig, "paths")
 
-    for stem, rows, title in (("pose-errors", ((0, "e_x [m]"), (1, "e_y [m]"), (2, "e_theta [rad]")), "pose errors"),
-                              ("velocity-errors", ((3, "e_v [m/s]"), (4, "e_omega [rad/s]")), "velocity errors")):
+    pose_rows = (("e_x_m", "e_x [m]"), ("e_y_m", "e_y [m]"), ("e_theta_rad", "e_theta [rad]"))
+    velocity_rows = (("e_v_m_s", "e_v [m/s]"), ("e_omega_rad_s", "e_omega [rad/s]"))
+    for stem, rows, title in (("pose-errors", pose_rows, "pose errors"),
+                              ("velocity-errors", velocity_rows, "velocity errors")):
         fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows)), sharex=True)
         for axis, (col, label) in zip(axes, rows, strict=True):
             for plant in ("twin", "reduced"):
-                axis.plot(t, run[f"{plant}/errors"][:, col], color=COLORS[plant], lw=1, label=plant)
+                axis.plot(t, run.signals(f"{plant}/errors")[col], color=COLORS[plant], lw=1, label=plant)
             axis.set_ylabel(label)
             axis.grid(alpha=0.3)
         axes[0].legend()

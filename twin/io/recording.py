@@ -48,6 +48,10 @@ UNITS = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s", "e_x"
          "wheel_speed": "rad/s"}
 
 
+#: Entity names of the errors (``errors/<plant>/<key>``) and the signals they come from.
+ERROR_PATHS = {"e_x": "e_x_m", "e_y": "e_y_m", "e_theta": "e_theta_rad", "e_v": "e_v_m_s", "e_omega": "e_omega_rad_s"}
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
@@ -57,6 +61,16 @@ def _history():
     """Show everything up to the time cursor: the paths grow as the run plays."""
     return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
                                 end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0))
+
+
+#: Legends where the curves are not (looked at in a snapshot of paper_circle): the errors start with a
+#: transient and settle at zero, near the top of their plots, so their legends go bottom right, clear
+#: of both; velocities settle near the bottom (top right is free); the pose's theta grows to the top
+#: right (top left is free). The default top-right legend sat on the settled error curves.
+_Corner = rrb.components.Corner2D
+_LEGEND = rrb.PlotLegend(corner=_Corner.RightBottom, visible=True)
+_LEGEND_TOP_RIGHT = rrb.PlotLegend(corner=_Corner.RightTop, visible=True)
+_LEGEND_TOP_LEFT = rrb.PlotLegend(corner=_Corner.LeftTop, visible=True)
 
 
 def tracking_blueprint() -> rrb.Blueprint:
@@ -77,17 +91,19 @@ def tracking_blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(
                     name="Pose errors (Fig. 6a)",
                     origin="/",
+                    plot_legend=_LEGEND,
                     contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta")],
                 ),
                 rrb.TimeSeriesView(
                     name="Velocity errors (Fig. 6b)",
                     origin="/",
+                    plot_legend=_LEGEND,
                     contents=[f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_v", "e_omega")],
                 ),
                 rrb.Tabs(
-                    rrb.TimeSeriesView(name="Velocities", origin="velocity"),
-                    rrb.TimeSeriesView(name="Pose", origin="state"),
-                    rrb.TimeSeriesView(name="Drive", origin="drive"),
+                    rrb.TimeSeriesView(name="Velocities", origin="velocity", plot_legend=_LEGEND_TOP_RIGHT),
+                    rrb.TimeSeriesView(name="Pose", origin="state", plot_legend=_LEGEND_TOP_LEFT),
+                    rrb.TimeSeriesView(name="Drive", origin="drive", plot_legend=_LEGEND_TOP_RIGHT),
                 ),
             ),
             row_shares=[3, 2],
@@ -104,6 +120,7 @@ def identification_blueprint() -> rrb.Blueprint:
                     rrb.TimeSeriesView(
                         name=f"Fit: {k}",
                         origin="/",
+                        plot_legend=_LEGEND,
                         contents=[f"/identification/fit/{s}/{k}" for s in ("command", "measured", "predicted")],
                     )
                     for k in ("v", "omega")
@@ -114,6 +131,7 @@ def identification_blueprint() -> rrb.Blueprint:
                     rrb.TimeSeriesView(
                         name=f"Held out: {k}",
                         origin="/",
+                        plot_legend=_LEGEND,
                         contents=[f"/identification/validation/{s}/{k}" for s in ("command", "measured", "predicted")],
                     )
                     for k in ("v", "omega")
@@ -273,27 +291,28 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
         # --- 3D scene
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         ref = result.reference
-        rec.log("world/paths/reference", rr.LineStrips3D([np.column_stack([ref[:, 0], ref[:, 1], np.zeros(t.size)])],
+        rec.log("world/paths/reference", rr.LineStrips3D([np.column_stack([ref.x, ref.y, np.zeros(t.size)])],
                                                          colors=[COLORS["reference"]], radii=[0.004]), static=True)
-        rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref[:, 0], -ref[:, 1]])],
+        rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref.x, -ref.y])],
                                                       colors=[COLORS["reference"]], radii=[0.004]), static=True)
         paths = log_robot_geometry(rec, mj)
         for body, poses in result.body_poses.items():
             if body in paths:
                 rec.send_columns(paths[body], indexes=idx,
-                                 columns=rr.Transform3D.columns(translation=poses[:, :3],
-                                                                quaternion=wxyz_to_xyzw(poses[:, 3:])))
+                                 columns=rr.Transform3D.columns(
+                                     translation=np.column_stack([poses.x, poses.y, poses.z]),
+                                     quaternion=np.column_stack([poses.qx, poses.qy, poses.qz, poses.qw])))
         # the reduced plant as a translucent disc at its pose
         red = result.plants["reduced"].pose
         rec.log("world/reduced/robot", rr.Cylinders3D(lengths=[0.02], radii=[0.178], centers=[[0, 0, 0.06]],
                                                       colors=[COLORS["reduced"] + [120]]), static=True)
-        half = red[:, 2] / 2
+        half = red.theta / 2
         quat = np.column_stack([np.zeros(t.size), np.zeros(t.size), np.sin(half), np.cos(half)])
         rec.send_columns(
             "world/reduced/robot",
             indexes=idx,
             columns=rr.Transform3D.columns(
-                translation=np.column_stack([red[:, 0], red[:, 1], np.zeros(t.size)]), quaternion=quat
+                translation=np.column_stack([red.x, red.y, np.zeros(t.size)]), quaternion=quat
             ),
         )
         traces = {"twin": result.plants["twin"].pose, "reduced": red}
@@ -305,50 +324,51 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
                 f"world/paths/{name}",
                 indexes=idx,
                 columns=rr.Points3D.columns(
-                    positions=np.column_stack([pose[:, 0], pose[:, 1], np.full(t.size, 0.002)])
+                    positions=np.column_stack([pose.x, pose.y, np.full(t.size, 0.002)])
                 ),
             )
             rec.log(f"top_view/{name}", rr.Points2D.from_fields(colors=[COLORS[name]], radii=[0.006]), static=True)
             rec.send_columns(f"top_view/{name}", indexes=idx,
-                             columns=rr.Points2D.columns(positions=np.column_stack([pose[:, 0], -pose[:, 1]])))
+                             columns=rr.Points2D.columns(positions=np.column_stack([pose.x, -pose.y])))
         # --- time series
-        for i, key in enumerate(("x", "y", "theta")):
-            _series(rec, f"state/reference/{key}", t, ref[:, i], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
+        for key in ("x", "y", "theta"):
+            _series(rec, f"state/reference/{key}", t, ref[key], f"reference {key} [{UNITS[key]}]", COLORS["reference"])
             for plant in ("twin", "reduced"):
                 _series(
                     rec,
                     f"state/{plant}/{key}",
                     t,
-                    result.plants[plant].pose[:, i],
+                    result.plants[plant].pose[key],
                     f"{plant} {key} [{UNITS[key]}]",
                     COLORS[plant],
                 )
         for plant in ("twin", "reduced"):
             errors = result.plants[plant].errors
-            for i, key in enumerate(("e_x", "e_y", "e_theta", "e_v", "e_omega")):
-                _series(rec, f"errors/{plant}/{key}", t, errors[:, i], f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
-        for i, key in enumerate(("v", "omega")):
+            for key, signal in ERROR_PATHS.items():
+                _series(rec, f"errors/{plant}/{key}", t, errors[signal], f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
+        for key in ("v", "omega"):
             _series(
                 rec,
                 f"velocity/reference/{key}",
                 t,
-                ref[:, 3 + i],
+                ref[key],
                 f"reference {key} [{UNITS[key]}]",
                 COLORS["reference"],
             )
-            _series(rec, f"velocity/command/{key}", t, result.plants["twin"].command[:, i],
+            _series(rec, f"velocity/command/{key}", t, result.plants["twin"].command[key],
                     f"command to twin {key} [{UNITS[key]}]", COLORS["command"])
-            _series(rec, f"velocity/command_reduced/{key}", t, result.plants["reduced"].command[:, i],
+            _series(rec, f"velocity/command_reduced/{key}", t, result.plants["reduced"].command[key],
                     f"command to reduced {key} [{UNITS[key]}]", COLORS["command_reduced"])
             for plant in ("twin", "reduced"):
-                _series(rec, f"velocity/{plant}/{key}", t, result.plants[plant].velocity[:, i],
+                _series(rec, f"velocity/{plant}/{key}", t, result.plants[plant].velocity[key],
                         f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
         drive = result.plants["twin"].drive
         if drive is not None:
-            for side, offset in (("left", 0), ("right", 1)):
-                for j, key in enumerate(("voltage", "torque", "wheel_speed")):
-                    _series(rec, f"drive/{side}/{key}", t, drive[:, 2 * j + offset], f"{side} {key} [{UNITS[key]}]",
-                            COLORS["twin"] if side == "left" else COLORS["reduced"])
+            for side in ("left", "right"):
+                for key, unit in (("voltage", "V"), ("torque", "N_m"), ("wheel_speed", "rad_s")):
+                    color = COLORS["twin"] if side == "left" else COLORS["reduced"]
+                    _series(rec, f"drive/{side}/{key}", t, drive[f"{key}_{side}_{unit}"],
+                            f"{side} {key} [{UNITS[key]}]", color)
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{result.scenario.name}-latest.rrd")))

@@ -14,21 +14,26 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.control.loop import DRIVE, ERRORS, POSE, VELOCITY
+from twin.control.trajectory import REFERENCE_SIGNALS
 from twin.errors import ConfigError
 from twin.io.atomic import atomic_path
+from twin.state import Signals
 
 TRACE_FIELDS = ("pose", "velocity", "measured_pose", "measured_velocity", "kinematic", "command", "errors")
 
 
 def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
-    arrays = {"t": result.t, "reference": result.reference}
+    """Each named series as an (n, k) array; its column names go into ``meta["signals"]``."""
+    series = {"reference": result.reference}
     for plant, trace in result.plants.items():
         for name in TRACE_FIELDS:
-            arrays[f"{plant}/{name}"] = getattr(trace, name)
+            series[f"{plant}/{name}"] = getattr(trace, name)
         if trace.drive is not None:
-            arrays[f"{plant}/drive"] = trace.drive
+            series[f"{plant}/drive"] = trace.drive
     for body, poses in result.body_poses.items():
-        arrays[f"body/{body}"] = poses
+        series[f"body/{body}"] = poses
+    arrays = {"t": result.t, **{key: np.asarray(s) for key, s in series.items()}}
     meta = {
         "scenario": result.scenario.name,
         "scenario_file": str(result.scenario.path) if result.scenario.path else None,
@@ -38,12 +43,19 @@ def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
         "delta_analytic": result.delta_analytic.as_dict(),
         "results": result.results_dict(),
         "wall_s": result.wall_s,
+        "signals": {key: list(s.names) for key, s in series.items() if isinstance(s, Signals)},
         **(extra_meta or {}),
     }
     arrays["meta"] = np.array(json.dumps(meta))
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
         np.savez_compressed(handle, **arrays)
     return Path(path)
+
+
+#: Files written before the names were saved hold the same columns in this order.
+_COLUMNS_OF_OLD_FILES = {"reference": REFERENCE_SIGNALS, "pose": POSE, "measured_pose": POSE, "velocity": VELOCITY,
+                         "measured_velocity": VELOCITY, "kinematic": VELOCITY, "command": VELOCITY, "errors": ERRORS,
+                         "drive": DRIVE}
 
 
 @dataclass
@@ -55,6 +67,13 @@ class LoadedRun:
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
+
+    def signals(self, key: str) -> Signals:
+        """An array with its columns named, as it was saved (``run.signals("twin/pose").theta``)."""
+        names = self.meta.get("signals", {}).get(key) or _COLUMNS_OF_OLD_FILES.get(key.rsplit("/", 1)[-1])
+        if names is None:
+            raise KeyError(f"{key}: no named signals saved under that key")
+        return Signals(tuple(names), self.arrays[key])
 
 
 def load_npz(path: str | Path) -> LoadedRun:

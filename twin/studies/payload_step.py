@@ -129,7 +129,8 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     windows = {}
     for study, result in runs.items():
         t = result.t
-        err = np.hypot(result.plants["twin"].errors[:, 0], result.plants["twin"].errors[:, 1])
+        errors = result.plants["twin"].errors
+        err = np.hypot(errors.e_x_m, errors.e_y_m)
         spans = {"before": (step.time_s - 10.0, step.time_s), "during": (step.time_s, step.time_s + 10.0),
                  "after": (step.time_s + 10.0, t[-1] + 1e-9)}
         # A window the run does not reach is reported as None.

@@ -152,9 +152,9 @@ def _save_traces(path: str, runs: dict) -> None:
         sl = slice(None, None, step)
         trace = result.plants["twin"]
         arrays[f"{study}/t"] = result.t[sl]
-        arrays[f"{study}/pose"] = trace.pose[sl]
-        arrays[f"{study}/position_error"] = np.hypot(trace.errors[sl, 0], trace.errors[sl, 1])
-        arrays["reference"] = result.reference[sl, :3]
+        arrays[f"{study}/x"], arrays[f"{study}/y"] = trace.pose.x[sl], trace.pose.y[sl]
+        arrays[f"{study}/position_error"] = np.hypot(trace.errors.e_x_m[sl], trace.errors.e_y_m[sl])
+        arrays["reference/x"], arrays["reference/y"] = result.reference.x[sl], result.reference.y[sl]
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
         np.savez_compressed(handle, **arrays)
 

@@ -102,13 +102,13 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
             label = ", ".join(f"{f}={_f(row, f):g}" for f in spec.swept_fields)
             with np.load(path) as data:
                 if first:
-                    ref = data["reference"]
-                    rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref[:, 0], -ref[:, 1]])],
+                    ref_x, ref_y = data["reference/x"], data["reference/y"]
+                    rec.log("top_view/reference", rr.LineStrips2D([np.column_stack([ref_x, -ref_y])],
                                                                   colors=[[200, 200, 200]]), static=True)
                     first = False
                 for study in STUDIES:
                     t = data[f"{study}/t"]
-                    pose = data[f"{study}/pose"]
+                    x, y = data[f"{study}/x"], data[f"{study}/y"]
                     entity = f"errors/{study}/{row['variant']}"
                     rec.log(entity, rr.SeriesLines(names=[f"{label} [m]"]), static=True)
                     rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
@@ -116,7 +116,7 @@ def write_sweep_recording(spec, rows: list[dict], out: Path) -> list[Path]:
                     if study == "a_stale":
                         rec.log(
                             f"top_view/{row['variant']}",
-                            rr.LineStrips2D([np.column_stack([pose[:, 0], -pose[:, 1]])], labels=[label]),
+                            rr.LineStrips2D([np.column_stack([x, -y])], labels=[label]),
                             static=True,
                         )
     return [target]
