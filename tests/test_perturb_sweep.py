@@ -283,7 +283,7 @@ def test_per_variant_recordings_on_request(tmp_path):
 def test_ray_address_needs_the_ray_backend(tmp_path):
     path = _sweep_file(tmp_path, "grid: {payload_kg: [0]}\n")
     assert_one_line_error(run_cli("sweep", str(path), "--ray-address", "127.0.0.1:1", "--out", str(tmp_path / "o")),
-                          "--ray-address", "--backend ray")
+                          "--ray-address", "only with the ray backend")
 
 
 def test_ray_address_that_does_not_answer(tmp_path):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from twin.errors import ConfigError
+from twin.errors import ConfigError, ParameterError
 from twin.reduced.adaptive import RecursiveLeastSquares, ScheduledDelta
 from twin.reduced.model import Delta
 from twin.robot.build import load_twin, read_plant
@@ -99,7 +99,7 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     step = scenario.payload_step
     duration = scenario.duration_s if duration_s is None else duration_s
     if not duration > step.time_s:
-        raise ConfigError(f"--duration: {duration:g} s ends before the payload step at {step.time_s:g} s")
+        raise ParameterError("duration_s", f"{duration:g} s ends before the payload step at {step.time_s:g} s")
     # The payload body the perturbations add, with a negligible mass until the step.
     placeholder = Perturbation(payload_kg=_NEGLIGIBLE_KG, payload_x_m=step.x_m, payload_y_m=step.y_m)
     model = load_twin(scenario.model, edit=placeholder.edit_spec)

@@ -311,7 +311,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     if backend not in ("local", "ray"):
         raise ParameterError("backend", f"must be local or ray, got {backend!r}")
     if ray_address and backend != "ray":
-        raise ParameterError("ray_address", "only with the ray backend (--backend ray)")
+        raise ParameterError("ray_address", "only with the ray backend")
     if backend == "ray" and ray_address:
         _check_ray_address(ray_address)
     cols = columns(spec)
