@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from twin.errors import ConfigError, ParameterError
+from twin.errors import ParameterError
 from twin.reduced.adaptive import RecursiveLeastSquares, ScheduledDelta
 from twin.reduced.model import Delta
 from twin.robot.build import load_twin, read_plant
