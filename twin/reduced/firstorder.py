@@ -22,6 +22,7 @@ from scipy.signal import lfilter
 
 MEASUREMENTS = ("mean", "instant")
 _BLOCK_DECAY = 40.0  # e-folds per block in the uneven path: exp(40) keeps full double precision
+_MAX_BLOCKS = 64  # beyond this many blocks the Python loop costs more than a prefix scan
 #: Steps equal to this relative tolerance count as even sampling: np.arange and
 #: recorded clocks jitter at 1e-15..1e-12, which would change y by as little.
 _EVEN_TOLERANCE = 1e-9
@@ -44,7 +45,13 @@ def ltv_first_order(a: np.ndarray, f: np.ndarray, x0: float) -> np.ndarray:
         y, _ = lfilter([1.0], [1.0, -a[0]], f, zi=[a[0] * x0])
         out[1:] = y
         return out
-    log_a = np.log(a)
+    with np.errstate(divide="ignore"):
+        log_a = np.log(a)
+    if -log_a.sum() > _MAX_BLOCKS * _BLOCK_DECAY:
+        # Fast decay (a time constant far below the sampling): the blocks would be a few samples each and
+        # the loop below would run in Python; a prefix scan over the affine maps is O(n log n) in numpy.
+        out[1:] = _affine_scan(a, f, float(x0))
+        return out
     start, x = 0, float(x0)
     while start < n:
         cum = np.cumsum(log_a[start:])
@@ -57,6 +64,18 @@ def ltv_first_order(a: np.ndarray, f: np.ndarray, x0: float) -> np.ndarray:
         x = float(block[-1])
         start += stop
     return out
+
+
+def _affine_scan(a: np.ndarray, f: np.ndarray, x0: float) -> np.ndarray:
+    """x[1..n] of x[k+1] = a[k] x[k] + f[k], by a Hillis-Steele scan of the maps x -> a x + f (each pass
+    composes every map with the one 2^p before it). Products of a only shrink, so nothing overflows."""
+    A, F = a.copy(), f.copy()
+    shift = 1
+    while shift < A.size:
+        F[shift:] = A[shift:] * F[:-shift] + F[shift:]
+        A[shift:] = A[shift:] * A[:-shift]
+        shift *= 2
+    return A * x0 + F
 
 
 def _steps(t: np.ndarray) -> np.ndarray:

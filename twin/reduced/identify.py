@@ -31,11 +31,12 @@ ARMA(1,1) model of the residuals, since odometry's residuals are far from white.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 from scipy.signal import cont2discrete, lfilter
 from scipy.stats import truncnorm
 
@@ -123,6 +124,9 @@ class IdentificationResult:
     noise: dict[str, NoiseModel] = field(default_factory=dict)
     """Per channel, the ARMA(1,1) model of the residuals behind the intervals."""
     ci_method: str = CI_METHOD
+    dead_time_s: dict[str, float] = field(default_factory=lambda: {"v": 0.0, "omega": 0.0})
+    """Per channel, the input delay of the model [s] (0 for the paper's model)."""
+    dead_time_ci95: dict[str, tuple[float, float] | None] = field(default_factory=lambda: {"v": None, "omega": None})
 
     @property
     def status_counts(self) -> dict[str, int]:
@@ -138,6 +142,8 @@ class IdentificationResult:
             "std": self.std.as_dict(),
             "ci95": {k: [float(lo), float(hi)] for k, (lo, hi) in self.ci95.items()},
             "ci_method": self.ci_method,
+            "dead_time_s": dict(self.dead_time_s),
+            "dead_time_ci95": {k: (list(v) if v is not None else None) for k, v in self.dead_time_ci95.items()},
             "noise_model": {k: {"ar": n.ar, "ma": n.ma, "innovation_std": float(np.sqrt(n.sigma2)),
                                 "lag1_autocorrelation": n.lag1_autocorrelation} for k, n in self.noise.items()},
             "correlation": self.correlation.tolist(),
@@ -159,11 +165,10 @@ def paper_starts(n: int, seed: int) -> list[Delta]:
 
 
 # ------------------------------------------------------------------ channels
-def _channel_residuals(t, u, y, measurement, log_start):
-    """Residual and Jacobian in x = log(delta) - log(start). MINPACK asks for the Jacobian at the
-    point it last evaluated, so one simulation with sensitivities serves both."""
-    y0 = float(y[0])
-    target = y[1:]
+def _channel_residuals(sim, target, log_start):
+    """Residual and Jacobian in x = log(delta) - log(start), for ``sim(tau, gain) -> (y, dy/dtau, dy/dgain)``.
+    MINPACK asks for the Jacobian at the point it last evaluated, so one simulation with sensitivities
+    serves both."""
     cache: dict = {}
 
     def evaluate(x):
@@ -172,7 +177,7 @@ def _channel_residuals(t, u, y, measurement, log_start):
             cache.clear()
             d_in, d_gain = np.exp(log_start + x)
             tau, gain = d_in / d_gain, 1.0 / d_gain
-            yhat, s_tau, s_gain = simulate(t, u, tau, gain, y0, measurement, sensitivities=True)
+            yhat, s_tau, s_gain = sim(tau, gain)
             # chain rule to log(delta_inertia), log(delta_gain)
             jac = np.column_stack([tau * s_tau, -tau * s_tau - gain * s_gain])
             cache[key] = (yhat - target, jac)
@@ -181,15 +186,21 @@ def _channel_residuals(t, u, y, measurement, log_start):
     return (lambda x: evaluate(x)[0]), (lambda x: evaluate(x)[1])
 
 
-def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean") -> ChannelFit:
+def fit_problem(sim, target: np.ndarray, start: tuple[float, float]) -> ChannelFit:
     """Fit (delta_inertia, delta_gain) of one channel from one start; the status is provisional
-    (converged or not): identify() tells a local minimum from the best one across starts."""
+    (converged or not): the protocol tells a local minimum from the best one across starts."""
     log_start = np.log(np.asarray(start, dtype=float))
-    fun, jac = _channel_residuals(t, u, y, measurement, log_start)
+    fun, jac = _channel_residuals(sim, target, log_start)
     scale = FIRST_STEP_E_FOLDS / _MINPACK_FACTOR
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        result = least_squares(fun, np.zeros(2), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                               max_nfev=MAX_EVALUATIONS, x_scale=np.full(2, scale))
+        try:
+            result = least_squares(fun, np.zeros(2), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                                   max_nfev=MAX_EVALUATIONS, x_scale=np.full(2, scale))
+        except ValueError:  # the residuals are not finite at the start itself: nowhere to go from
+            residuals = fun(np.zeros(2))
+            return ChannelFit(tuple(float(x) for x in start), math.inf, "diverged", 0, 1,
+                              OptimizeResult(x=np.zeros(2), fun=residuals, jac=jac(np.zeros(2)), cost=math.inf,
+                                             status=-1, nfev=1, njev=0))
     with np.errstate(over="ignore"):
         estimate = np.exp(log_start + result.x)
     lo, hi = DELTA_RANGE
@@ -202,6 +213,12 @@ def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean") 
         status = "converged"
     return ChannelFit((float(estimate[0]), float(estimate[1])), float(result.cost), status,
                       int(result.njev or 0), int(result.nfev), result)
+
+
+def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean") -> ChannelFit:
+    """One channel of a record on one grid (commands and measurements at the same instants t)."""
+    y0 = float(y[0])
+    return fit_problem(lambda tau, gain: simulate(t, u, tau, gain, y0, measurement, sensitivities=True), y[1:], start)
 
 
 def _channel_covariance(fit: ChannelFit) -> tuple[np.ndarray, float, NoiseModel]:
@@ -279,14 +296,31 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
     ee = equation_error(record)
     _check_signs(ee, record.source)
     starts_list = start_values if start_values is not None else paper_starts(starts, seed)
+    problems = {}
+    for name, cmd, meas, _ in CHANNELS:
+        t, u, y = record.t, getattr(record, cmd), getattr(record, meas)
+        y0 = float(y[0])
+        problems[name] = (lambda tau, gain, t=t, u=u, y0=y0:
+                          simulate(t, u, tau, gain, y0, measurement, sensitivities=True), y[1:])
+    return run_protocol(problems, starts_list, record.source, measurement=measurement, n_samples=record.n,
+                        equation_error_delta=ee)
+
+
+def run_protocol(problems: dict, starts_list: list[Delta], source: str, *, measurement: str, n_samples: int,
+                 equation_error_delta: Delta | None = None, covariance=None) -> IdentificationResult:
+    """The Table 2 protocol over both channels' problems: ``problems[name] = (sim, target)`` with
+    ``sim(tau, gain) -> (y, dy/dtau, dy/dgain)``. Fits every start, labels each, takes the consensus, and the
+    intervals from ``covariance(name, best_fit) -> (cov, residual_std, noise)`` (default: the sandwich of
+    twin/reduced/covariance.py over delta alone)."""
+    covariance = covariance or (lambda name, fit: _channel_covariance(fit))
     fits: dict[str, list[ChannelFit]] = {name: [] for name, *_ in CHANNELS}
     seconds = []
     for start in starts_list:
         s = start.as_dict()
         tic = time.perf_counter()
-        for name, cmd, meas, keys in CHANNELS:
-            fits[name].append(fit_channel(record.t, getattr(record, cmd), getattr(record, meas),
-                                          (s[keys[0]], s[keys[1]]), measurement))
+        for name, _, _, keys in CHANNELS:
+            sim, target = problems[name]
+            fits[name].append(fit_problem(sim, target, (s[keys[0]], s[keys[1]])))
         seconds.append(time.perf_counter() - tic)
     chosen = {name: _consensus(fits[name]) for name in fits}
     failed = [name for name, idx in chosen.items() if not idx]
@@ -295,7 +329,7 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
         counts = {s: sum(f.status == s for f in fits[name]) for s in STATUSES}
         summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
         raise IdentificationError(
-            f"{record.source}: no start of the {name} channel converged ({summary} of {len(starts_list)} starts; "
+            f"{source}: no start of the {name} channel converged ({summary} of {len(starts_list)} starts; "
             f"a diverged start left delta in {DELTA_RANGE[0]:g}..{DELTA_RANGE[1]:g}): try more starts "
             f"or another seed")
 
@@ -325,9 +359,9 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
             mean[key] = float(values[:, j].mean())
             variance[key] = float(values[:, j].var(ddof=1)) if len(idx) > 1 else 0.0
         best = min((fits[name][i] for i in idx), key=lambda f: f.cost)
-        cov, sigma, noise[name] = _channel_covariance(best)
+        cov, sigma, noise[name] = covariance(name, best)
         residual_std[name] = sigma
-        half = 1.96 * np.sqrt(np.diag(cov))
+        half = 1.96 * np.sqrt(np.diag(cov)[:2])
         for key, hw in zip(keys, half, strict=True):
             ci95[key] = (mean[key] - float(hw), mean[key] + float(hw))
         r = cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]) if np.all(np.isfinite(cov)) else 1.0
@@ -348,8 +382,9 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
     delta = Delta(**{k: mean[k] for k in DELTA_KEYS})
     var = Delta(**{k: variance[k] for k in DELTA_KEYS})
     std = Delta.from_array(np.sqrt(var.as_array()))
-    return IdentificationResult(results, delta, var, std, {k: ci95[k] for k in DELTA_KEYS}, corr, residual_std, ee,
-                                notes, measurement, record.n, {n: len(i) for n, i in chosen.items()}, noise)
+    return IdentificationResult(results, delta, var, std, {k: ci95[k] for k in DELTA_KEYS}, corr, residual_std,
+                                equation_error_delta, notes, measurement, n_samples,
+                                {n: len(i) for n, i in chosen.items()}, noise)
 
 
 def _check_signs(ee: Delta, source: str) -> None:

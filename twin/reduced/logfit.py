@@ -1,0 +1,289 @@
+"""Identify delta, and the dead time, from a robot's log on its own clocks. Pure numerics.
+
+The log (twin/reduced/events.py) is split into segments wherever either stream
+has a gap longer than ``gap_limit_s``; each segment is simulated from its own
+first measurement, so no fit spans a gap. The first 70 % of the measured time
+is fitted, the rest held out.
+
+Dead time. The channel's cost is not differentiable in the delay on a sample
+grid, but with the exact fractional-delay solution it is a smooth-enough
+function of T between breakpoints, so T is searched rather than put into LM:
+a grid from 0 to ``MAX_DEAD_TIME_S`` in 25 ms steps, each point an LM fit of
+delta warm-started from its neighbour, then a golden-section search on the
+best bracket down to 1 ms. At the best T the paper's protocol runs from its
+random starts (statuses, consensus). The interval of T comes from the same
+sandwich covariance as delta's, with the residuals' derivative in T taken by
+central differences (±1 ms), so the intervals of delta account for T's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.errors import ConfigError
+from twin.reduced.covariance import sandwich_covariance
+from twin.reduced.events import MEASUREMENTS, EventGrid, RobotLog, event_grid, held_input, simulate_events
+from twin.reduced.identify import (
+    CHANNELS,
+    ChannelFit,
+    IdentificationResult,
+    fit_percent,
+    fit_problem,
+    paper_starts,
+    run_protocol,
+)
+from twin.reduced.model import Delta
+
+MAX_DEAD_TIME_S = 0.5
+"""Upper end of the dead-time search [s]: above the 50-250 ms that users report for real drive chains."""
+DEAD_TIME_GRID_S = 0.025
+DEAD_TIME_TOLERANCE_S = 0.001
+GAP_LIMIT_S = 0.5
+"""A pause longer than this in either stream [s] splits the log into segments."""
+HOLDOUT_FRACTION = 0.3
+MIN_TIME_CONSTANTS = 10.0
+"""A fit needs at least this many of the channel's time constants of data."""
+MIN_SEGMENT_SAMPLES = 10
+_WARM_START = (0.5, 0.5)
+
+
+@dataclass(frozen=True)
+class Segment:
+    start_s: float
+    end_s: float
+    n: int
+
+
+@dataclass
+class LogIdentification:
+    """What ``twin identify --data`` found in a log."""
+
+    result: IdentificationResult
+    dead_time_s: dict[str, float]
+    dead_time_ci95: dict[str, tuple[float, float] | None]
+    validation: dict[str, float]
+    """Held-out fit [%] of v and omega (NRMSE, as MATLAB's compare) with the identified delta and dead time."""
+    validation_without_dead_time: dict[str, float] | None
+    """The same for the delay-free model fitted to the same data (None when the dead time was fixed)."""
+    segments: list[Segment]
+    gaps: list[tuple[str, float, float]]
+    """(stream, start [s], length [s]) of each gap that split the log."""
+    measurement: str
+    measurement_evidence: dict[str, float] = field(default_factory=dict)
+    """Residual sum of squares of both channels under each measurement model, at the fitted dead time."""
+    cost_profile: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    """Per channel, (dead time [s], cost) along the search."""
+    fit_end_s: float = 0.0
+
+
+def find_gaps(log: RobotLog, limit_s: float) -> list[tuple[str, float, float]]:
+    gaps = []
+    for name, stream in (("commands", log.commands), ("measurements", log.measurements)):
+        dt = np.diff(stream.t_s)
+        for k in np.flatnonzero(dt > limit_s):
+            gaps.append((name, float(stream.t_s[k]), float(dt[k])))
+    return sorted(gaps, key=lambda g: g[1])
+
+
+def segments_of(log: RobotLog, start_s: float, end_s: float, gaps) -> list[Segment]:
+    """Spans of [start, end] between gaps, each with enough measurements to fit."""
+    cuts = [start_s]
+    for _, at, length in gaps:
+        if start_s < at < end_s:
+            cuts += [at, at + length]
+    cuts.append(end_s)
+    out = []
+    t = log.measurements.t_s
+    for lo, hi in zip(cuts[::2], cuts[1::2], strict=True):
+        n = int(np.count_nonzero((t >= lo) & (t <= hi)))
+        if n >= MIN_SEGMENT_SAMPLES:
+            out.append(Segment(lo, hi, n))
+    return out
+
+
+class ChannelData:
+    """One channel of a log over some segments: the event grids for a dead time, and the simulation."""
+
+    def __init__(self, log: RobotLog, channel: str, segments: list[Segment], measurement: str):
+        self.log, self.channel, self.segments, self.measurement = log, channel, segments, measurement
+        m = log.measurements
+        self.parts = []
+        for seg in segments:
+            keep = (m.t_s >= seg.start_s) & (m.t_s <= seg.end_s)
+            self.parts.append((m.t_s[keep], m.channel(channel)[keep]))
+        self.target = np.concatenate([y[1:] for _, y in self.parts])
+        self._grids: dict[float, list[EventGrid]] = {}
+
+    def grids(self, delay_s: float) -> list[EventGrid]:
+        key = round(delay_s, 9)
+        if key not in self._grids:
+            c = self.log.commands
+            breaks, values = held_input(c.t_s, c.channel(self.channel), self.log.timeout_s, delay_s)
+            self._grids = {key: [event_grid(t, breaks, values) for t, _ in self.parts]}
+        return self._grids[key]
+
+    def simulator(self, delay_s: float, measurement: str | None = None):
+        grids = self.grids(delay_s)
+        measurement = measurement or self.measurement
+        y0s = [float(y[0]) for _, y in self.parts]
+
+        def sim(tau, gain):
+            outs = [simulate_events(g, tau, gain, y0, measurement, sensitivities=True) for g, y0 in zip(
+                grids, y0s, strict=True)]
+            return tuple(np.concatenate([o[i] for o in outs]) for i in range(3))
+
+        return sim
+
+    def fit(self, delay_s: float, start=_WARM_START, measurement: str | None = None) -> ChannelFit:
+        return fit_problem(self.simulator(delay_s, measurement), self.target, start)
+
+    def residuals(self, delay_s: float, delta_inertia: float, delta_gain: float) -> np.ndarray:
+        tau, gain = delta_inertia / delta_gain, 1.0 / delta_gain
+        return self.simulator(delay_s)(tau, gain)[0] - self.target
+
+
+def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]]]:
+    """The dead time that minimises the channel's cost: a 25 ms grid, then golden section to 1 ms."""
+    profile = []
+    start = _WARM_START
+    best = (math.inf, 0.0)
+    fits = {}
+    for delay in np.arange(0.0, MAX_DEAD_TIME_S + 1e-9, DEAD_TIME_GRID_S):
+        fit = data.fit(float(delay), start)
+        cost = fit.cost if fit.status == "converged" else math.inf
+        profile.append((float(delay), float(cost)))
+        fits[float(delay)] = fit
+        if fit.status == "converged":
+            start = fit.estimate
+        best = min(best, (cost, float(delay)))
+    _, center = best
+    lo, hi = max(center - DEAD_TIME_GRID_S, 0.0), min(center + DEAD_TIME_GRID_S, MAX_DEAD_TIME_S)
+    warm = fits[center].estimate if fits[center].status == "converged" else _WARM_START
+
+    def cost_at(delay):
+        fit = data.fit(delay, warm)
+        c = fit.cost if fit.status == "converged" else math.inf
+        profile.append((float(delay), float(c)))
+        return c
+
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = cost_at(c), cost_at(d)
+    while b - a > DEAD_TIME_TOLERANCE_S:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = cost_at(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = cost_at(d)
+    candidates = [(best[0], center), (fc, c), (fd, d)]
+    return min(candidates)[1], sorted(profile)
+
+
+def _covariance_with_dead_time(data: ChannelData, delay_s: float, fit: ChannelFit, vary_delay: bool):
+    """Sandwich covariance of (delta_inertia, delta_gain[, T]) at the optimum."""
+    residuals = fit.result.fun
+    J = fit.result.jac / np.asarray(fit.estimate)
+    if vary_delay:
+        step = DEAD_TIME_TOLERANCE_S
+        lo = max(delay_s - step, 0.0)
+        hi = delay_s + step
+        dT = (data.residuals(hi, *fit.estimate) - data.residuals(lo, *fit.estimate)) / (hi - lo)
+        J = np.column_stack([J, dT])
+    sigma = float(np.sqrt(residuals @ residuals / max(residuals.size - J.shape[1], 1)))
+    cov, noise = sandwich_covariance(J, residuals)
+    return cov, sigma, noise
+
+
+def _check_identifiable(log: RobotLog, fit_end_s: float) -> None:
+    c = log.commands
+    before = c.t_s <= fit_end_s
+    for name, unit in (("v", "m/s"), ("omega", "rad/s")):
+        values = c.channel(name)[before]
+        if values.size == 0 or np.ptp(values) == 0.0:
+            level = values[0] if values.size else 0.0
+            raise ConfigError(f"{log.source}: the {name} command never changes ({level:g} {unit}) in the fitted part: "
+                              f"with no transient, delta's inertia cannot be told from its gain")
+
+
+def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float], measurement: str) -> dict:
+    out = {}
+    for name, _, _, keys in CHANNELS:
+        data = ChannelData(log, name, segments, measurement)
+        d_in, d_gain = getattr(delta, keys[0]), getattr(delta, keys[1])
+        predicted = data.residuals(dead_time[name], d_in, d_gain) + data.target
+        out[f"fit_{name}_percent"] = fit_percent(data.target, predicted)
+    return out
+
+
+def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: str = "mean",
+                 dead_time: str | float = "auto", holdout_fraction: float = HOLDOUT_FRACTION,
+                 gap_limit_s: float = GAP_LIMIT_S) -> LogIdentification:
+    """delta (and the dead time) of a log; the last ``holdout_fraction`` of its measured time is held out."""
+    if measurement not in MEASUREMENTS:
+        raise ConfigError(f"measurement: must be one of {', '.join(MEASUREMENTS)}, got {measurement!r}")
+    m = log.measurements
+    if m.n < 2 * MIN_SEGMENT_SAMPLES or log.commands.n < 2:
+        raise ConfigError(f"{log.source}: {m.n} measurements and {log.commands.n} commands are too few to identify")
+    t0, t1 = float(m.t_s[0]), float(m.t_s[-1])
+    fit_end = t0 + (1.0 - holdout_fraction) * (t1 - t0)
+    gaps = find_gaps(log, gap_limit_s)
+    fit_segments = segments_of(log, t0, fit_end, gaps)
+    hold_segments = segments_of(log, fit_end, t1, gaps)
+    if not fit_segments:
+        raise ConfigError(f"{log.source}: no stretch of the log without a gap over {gap_limit_s:g} s has "
+                          f"{MIN_SEGMENT_SAMPLES} measurements to fit")
+    _check_identifiable(log, fit_end)
+    data = {name: ChannelData(log, name, fit_segments, measurement) for name, *_ in CHANNELS}
+    profiles: dict[str, list] = {}
+    if dead_time == "auto":
+        delays = {}
+        for name in data:
+            delays[name], profiles[name] = search_dead_time(data[name])
+    else:
+        delays = {name: float(dead_time) for name in data}
+    problems = {name: (data[name].simulator(delays[name]), data[name].target) for name in data}
+    vary = dead_time == "auto"
+    result = run_protocol(problems, paper_starts(starts, seed), log.source, measurement=measurement,
+                          n_samples=int(m.n), covariance=lambda name, fit: _covariance_with_dead_time(
+                              data[name], delays[name], fit, vary))
+    # the dead time's interval, from the 3-parameter sandwich
+    ci = {}
+    for name, _, _, keys in CHANNELS:
+        if not vary:
+            ci[name] = None
+            continue
+        best = data[name].fit(delays[name], (getattr(result.delta, keys[0]), getattr(result.delta, keys[1])))
+        cov, _, _ = _covariance_with_dead_time(data[name], delays[name], best, True)
+        half = 1.96 * math.sqrt(max(cov[2, 2], 0.0))
+        ci[name] = (max(delays[name] - half, 0.0), delays[name] + half)
+    result.dead_time_s = dict(delays)
+    result.dead_time_ci95 = ci
+    for name, _, _, keys in CHANNELS:
+        tau = getattr(result.delta, keys[0]) / getattr(result.delta, keys[1])
+        span = sum(s.end_s - s.start_s for s in fit_segments)
+        if span < MIN_TIME_CONSTANTS * tau:
+            raise ConfigError(f"{log.source}: {span:.3g} s of fitted log is shorter than {MIN_TIME_CONSTANTS:g} time "
+                              f"constants of the {name} channel (tau = {tau:.3g} s): record a longer log")
+    validation = _validate(log, hold_segments, result.delta, delays, measurement) if hold_segments else {}
+    without = None
+    if vary and hold_segments:
+        zero = {name: 0.0 for name in data}
+        free = run_protocol({name: (data[name].simulator(0.0), data[name].target) for name in data},
+                            paper_starts(1, seed), log.source, measurement=measurement, n_samples=int(m.n))
+        without = _validate(log, hold_segments, free.delta, zero, measurement)
+    evidence = {}
+    for model in MEASUREMENTS:
+        total = 0.0
+        for name, _, _, keys in CHANNELS:
+            start = (getattr(result.delta, keys[0]), getattr(result.delta, keys[1]))
+            total += 2.0 * data[name].fit(delays[name], start, measurement=model).cost
+        evidence[model] = total
+    return LogIdentification(result, delays, ci, validation, without, fit_segments + hold_segments, gaps,
+                             measurement, evidence, profiles, fit_end)
