@@ -84,9 +84,11 @@ def test_csv_from_a_robot_with_uneven_sampling(tmp_path, twin_report):
     rng = np.random.default_rng(0)
     keep = np.sort(np.r_[0, rng.choice(np.arange(1, run.record.n), size=int(0.7 * run.record.n), replace=False)])
     _write_csv(path, run.record)  # first, evenly sampled: the file holds the record exactly (repr floats)
-    report = identify_data(path, starts=2)
-    in_memory = identify(run.record.slice(0, report.fit_record.n), starts=2)
-    assert report.result.delta == in_memory.delta
+    report = identify_data(path, starts=2, dead_time=0.0)
+    fit_rows = int(np.count_nonzero(run.record.t <= report.found.fit_end_s + 1e-9))
+    in_memory = identify(run.record.slice(0, fit_rows), starts=2)
+    # the log path (commands as held events, exact between breakpoints) equals the grid path to round-off
+    np.testing.assert_allclose(report.result.delta.as_array(), in_memory.delta.as_array(), rtol=1e-9)
     _write_csv(path, run.record, keep)
     uneven = read_velocity_csv(path)
     assert np.ptp(np.diff(uneven.t)) > 0.01

@@ -20,6 +20,7 @@ MIN_IDENTIFICATION_DURATION_S = 2.0
 MAX_SEED = 2**31 - 1
 MAX_STARTS = 1000
 MAX_WORKERS = 256
+MAX_FIXED_DEAD_TIME_S = 1.0
 SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.reduced.excitation.KINDS (a test checks they agree)
 
 
@@ -65,6 +66,33 @@ def _output_file(text: str) -> str:
     return text
 
 
+def _existing_log(text: str) -> str:
+    """A log: a file (.csv, .bag, .mcap, .db3) or a ROS 2 bag folder."""
+    if not Path(text).exists():
+        raise argparse.ArgumentTypeError(f"{text}: log not found")
+    return text
+
+
+BAG_EXTENSIONS = (".bag", ".mcap", ".db3")
+
+
+def _bag_output(text: str) -> str:
+    path = Path(text)
+    if path.suffix not in BAG_EXTENSIONS:
+        raise argparse.ArgumentTypeError(f"{text}: unknown bag extension (expected {', '.join(BAG_EXTENSIONS)})")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a bag file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
+    return text
+
+
+def _dead_time(text: str):
+    if text == "auto":
+        return text
+    return _number(0.0, MAX_FIXED_DEAD_TIME_S)(text)
+
+
 def _output_folder(text: str) -> str:
     path = Path(text)
     if path.exists() and not path.is_dir():
@@ -91,7 +119,26 @@ def _parser() -> argparse.ArgumentParser:
                                    "random starts, from an excitation run on the twin or from a CSV of "
                                    "recorded data (columns t,v_cmd,omega_cmd,v,omega in s, m/s, rad/s).")
     p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
-    p.add_argument("--data", metavar="FILE.csv", type=_existing_file, help="identify from this CSV instead of the twin")
+    p.add_argument("--data", metavar="LOG", type=_existing_log,
+                   help="identify from a robot's log instead of the twin: a ROS 1 .bag, a ROS 2 bag (a folder with "
+                        "metadata.yaml, or one .mcap or .db3 file) or a CSV with t,v_cmd,omega_cmd,v,omega")
+    p.add_argument("--cmd-topic", metavar="TOPIC",
+                   help="with --data: the Twist or TwistStamped topic (default /mobile_base/commands/velocity, "
+                        "else /cmd_vel, else the only one)")
+    p.add_argument("--odom-topic", metavar="TOPIC",
+                   help="with --data: the nav_msgs/Odometry topic (default /odom, else the only one)")
+    p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
+                   help="with --data: header stamps or the bag's receive times "
+                        "(default: header where a message has one)")
+    p.add_argument("--start", type=_number(0.0, 1e6), metavar="SECONDS", help="with --data: start of the window")
+    p.add_argument("--end", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
+                   help="with --data: end of the window (seconds into the log)")
+    p.add_argument("--dead-time", type=_dead_time, metavar="auto|SECONDS",
+                   help=f"input delay of the model: 'auto' searches 0 to 0.5 s (the default with --data); a number "
+                        f"(0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it; the twin has none (default 0 without --data)")
+    p.add_argument("--bag", metavar="PATH", type=_bag_output,
+                   help="also write the fitted excitation as a bag (.mcap, .db3 or .bag by extension), and the "
+                        "held-out one beside it with a -validation suffix")
     p.add_argument("--starts", type=_number(1, MAX_STARTS, integer=True), default=4, metavar="N",
                    help=f"random starts, 1 to {MAX_STARTS} (default 4, as in the paper)")
     p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
@@ -105,9 +152,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="excitation to fit on (default multisine)")
     p.add_argument("--validation-signal", default="steps", choices=SIGNALS,
                    help="held-out excitation, with seed S+1 (default steps)")
-    p.add_argument("--measurement", default="mean", choices=["mean", "instant"],
-                   help="how v, omega were measured: 'mean' over the last period, as odometry "
-                        "reports them (default), or 'instant'")
+    p.add_argument("--measurement", default=None, choices=["mean", "instant"],
+                   help="how v, omega were measured: 'mean' over the last period, as the Kobuki's odometry reports "
+                        "them (the default for the twin and for odometry with child frame base_footprint), or "
+                        "'instant' (the default for other logs)")
     p.add_argument("--save", metavar="PATH.yaml", type=_output_file,
                    help="write the identified delta here (default recordings/identified_delta.yaml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
@@ -126,6 +174,9 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control period",
     )
+    p.add_argument("--bag", metavar="PATH", type=_bag_output,
+                   help="also write the run as a bag (.mcap, .db3 or .bag by extension): commands, /odom, /tf, "
+                        "/joint_states, /ground_truth, /reference, /clock")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
@@ -179,22 +230,41 @@ def _cmd_model(args) -> int:
 
 
 def _cmd_identify(args) -> int:
+    from twin.errors import ConfigError
     from twin.io.datafiles import save_delta
-    from twin.studies.identification import format_comparison, format_table2, identify_data, identify_twin
+    from twin.studies.identification import identify_data, identify_twin
 
+    data_only = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
+                                          ("--start", args.start), ("--end", args.end),
+                                          ("--time", None if args.time_source == "auto" else args.time_source))
+                 if value is not None]
+    if data_only and not args.data:
+        raise ConfigError(f"{data_only[0]}: only with --data")
     if args.data:
-        report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement)
+        if args.bag:
+            raise ConfigError("--bag: writes the twin's excitation; with --data there is none to write")
+        report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement,
+                               dead_time=args.dead_time or "auto", cmd_topic=args.cmd_topic,
+                               odom_topic=args.odom_topic, time_source=args.time_source, start_s=args.start,
+                               end_s=args.end)
     else:
+        if args.dead_time not in (None, 0.0):
+            raise ConfigError("--dead-time: the twin has no transport delay; only with --data")
         report = identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
                                signal=args.signal, validation_signal=args.validation_signal,
-                               measurement=args.measurement)
+                               measurement=args.measurement or "mean")
     save = args.save or "recordings/identified_delta.yaml"
     path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
-                      validation=report.validation.as_dict())
+                      validation=report.validation.as_dict(), dead_time_s=report.result.dead_time_s)
     outputs = [path]
-    if not args.no_record:
-        from pathlib import Path
+    if args.bag:
+        from twin.io.bags import write_excitation_bag
 
+        bag = Path(args.bag)
+        outputs.append(write_excitation_bag(report.excitation_runs["fit"], bag))
+        outputs.append(write_excitation_bag(report.excitation_runs["validation"],
+                                            bag.with_name(f"{bag.stem}-validation{bag.suffix}")))
+    if not args.no_record:
         from twin.io.recording import write_identification_recording
         from twin.studies.run import utc_stamp
 
@@ -205,9 +275,7 @@ def _cmd_identify(args) -> int:
         out["outputs"] = [str(p) for p in outputs]
         print(json.dumps(out, indent=2))
     else:
-        print(format_table2(report))
-        print()
-        print(format_comparison(report))
+        print(report.tables())
         for p in outputs:
             print(f"wrote {p}")
     return 0
@@ -226,6 +294,10 @@ def _cmd_run(args) -> int:
         from twin.io.recording import write_tracking_recording
 
         recorders = (lambda result, stem: write_tracking_recording(result, stem.with_suffix(".rrd")),)
+    if args.bag:
+        from twin.io.bags import write_run_bag
+
+        recorders = (*recorders, lambda result, stem: [write_run_bag(result, args.bag)])
     outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders)
     if args.json:
         print(json.dumps(outputs.as_dict(), indent=2))

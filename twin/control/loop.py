@@ -36,6 +36,8 @@ VELOCITY = ("v", "omega")
 DRIVE = ("voltage_left_V", "voltage_right_V", "torque_left_N_m", "torque_right_N_m", "wheel_speed_left_rad_s",
          "wheel_speed_right_rad_s")
 ERRORS = ("e_x_m", "e_y_m", "e_theta_rad", "e_v_m_s", "e_omega_rad_s")
+ODOMETRY = ("x", "y", "theta", "v", "omega")
+WHEEL_ANGLES = ("left_rad", "right_rad")
 Hook = Callable[[int, float], None]
 
 
@@ -96,6 +98,10 @@ class PlantTrace:
     """The delta the dynamic law used at each tick (None without dynamic compensation)."""
     errors: Signals | None = None
     metrics: PlantMetrics | None = None
+    odometry: Signals | None = None
+    """What the robot's odometry reported at each tick (x, y, theta, v, omega), whatever the controller read."""
+    wheel_angles: Signals | None = None
+    """Wheel joint angles [rad] (the twin only)."""
 
 
 class TraceLogger:

@@ -54,13 +54,14 @@ def read_velocity_csv(path: str | Path) -> VelocityRecord:
 
 
 def save_delta(path: str | Path, delta: Delta, *, source: dict, ci95: dict | None = None,
-               validation: dict | None = None) -> Path:
+               validation: dict | None = None, dead_time_s: dict | None = None) -> Path:
     """A small YAML file that scenarios can name as their delta source."""
     doc = {
         "kind": DELTA_FILE_KIND,
         "delta": delta.as_dict(),
         "ci95": {k: [float(lo), float(hi)] for k, (lo, hi) in (ci95 or {}).items()} or None,
         "validation": validation,
+        "dead_time_s": {k: float(v) for k, v in (dead_time_s or {"v": 0.0, "omega": 0.0}).items()},
         "source": {**source, "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")},
     }
     text = "# delta1..delta4 of the reduced model, written by `twin identify`\n" + yaml.safe_dump(doc, sort_keys=False)
@@ -79,3 +80,18 @@ def load_delta(path: str | Path, where: str = "delta file") -> Delta:
     if not all(math.isfinite(x) for x in delta.as_array()):
         raise ConfigError(f"{where}: {path}: delta values must be finite")
     return delta
+
+
+def load_dead_time(path: str | Path, where: str = "delta file") -> dict[str, float]:
+    """The input delays {v, omega} [s] a delta file holds (0 for files written before they were)."""
+    doc = read_yaml(Path(path), "delta")
+    raw = doc.get("dead_time_s") if isinstance(doc, dict) else None
+    if raw is None:
+        return {"v": 0.0, "omega": 0.0}
+    out = {}
+    for key in ("v", "omega"):
+        value = raw.get(key) if isinstance(raw, dict) else None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+            raise ConfigError(f"{where}: {path}: dead_time_s.{key} must be a number in [0, 1] s, got {value!r}")
+        out[key] = float(value)
+    return out

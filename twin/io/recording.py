@@ -36,7 +36,6 @@ import yaml
 
 from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION
 from twin.io.atomic import atomic_path
-from twin.reduced.identify import predict
 from twin.robot.build import WHEELS, load_twin
 
 APP_ID = "twin"
@@ -383,23 +382,13 @@ def write_identification_recording(report, path: str | Path, name: str = "identi
         text = ("# Identification\n\n```\n" + report.tables() + "\n```\n\n"
                 + "source: `" + yaml.safe_dump(report.source, default_flow_style=True).strip() + "`\n")
         rec.log("info/identification", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        measurement = report.result.measurement
-        for part, record in (("fit", report.fit_record), ("validation", report.validation_record)):
-            v_hat, w_hat = predict(record, report.result.delta, measurement)
-            t = record.t
-            for key, meas, cmd, pred in (
-                ("v", record.v, record.v_cmd, v_hat),
-                ("omega", record.omega, record.omega_cmd, w_hat),
-            ):
+        for part, channels in report.series().items():
+            for key, series in channels.items():
                 unit = UNITS[key]
-                _series(
-                    rec, f"identification/{part}/measured/{key}", t, meas, f"measured {key} [{unit}]", COLORS["twin"]
-                )
-                _series(
-                    rec, f"identification/{part}/command/{key}", t, cmd, f"command {key} [{unit}]", COLORS["command"]
-                )
-                _series(rec, f"identification/{part}/predicted/{key}", t[1:], pred, f"predicted {key} [{unit}]",
-                        COLORS["reduced"])
+                for kind, color in (("measured", COLORS["twin"]), ("command", COLORS["command"]),
+                                    ("predicted", COLORS["reduced"])):
+                    t, values = series[kind]
+                    _series(rec, f"identification/{part}/{kind}/{key}", t, values, f"{kind} {key} [{unit}]", color)
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{name}-latest.rrd")))

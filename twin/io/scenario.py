@@ -24,7 +24,7 @@ from twin.control.trajectory import ORIGIN_LIMIT_M, TRAJECTORIES, Circle, Curve,
 from twin.errors import ConfigError
 from twin.io.atomic import write_text
 from twin.io.config import Section, read_yaml
-from twin.io.datafiles import load_delta
+from twin.io.datafiles import load_dead_time, load_delta
 from twin.limits import MAX_DURATION_S
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.robot.perturb import Perturbation
@@ -51,6 +51,14 @@ class DeltaSource:
                                                     "a `twin identify --save` file, the paper's Table 2, or inline")
     path: Path | None = None
     inline: Delta | None = None
+    inline_dead_time_s: dict | None = None
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    command_latency_s: float = param(0.0, low=0.0, high=1.0, unit="s",
+                                     doc="the twin acts on each command this much later (transport and firmware "
+                                         "delay; a whole number of 2 ms physics steps)")
 
 
 @dataclass(frozen=True)
@@ -155,6 +163,7 @@ class Scenario:
     model: Path | None = None
     odometry_radius: str | float = "nominal"
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
+    drive: DriveSpec = field(default_factory=DriveSpec)
     raw: dict = field(default_factory=dict)
     payload_step: PayloadStep | None = None
 
@@ -170,6 +179,15 @@ class Scenario:
             return self.controller.law.make()
         k = self.controller.kinematic
         return KINEMATIC_MODES[k.mode](k.zeta, k.b)
+
+    def resolve_dead_time(self) -> dict[str, float]:
+        """The reduced plant's input delays {v, omega} [s]: from the delta file or the inline block (0 else)."""
+        src = self.controller.dynamic.delta
+        if src.source == "file":
+            return load_dead_time(src.path, where="controller.dynamic.delta.path")
+        if src.source == "inline" and src.inline_dead_time_s:
+            return dict(src.inline_dead_time_s)
+        return {"v": 0.0, "omega": 0.0}
 
     def resolve_delta(self, analytic: Delta) -> tuple[Delta, str]:
         """The delta the controller and the reduced plant use, and a description of where it came from."""
@@ -306,8 +324,9 @@ def _delta_source(sec: Section, base: Path) -> DeltaSource:
         return DeltaSource(source, path=path)
     if source == "inline":
         values = {k: sec.number(k, ..., 0.0, DELTA_LIMIT, low_open=True) for k in DELTA_KEYS}
+        dead = {name: sec.number(f"dead_time_{name}_s", 0.0, 0.0, 1.0) for name in ("v", "omega")}
         sec.done()
-        return DeltaSource(source, inline=Delta(**values))
+        return DeltaSource(source, inline=Delta(**values), inline_dead_time_s=dead)
     sec.done()
     return DeltaSource(source)
 
@@ -450,10 +469,13 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
     met = root.section("metrics")
     metrics = MetricsSpec(**met.read(MetricsSpec))
     met.done()
+    drv = root.section("drive")
+    drive = DriveSpec(**drv.read(DriveSpec))
+    drv.done()
     root.done()
     return Scenario(name=scenario_name, path=path, **top, trajectory=trajectory, trajectory_spec=traj_spec,
                     initial_pose=initial, controller=controller, model=model, odometry_radius=odometry,
-                    metrics=metrics, raw=dict(data), payload_step=step)
+                    metrics=metrics, drive=drive, raw=dict(data), payload_step=step)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -495,14 +517,17 @@ def schema_markdown() -> str:
                     + schema_rows(WaypointSpec, "trajectory.")) + [""]
     sections = [("initial_pose", InitialPose), ("controller", ControllerSpec), ("controller.kinematic", KinematicSpec),
                 ("controller.dynamic", DynamicSpec), ("controller.dynamic.delta", DeltaSource),
-                ("controller.limits", LimitsSpec), ("metrics", MetricsSpec), ("payload_step", PayloadStep)]
+                ("controller.limits", LimitsSpec), ("metrics", MetricsSpec), ("drive", DriveSpec),
+                ("payload_step", PayloadStep)]
     for prefix, cls in sections:
         rows = schema_rows(cls, prefix + ".")
         if cls is DeltaSource:
             rows += [("controller.dynamic.delta.path", "string", "-", "", "with source: file; relative to the scenario "
                                                                           "file or the working directory"),
                      ("controller.dynamic.delta.delta1 .. delta4", "number", "-", f"(0, {DELTA_LIMIT:g}]",
-                      "with source: inline [s, s, -, -]")]
+                      "with source: inline [s, s, -, -]"),
+                     ("controller.dynamic.delta.dead_time_v_s, dead_time_omega_s", "number", "0", "[0, 1]",
+                      "with source: inline: the reduced plant's input delays [s] (a file carries its own)")]
         if cls is ControllerSpec:
             rows += [("controller.law", "string", "-", "module:Name", "your own kinematic law or whole controller "
                       "(twin.control.interfaces), imported from beside the scenario file or the path; instead of "

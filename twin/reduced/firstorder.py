@@ -52,12 +52,16 @@ def ltv_first_order(a: np.ndarray, f: np.ndarray, x0: float) -> np.ndarray:
         # the loop below would run in Python; a prefix scan over the affine maps is O(n log n) in numpy.
         out[1:] = _affine_scan(a, f, float(x0))
         return out
+    # One cumulative sum of log a; each block's log P is a difference of it. The sum stays below
+    # _MAX_BLOCKS * _BLOCK_DECAY e-folds here (the scan takes the rest), so the differences keep
+    # better than 1e-12 relative precision.
+    total = np.cumsum(log_a)
     start, x = 0, float(x0)
     while start < n:
-        cum = np.cumsum(log_a[start:])
-        stop = int(np.searchsorted(-cum, _BLOCK_DECAY, side="right")) + 1
+        base = total[start - 1] if start else 0.0
+        stop = int(np.searchsorted(-(total[start:] - base), _BLOCK_DECAY, side="right")) + 1
         stop = min(max(stop, 1), n - start)
-        L = cum[:stop]                      # log P[k+1] for k = start..start+stop-1
+        L = total[start:start + stop] - base  # log P[k+1] for k = start..start+stop-1
         weighted = np.cumsum(f[start:start + stop] * np.exp(-L))
         block = np.exp(L) * (x + weighted)
         out[start + 1:start + stop + 1] = block

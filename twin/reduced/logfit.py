@@ -41,8 +41,9 @@ MAX_DEAD_TIME_S = 0.5
 """Upper end of the dead-time search [s]: above the 50-250 ms that users report for real drive chains."""
 DEAD_TIME_GRID_S = 0.025
 DEAD_TIME_TOLERANCE_S = 0.001
-GAP_LIMIT_S = 0.5
-"""A pause longer than this in either stream [s] splits the log into segments."""
+GAP_LIMIT_S = 1.0
+"""A pause longer than this in either stream [s] splits the log into segments. Above the Kobuki's 0.6 s
+command timeout, which the model reproduces: a controller that pauses less than this is data."""
 HOLDOUT_FRACTION = 0.3
 MIN_TIME_CONSTANTS = 10.0
 """A fit needs at least this many of the channel's time constants of data."""
@@ -212,6 +213,18 @@ def _check_identifiable(log: RobotLog, fit_end_s: float) -> None:
                               f"with no transient, delta's inertia cannot be told from its gain")
 
 
+def _check_signs(log: RobotLog, fit_end_s: float) -> None:
+    """A measured velocity that goes against its command fits no positive delta: say so, naming the channel."""
+    c, m = log.commands, log.measurements
+    keep = m.t_s <= fit_end_s
+    which = np.searchsorted(c.t_s, m.t_s[keep], side="right") - 1
+    for name, _, _, keys in CHANNELS:
+        u = np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
+        if float(u @ m.channel(name)[keep]) <= 0.0:
+            raise ConfigError(f"{log.source}: {keys[1]} would come out non-positive: the measured {name} does not "
+                              f"follow its command with a positive gain (check the columns' or topics' signs)")
+
+
 def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float], measurement: str) -> dict:
     out = {}
     for name, _, _, keys in CHANNELS:
@@ -240,6 +253,7 @@ def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: 
         raise ConfigError(f"{log.source}: no stretch of the log without a gap over {gap_limit_s:g} s has "
                           f"{MIN_SEGMENT_SAMPLES} measurements to fit")
     _check_identifiable(log, fit_end)
+    _check_signs(log, fit_end)
     data = {name: ChannelData(log, name, fit_segments, measurement) for name, *_ in CHANNELS}
     profiles: dict[str, list] = {}
     if dead_time == "auto":
@@ -266,7 +280,9 @@ def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: 
     result.dead_time_s = dict(delays)
     result.dead_time_ci95 = ci
     for name, _, _, keys in CHANNELS:
-        tau = getattr(result.delta, keys[0]) / getattr(result.delta, keys[1])
+        # The shortest time constant the data allow (the lower end of delta_inertia's interval): a log is
+        # refused only when even that is too long for it; a poorly determined one is a warning instead.
+        tau = max(result.ci95[keys[0]][0], 0.0) / getattr(result.delta, keys[1])
         span = sum(s.end_s - s.start_s for s in fit_segments)
         if span < MIN_TIME_CONSTANTS * tau:
             raise ConfigError(f"{log.source}: {span:.3g} s of fitted log is shorter than {MIN_TIME_CONSTANTS:g} time "

@@ -208,6 +208,10 @@ class Twin:
     def time_s(self) -> float:
         return self.step_count * self._dt
 
+    def wheel_angles(self) -> tuple[float, float]:
+        """The wheel joints' angles (left, right) [rad] now."""
+        return self._wheel_angles()
+
     def _wheel_angles(self) -> tuple[float, float]:
         q, (left, right) = self.data.qpos, self.model.wheel_qpos
         return float(q[left]), float(q[right])

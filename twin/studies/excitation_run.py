@@ -10,10 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.control.loop import DRIVE, POSE, WHEEL_ANGLES
 from twin.errors import ConfigError
 from twin.reduced.excitation import ExcitationSpec, generate
 from twin.reduced.record import VelocityRecord
 from twin.robot.sim import Twin
+from twin.state import Signals
 
 
 @dataclass(frozen=True)
@@ -23,10 +25,14 @@ class ExcitationRun:
     """What the identifier sees: commands and odometry."""
     truth_v: np.ndarray
     truth_omega: np.ndarray
-    truth_pose: np.ndarray
-    """(n, 3): x [m], y [m], theta [rad] from MuJoCo."""
-    drive: np.ndarray
-    """(n, 6): voltage l/r [V], torque l/r [N m], wheel speed l/r [rad/s]."""
+    truth_pose: Signals
+    """x [m], y [m], theta [rad] from MuJoCo."""
+    drive: Signals
+    """Wheel voltages [V], motor torques at the wheel [N m] and wheel speeds [rad/s]."""
+    odometry_pose: Signals
+    """x [m], y [m], theta [rad] as the odometry reported them."""
+    wheel_angles: Signals
+    """left_rad, right_rad: the wheel joints' angles."""
 
 
 def run_excitation(twin: Twin, spec: ExcitationSpec) -> ExcitationRun:
@@ -41,8 +47,10 @@ def run_excitation(twin: Twin, spec: ExcitationSpec) -> ExcitationRun:
     w = np.zeros(n)
     tv = np.zeros(n)
     tw = np.zeros(n)
-    pose = np.zeros((n, 3))
-    drive = np.zeros((n, 6))
+    pose = Signals.zeros(POSE, n)
+    drive = Signals.zeros(DRIVE, n)
+    odo_pose = Signals.zeros(POSE, n)
+    wheels = Signals.zeros(WHEEL_ANGLES, n)
     for k in range(n):
         if k > 0:
             twin.advance(period)
@@ -50,12 +58,15 @@ def run_excitation(twin: Twin, spec: ExcitationSpec) -> ExcitationRun:
             v[k], w[k] = odo.v, odo.omega
         g = twin.ground_truth()
         tv[k], tw[k] = g.v, g.omega
-        pose[k] = (g.x, g.y, g.theta)
+        pose.array[k] = (g.x, g.y, g.theta)
         ds = twin.drive_state()
-        drive[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
-                    ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        drive.array[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
+                          ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        odo = twin.odometry()
+        odo_pose.array[k] = (odo.x, odo.y, odo.theta)
+        wheels.array[k] = twin.wheel_angles()
         twin.command(float(v_cmd[k]), float(w_cmd[k]))
     record = VelocityRecord(t, v_cmd, w_cmd, v, w, source=f"twin excitation ({spec.kind}, seed {spec.seed})",
                             meta={"model": str(twin.model.path), "excitation": spec.kind, "seed": spec.seed,
                                   "duration_s": spec.duration_s})
-    return ExcitationRun(spec, record, tv, tw, pose, drive)
+    return ExcitationRun(spec, record, tv, tw, pose, drive, odo_pose, wheels)

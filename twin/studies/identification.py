@@ -11,12 +11,24 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from twin.errors import ParameterError
+from twin.io.bags import read_log
 from twin.io.config import check_range
-from twin.io.datafiles import read_velocity_csv
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
+from twin.reduced.events import RobotLog
 from twin.reduced.excitation import ExcitationSpec
-from twin.reduced.identify import IdentificationResult, Validation, identify, relative_difference, validate
+from twin.reduced.identify import (
+    CHANNELS,
+    IdentificationResult,
+    Validation,
+    identify,
+    predict,
+    relative_difference,
+    validate,
+)
+from twin.reduced.logfit import ChannelData, LogIdentification, identify_log
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.reduced.record import VelocityRecord
 from twin.robot.sim import Twin
@@ -24,6 +36,8 @@ from twin.studies.excitation_run import run_excitation
 
 #: With --data, the last part of the record is held out for validation.
 HOLDOUT_FRACTION = 0.3
+#: A dead time given instead of searched [s].
+MAX_FIXED_DEAD_TIME_S = 1.0
 
 
 @dataclass
@@ -69,6 +83,17 @@ class IdentifyReport:
         """The Table-2-shaped table and the comparison, as the terminal prints them."""
         return format_table2(self) + "\n\n" + format_comparison(self)
 
+    def series(self) -> dict:
+        """part (fit, validation) -> channel (v, omega) -> {measured, predicted, command: (t [s], values)}."""
+        out = {}
+        for part, record in (("fit", self.fit_record), ("validation", self.validation_record)):
+            v_hat, w_hat = predict(record, self.result.delta, self.result.measurement)
+            out[part] = {key: {"measured": (record.t, meas), "predicted": (record.t[1:], pred),
+                               "command": (record.t, cmd)}
+                         for key, meas, cmd, pred in (("v", record.v, record.v_cmd, v_hat),
+                                                      ("omega", record.omega, record.omega_cmd, w_hat))}
+        return out
+
     def comparison(self) -> dict:
         out = {"identified_vs_paper": relative_difference(self.result.delta, PAPER_TABLE2_DELTA)}
         if self.delta_analytic is not None:
@@ -103,19 +128,114 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
                           {"fit": fit_run, "validation": val_run})
 
 
-def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str = "mean") -> IdentifyReport:
-    """Identify from a user's CSV; the last 30 % of it is held out for validation."""
+@dataclass
+class LogValidation:
+    fit_v_percent: float
+    fit_omega_percent: float
+
+    def as_dict(self) -> dict:
+        return {"fit_v_percent": self.fit_v_percent, "fit_omega_percent": self.fit_omega_percent}
+
+
+@dataclass
+class LogIdentifyReport(IdentifyReport):
+    """``twin identify --data``: a robot's log, its dead time, its segments and the held-out fit."""
+
+    log: RobotLog | None = None
+    found: LogIdentification | None = None
+
+    def as_dict(self) -> dict:
+        out = super().as_dict()
+        f = self.found
+        out.update({
+            "dead_time_s": dict(f.dead_time_s),
+            "dead_time_ci95": {k: (list(v) if v is not None else None) for k, v in f.dead_time_ci95.items()},
+            "validation_without_dead_time": f.validation_without_dead_time,
+            "measurement_evidence": f.measurement_evidence,
+            "data": {**{k: self.log.meta.get(k) for k in ("path", "format", "cmd_topic", "odom_topic", "time_source",
+                                                          "n_cmd", "n_odom")},
+                     "duration_s": self.log.duration_s,
+                     "segments": [{"start_s": s.start_s, "end_s": s.end_s, "samples": s.n} for s in f.segments],
+                     "gaps": [{"stream": g[0], "at_s": g[1], "length_s": g[2]} for g in f.gaps],
+                     "fit_end_s": f.fit_end_s, "measurement": f.measurement},
+        })
+        return out
+
+    def tables(self) -> str:
+        f = self.found
+        lines = [super().tables(), ""]
+        meta = self.log.meta
+        lines.append(f"log: {meta.get('path')} ({meta.get('format')}), commands {meta.get('cmd_topic')} "
+                     f"({meta.get('n_cmd')}), odometry {meta.get('odom_topic')} ({meta.get('n_odom')}), "
+                     f"time from {meta.get('time_source')}")
+        lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
+                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
+        for name, value in f.dead_time_s.items():
+            ci = f.dead_time_ci95[name]
+            interval = f" (95 % CI {1e3 * ci[0]:.1f} .. {1e3 * ci[1]:.1f} ms)" if ci else " (given)"
+            lines.append(f"dead time {name}: {1e3 * value:.1f} ms{interval}")
+        if f.validation_without_dead_time:
+            w = f.validation_without_dead_time
+            lines.append(f"held-out fit without dead time: v {w['fit_v_percent']:.2f} %, "
+                         f"omega {w['fit_omega_percent']:.2f} %")
+        ev = f.measurement_evidence
+        if ev:
+            better = min(ev, key=ev.get)
+            lines.append("measurement models: residual sum of squares " + ", ".join(
+                f"{k} {v:.4g}" for k, v in ev.items()) + f": the data prefer '{better}'")
+        return "\n".join(lines)
+
+    def series(self) -> dict:
+        f, delta = self.found, self.result.delta
+        fit = [s for s in f.segments if s.end_s <= f.fit_end_s + 1e-9]
+        hold = [s for s in f.segments if s.start_s >= f.fit_end_s - 1e-9]
+        out = {}
+        for part, segments in (("fit", fit), ("validation", hold)):
+            out[part] = {}
+            for name, _, _, keys in CHANNELS:
+                data = ChannelData(self.log, name, segments, f.measurement)
+                if not data.parts:
+                    continue
+                predicted = data.residuals(f.dead_time_s[name], getattr(delta, keys[0]), getattr(delta, keys[1]))
+                predicted = predicted + data.target
+                t_pred = np.concatenate([t[1:] for t, _ in data.parts])
+                t_meas = np.concatenate([t for t, _ in data.parts])
+                measured = np.concatenate([y for _, y in data.parts])
+                c = self.log.commands
+                out[part][name] = {"measured": (t_meas, measured), "predicted": (t_pred, predicted),
+                                   "command": (c.t_s, c.channel(name))}
+        return out
+
+
+def default_measurement(log: RobotLog) -> str:
+    """Interval means for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
+    return "mean" if log.meta.get("kobuki_odometry") else "instant"
+
+
+def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str | None = None,
+                  dead_time: str | float = "auto", cmd_topic: str | None = None, odom_topic: str | None = None,
+                  time_source: str = "auto", start_s: float | None = None, end_s: float | None = None
+                  ) -> LogIdentifyReport:
+    """Identify delta and the dead time from a robot's log (CSV or bag); the last 30 % is held out."""
+    check_range("starts", starts, 1, MAX_STARTS)
+    check_range("seed", seed, 0, MAX_SEED)
+    if dead_time != "auto":
+        check_range("dead_time_s", float(dead_time), 0.0, MAX_FIXED_DEAD_TIME_S)
     tic = time.perf_counter()
-    record = read_velocity_csv(path)
-    split = int(round(record.n * (1.0 - HOLDOUT_FRACTION)))
-    fit_record, val_record = record.slice(0, split), record.slice(split - 1, record.n)
-    fit_record.validate()
-    result = identify(fit_record, starts=starts, seed=seed, measurement=measurement)
-    validation = validate(val_record, result.delta, measurement)
-    source = {"kind": "identified", "data": str(path), "seed": seed, "samples": record.n,
-              "fit_samples": fit_record.n, "holdout_samples": val_record.n, "measurement": measurement}
-    return IdentifyReport(result, validation, fit_record, val_record, None, source,
-                          {"fit": time.perf_counter() - tic, "total": time.perf_counter() - tic})
+    log = read_log(path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source, start_s=start_s,
+                   end_s=end_s)
+    t_read = time.perf_counter() - tic
+    chosen = measurement or default_measurement(log)
+    found = identify_log(log, starts=starts, seed=seed, measurement=chosen, dead_time=dead_time,
+                         holdout_fraction=HOLDOUT_FRACTION)
+    validation = LogValidation(found.validation.get("fit_v_percent", float("nan")),
+                               found.validation.get("fit_omega_percent", float("nan")))
+    source = {"kind": "identified", "data": str(path), "seed": seed, "measurement": chosen,
+              "measurement_chosen": "given" if measurement else "default for this odometry",
+              "dead_time": "searched" if dead_time == "auto" else "given", "dead_time_s": found.dead_time_s}
+    total = time.perf_counter() - tic
+    return LogIdentifyReport(found.result, validation, None, None, None, source,
+                             {"read": t_read, "fit": total - t_read, "total": total}, log=log, found=found)
 
 
 # --------------------------------------------------------------------- tables

@@ -13,7 +13,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.control.interfaces import Observation
-from twin.control.loop import DRIVE, ERRORS, CommandLimits, Controller, DynamicCompensation, PlantTrace, run_loop
+from twin.control.loop import (
+    DRIVE,
+    ERRORS,
+    ODOMETRY,
+    WHEEL_ANGLES,
+    CommandLimits,
+    Controller,
+    DynamicCompensation,
+    PlantTrace,
+    run_loop,
+)
 from twin.control.metrics import plant_metrics, tracking_errors
 from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
@@ -49,39 +59,84 @@ class TrackingResult:
 
 class TwinPlant:
     """The MuJoCo twin as a :class:`~twin.control.interfaces.Plant`: the controller reads its odometry or
-    its ground truth."""
+    its ground truth. With a command latency the twin acts on each command that much later (a whole number
+    of physics steps): the transport and firmware delay of a real base."""
 
-    def __init__(self, twin: Twin, pose_source: str):
+    def __init__(self, twin: Twin, pose_source: str, latency_s: float = 0.0):
         self.twin = twin
         self.pose_source = pose_source
+        self.latency_s = latency_s
+        self._pending: list[tuple[float, float, float]] = []
+        self._now = 0.0
 
     def measure(self) -> Observation:
         truth = self.twin.ground_truth()
         return Observation(truth if self.pose_source == "ground_truth" else self.twin.odometry(), truth)
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
-        self.twin.command(v_m_s, omega_rad_s)
+        if self.latency_s == 0.0:
+            self.twin.command(v_m_s, omega_rad_s)
+        else:
+            self._pending.append((self._now + self.latency_s, v_m_s, omega_rad_s))
 
     def advance(self, duration_s: float) -> None:
-        self.twin.advance(duration_s)
+        end = self._now + duration_s
+        step = self.twin.model.timestep_s
+        while self._pending and self._pending[0][0] < end - 1e-9:
+            at, v, w = self._pending.pop(0)
+            # whole physics steps to the instant the firmware receives it
+            gap = round((at - self._now) / step) * step
+            if gap > 0:
+                self.twin.advance(gap)
+                self._now += gap
+            self.twin.command(v, w)
+        if end - self._now > 1e-12:
+            self.twin.advance(round((end - self._now) / step) * step)
+        self._now = end
 
 
 class ReducedModelPlant:
-    """The reduced plant as a :class:`~twin.control.interfaces.Plant`: it measures its own exact state."""
+    """The reduced plant as a :class:`~twin.control.interfaces.Plant`: it measures its own exact state. With
+    input delays (per channel, from an identified delta file) each command reaches it that much later."""
 
-    def __init__(self, plant: ReducedPlant):
+    def __init__(self, plant: ReducedPlant, dead_time_s: dict[str, float] | None = None):
         self.plant = plant
         self.cmd = (0.0, 0.0)
+        self.delay = dead_time_s or {"v": 0.0, "omega": 0.0}
+        self._queues: dict[str, list[tuple[float, float]]] = {"v": [], "omega": []}
+        self._now = 0.0
 
     def measure(self) -> Observation:
         state = self.plant.state
         return Observation(state, state)
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
-        self.cmd = (v_m_s, omega_rad_s)
+        if not (self.delay["v"] or self.delay["omega"]):
+            self.cmd = (v_m_s, omega_rad_s)
+            return
+        for name, value in (("v", v_m_s), ("omega", omega_rad_s)):
+            self._queues[name].append((self._now + self.delay[name], value))
 
     def advance(self, duration_s: float) -> None:
-        self.plant.advance(self.cmd[0], self.cmd[1], duration_s)
+        if not (self.delay["v"] or self.delay["omega"]):
+            self.plant.advance(self.cmd[0], self.cmd[1], duration_s)
+            return
+        end = self._now + duration_s
+        while True:
+            due = [q[0][0] for q in self._queues.values() if q and q[0][0] < end - 1e-12]
+            at = min(due) if due else end
+            if at > self._now + 1e-12:
+                self.plant.advance(self.cmd[0], self.cmd[1], at - self._now)
+                self._now = at
+            if not due:
+                break
+            v, w = self.cmd
+            if self._queues["v"] and self._queues["v"][0][0] <= at + 1e-12:
+                v = self._queues["v"].pop(0)[1]
+            if self._queues["omega"] and self._queues["omega"][0][0] <= at + 1e-12:
+                w = self._queues["omega"].pop(0)[1]
+            self.cmd = (v, w)
+        self._now = end
 
 
 def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
@@ -125,8 +180,14 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
 
     x0, y0, th0 = scenario.initial_pose.as_tuple()
     twin.reset(x0, y0, th0)
-    plants = {"twin": TwinPlant(twin, spec.pose_source),
-              "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys))}
+    latency = scenario.drive.command_latency_s
+    if abs(latency / dt_phys - round(latency / dt_phys)) > 1e-6:
+        raise ConfigError(f"drive.command_latency_s: {latency:g} s is not a whole number of "
+                          f"{dt_phys:g} s physics steps")
+    dead_time = scenario.resolve_dead_time() if controller_delta is None else {"v": 0.0, "omega": 0.0}
+    plants = {"twin": TwinPlant(twin, spec.pose_source, latency),
+              "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),
+                                           dead_time)}
     dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
     limits = CommandLimits(spec.limits.v_max_m_s, spec.limits.omega_max_rad_s)
     law = scenario.controller.law
@@ -144,6 +205,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
             pending.pop(0)[1](twin)
 
     drive = Signals.zeros(DRIVE, n + 1)
+    odometry = Signals.zeros(ODOMETRY, n + 1)
+    wheel_angles = Signals.zeros(WHEEL_ANGLES, n + 1)
     body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)] if record_bodies else []
     bodies = {name: Signals.zeros(BODY_POSE, n + 1) for name, _ in body_ids}
 
@@ -151,6 +214,9 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
         ds = twin.drive_state()
         drive.array[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
                           ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        odo = twin.odometry()
+        odometry.array[k] = (odo.x, odo.y, odo.theta, odo.v, odo.omega)
+        wheel_angles.array[k] = twin.wheel_angles()
         if body_ids:
             xpos, xquat = twin.body_poses()
             for name, i in body_ids:
@@ -161,6 +227,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
                       before_tick=[apply_events], after_tick=[log_twin])
     reference = stack_references(ref_rows)
     traces["twin"].drive = drive
+    traces["twin"].odometry = odometry
+    traces["twin"].wheel_angles = wheel_angles
     for trace in traces.values():
         trace.pose["theta"] = np.unwrap(trace.pose["theta"])
         trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))

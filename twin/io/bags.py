@@ -1,0 +1,385 @@
+"""Robot logs in and out: ROS 1 .bag and ROS 2 bags (a folder with metadata.yaml, or one .mcap or .db3 file).
+
+Reading (``read_log``): the velocity commands (geometry_msgs/Twist or TwistStamped) and the odometry
+(nav_msgs/Odometry, whose twist is the measurement) become a :class:`~twin.reduced.events.RobotLog`, each
+stream on its own clock: header stamps where a message has them, the bag's receive time otherwise
+(``time_source`` overrides). Nothing is resampled. The CSV of earlier versions
+(t, v_cmd, omega_cmd, v, omega) is read too.
+
+Writing (``write_run_bag``, ``write_excitation_bag``): what the Kobuki's ROS driver would publish, stamped
+in simulated time: the commands, /odom from the encoders, /tf, /joint_states, and what a real robot has
+not: /ground_truth from MuJoCo and the /reference. The extension picks the format: .mcap (ROS 2, MCAP),
+.db3 (ROS 2, sqlite3), .bag (ROS 1). A ROS 2 bag is one file, as Foxglove and ``rerun mcap convert``
+open it. Messages are serialised in bulk (twin/io/rosmsg.py) and written atomically.
+
+rosbags (pure Python, no ROS install) does the reading and writing.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from twin.errors import ConfigError
+from twin.io.atomic import atomic_path
+from twin.io.datafiles import read_velocity_csv
+from twin.io.rosmsg import _get, check_round_trip, learn_layout, read_many, serialize_many
+from twin.reduced.events import RobotLog, Stream
+
+CMD_TOPICS = ("/mobile_base/commands/velocity", "/cmd_vel")
+ODOM_TOPIC = "/odom"
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+ODOMETRY = "nav_msgs/msg/Odometry"
+TIME_SOURCES = ("auto", "header", "receive")
+FORMATS = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
+#: The Kobuki driver's frames and joints (kobuki_node defaults).
+ODOM_FRAME, BASE_FRAME, TRUTH_FRAME = "odom", "base_footprint", "base_footprint_ground_truth"
+JOINTS = ("wheel_left_joint", "wheel_right_joint")
+#: Odometry covariances [m^2, rad^2, (m/s)^2, (rad/s)^2]: planar state observed, z/roll/pitch not (kobuki_node
+#: reports a large value for the unobserved ones too).
+POSE_VARIANCE = (1e-3, 1e-3, 1e6, 1e6, 1e6, 1e-3)
+TWIST_VARIANCE = (1e-3, 1e6, 1e6, 1e6, 1e6, 1e-3)
+
+
+#: tf2_msgs/TFMessage is not in rosbags' ROS 1 (Noetic) store; its definition, as tf2_msgs ships it.
+_TF_MESSAGE = "geometry_msgs/TransformStamped[] transforms"
+
+
+@functools.cache
+def _typestore(ros1: bool):
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if "tf2_msgs/msg/TFMessage" not in store.types:
+        store.register(get_types_from_msg(_TF_MESSAGE, "tf2_msgs/msg/TFMessage"))
+    return store
+
+
+# ------------------------------------------------------------------ reading
+def bag_format(path: Path) -> str:
+    """ros1, mcap, sqlite3 or ros2-folder; a ConfigError naming the path otherwise."""
+    if path.is_dir():
+        if not (path / "metadata.yaml").is_file():
+            raise ConfigError(f"{path}: a ROS 2 bag folder needs its metadata.yaml (none there)")
+        return "ros2-folder"
+    if path.suffix in FORMATS:
+        return FORMATS[path.suffix]
+    raise ConfigError(f"{path}: unknown log format (expected .csv, .bag, .mcap, .db3 or a ROS 2 bag folder)")
+
+
+def _choose(topics: dict[str, str], wanted: str | None, kinds: tuple[str, ...], defaults: tuple[str, ...],
+            what: str, option: str, path: Path) -> str:
+    candidates = sorted(t for t, k in topics.items() if k in kinds)
+    if wanted is not None:
+        if wanted not in topics:
+            raise ConfigError(f"{path}: {option} {wanted}: no such topic (topics of type {', '.join(kinds)}: "
+                              f"{', '.join(candidates) or 'none'})")
+        if topics[wanted] not in kinds:
+            raise ConfigError(f"{path}: {option} {wanted} is a {topics[wanted]}, not {' or '.join(kinds)}")
+        return wanted
+    for name in defaults:
+        if name in candidates:
+            return name
+    if not candidates:
+        raise ConfigError(f"{path}: no {what} topic ({' or '.join(kinds)}) in the bag")
+    if len(candidates) > 1:
+        raise ConfigError(f"{path}: {len(candidates)} {what} topics, name one with {option}: {', '.join(candidates)}")
+    return candidates[0]
+
+
+@dataclass(frozen=True)
+class _Messages:
+    receive_s: np.ndarray
+    header_s: np.ndarray | None
+    v: np.ndarray
+    omega: np.ndarray
+    first: object
+    """The first message, deserialised (frame names)."""
+
+
+def _read_topic(reader, conn, stamped: bool, paths: tuple[str, str]) -> _Messages:
+    raws, receive = [], []
+    for _, timestamp, raw in reader.messages(connections=[conn]):
+        raws.append(bytes(raw))
+        receive.append(timestamp)
+    if not raws:
+        raise ConfigError(f"{conn.topic}: no messages")
+    first = reader.deserialize(raws[0], conn.msgtype)
+    fields = list(paths) + (["header.stamp.sec", "header.stamp.nanosec"] if stamped else [])
+    values = None
+    ros1, store = not reader.is2, reader.typestore
+    try:
+        layout = learn_layout(store, conn.msgtype, first, ros1)
+        values = read_many(layout, raws, fields)
+        if values is not None and not all(check_round_trip(store, layout, raws[i], ros1, fields,
+                                                           {p: values[p][i] for p in fields}) for i in (0, -1)):
+            values = None
+    except ValueError:  # a layout that cannot be learned: the slow path below
+        values = None
+    if values is None:  # frames of different lengths, or an unknown layout: one message at a time
+        msgs = [reader.deserialize(r, conn.msgtype) for r in raws]
+        values = {p: np.array([float(_get(m, p)) for m in msgs]) for p in fields}
+    header = None
+    if stamped:
+        header = values["header.stamp.sec"].astype(float) + 1e-9 * values["header.stamp.nanosec"].astype(float)
+    return _Messages(np.array(receive, dtype=float) * 1e-9, header, np.asarray(values[paths[0]], float),
+                     np.asarray(values[paths[1]], float), first)
+
+
+def _times(messages: _Messages, source: str, topic: str, path: Path) -> tuple[np.ndarray, str]:
+    if source == "header" and messages.header_s is None:
+        raise ConfigError(f"{path}: {topic} has no header stamps (a {TWIST}); use --time receive or auto")
+    use = "header" if (source == "header" or (source == "auto" and messages.header_s is not None)) else "receive"
+    t = messages.header_s if use == "header" else messages.receive_s
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise ConfigError(f"{path}: {topic}: {use} stamps go backwards at message {k + 1} "
+                          f"({t[k]:.6f} s after {t[k - 1]:.6f} s)")
+    return t, use
+
+
+def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str | None = None,
+             time_source: str = "auto", start_s: float | None = None, end_s: float | None = None) -> RobotLog:
+    """A robot's commands and odometry from a CSV or a bag, each stream on its own clock.
+
+    Times are seconds from the first message of either stream. ``start_s``/``end_s`` select a window in
+    those seconds. ``meta`` records the format, topics, time source, counts and the odometry's frames."""
+    path = Path(path)
+    if time_source not in TIME_SOURCES:
+        raise ConfigError(f"time_source: must be one of {', '.join(TIME_SOURCES)}, got {time_source!r}")
+    if not path.exists():
+        raise ConfigError(f"{path}: log file not found")
+    if path.suffix == ".csv" and path.is_file():
+        log = _log_from_csv(path)
+    else:
+        log = _log_from_bag(path, cmd_topic, odom_topic, time_source)
+    if start_s is not None or end_s is not None:
+        lo = 0.0 if start_s is None else start_s
+        hi = math.inf if end_s is None else end_s
+        if not lo < hi:
+            raise ConfigError(f"{path}: the window's start ({lo:g} s) must be before its end ({hi:g} s)")
+        windowed = log.window(lo, hi)
+        if windowed.measurements.n < 2:
+            raise ConfigError(f"{path}: the window {lo:g}..{hi:g} s holds no measurements "
+                              f"(the log spans 0..{log.duration_s:g} s)")
+        windowed.meta.update(window_s=[lo, None if hi == math.inf else hi])
+        log = windowed
+    return log
+
+
+def _log_from_csv(path: Path) -> RobotLog:
+    record = read_velocity_csv(path)
+    t = record.t - record.t[0]
+    meta = {"path": str(path), "format": "csv", "cmd_topic": None, "odom_topic": None, "time_source": "csv column t",
+            "n_cmd": record.n, "n_odom": record.n, "kobuki_odometry": True}
+    return RobotLog(Stream(t, record.v_cmd, record.omega_cmd), Stream(t, record.v, record.omega), str(path),
+                    meta=meta)
+
+
+def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source) -> RobotLog:
+    fmt = bag_format(path)
+    ros1 = fmt == "ros1"
+    try:
+        with AnyReader([path], default_typestore=_typestore(ros1)) as reader:
+            topics = {c.topic: c.msgtype for c in reader.connections}
+            cmd = _choose(topics, cmd_topic, (TWIST, TWIST_STAMPED), CMD_TOPICS, "velocity command",
+                          "--cmd-topic", path)
+            odom = _choose(topics, odom_topic, (ODOMETRY,), (ODOM_TOPIC,), "odometry", "--odom-topic", path)
+            conns = {c.topic: c for c in reader.connections}
+            stamped = topics[cmd] == TWIST_STAMPED
+            prefix = "twist." if stamped else ""
+            commands = _read_topic(reader, conns[cmd], stamped, (f"{prefix}linear.x", f"{prefix}angular.z"))
+            odometry = _read_topic(reader, conns[odom], True, ("twist.twist.linear.x", "twist.twist.angular.z"))
+    except ConfigError:
+        raise
+    except Exception as exc:  # rosbags raises its own errors for truncated, corrupt or foreign files
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"{path}: not a readable {fmt} bag ({text})") from None
+    t_cmd, cmd_source = _times(commands, time_source, cmd, path)
+    t_odom, odom_source = _times(odometry, time_source, odom, path)
+    t0 = min(t_cmd[0], t_odom[0])
+    child = getattr(odometry.first, "child_frame_id", "")
+    meta = {"path": str(path), "format": fmt, "cmd_topic": cmd, "odom_topic": odom,
+            "time_source": {"commands": cmd_source, "odometry": odom_source}, "n_cmd": int(t_cmd.size),
+            "n_odom": int(t_odom.size), "odom_frames": [odometry.first.header.frame_id, child],
+            "kobuki_odometry": child == BASE_FRAME, "t0_s": float(t0)}
+    return RobotLog(Stream(t_cmd - t0, commands.v, commands.omega), Stream(t_odom - t0, odometry.v, odometry.omega),
+                    str(path), meta=meta)
+
+
+# ------------------------------------------------------------------ writing
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    times_s: np.ndarray
+    template: object
+    columns: dict[str, np.ndarray]
+
+
+def _stamp_columns(times_s: np.ndarray, prefix: str = "header.stamp.") -> dict[str, np.ndarray]:
+    ns = np.round(np.asarray(times_s) * 1e9).astype(np.int64)
+    return {f"{prefix}sec": ns // 1_000_000_000, f"{prefix}nanosec": ns % 1_000_000_000}
+
+
+def _header(store, frame: str, ros1: bool):
+    Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    return Header(seq=0, stamp=Time(sec=0, nanosec=0), frame_id=frame) if ros1 else Header(
+        stamp=Time(sec=0, nanosec=0), frame_id=frame)
+
+
+def _odometry_template(store, frame: str, child: str, ros1: bool):
+    T = store.types
+    cov_pose = np.zeros(36)
+    cov_pose[::7] = POSE_VARIANCE
+    cov_twist = np.zeros(36)
+    cov_twist[::7] = TWIST_VARIANCE
+    pose = T["geometry_msgs/msg/PoseWithCovariance"](
+        pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                         orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+        covariance=cov_pose)
+    twist = T["geometry_msgs/msg/TwistWithCovariance"](twist=_twist(store), covariance=cov_twist)
+    return T[ODOMETRY](header=_header(store, frame, ros1), child_frame_id=child, pose=pose, twist=twist)
+
+
+def _twist(store):
+    V = store.types["geometry_msgs/msg/Vector3"]
+    return store.types[TWIST](linear=V(x=0.0, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=0.0))
+
+
+def _odometry_columns(times, x, y, theta, v, omega) -> dict:
+    return {**_stamp_columns(times), "pose.pose.position.x": x, "pose.pose.position.y": y,
+            "pose.pose.orientation.z": np.sin(np.asarray(theta) / 2), "pose.pose.orientation.w":
+                np.cos(np.asarray(theta) / 2), "twist.twist.linear.x": v, "twist.twist.angular.z": omega}
+
+
+def _tf_template(store, ros1: bool):
+    T = store.types
+    transform = T["geometry_msgs/msg/TransformStamped"](
+        header=_header(store, ODOM_FRAME, ros1), child_frame_id=BASE_FRAME,
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+    return T["tf2_msgs/msg/TFMessage"](transforms=[transform])
+
+
+def _joint_template(store, ros1: bool):
+    return store.types["sensor_msgs/msg/JointState"](header=_header(store, "", ros1), name=list(JOINTS),
+                                                     position=np.zeros(2), velocity=np.zeros(2), effort=np.zeros(2))
+
+
+def robot_topics(store, ros1: bool, t, cmd_v, cmd_w, odom, truth, wheels, reference=None) -> list[_Topic]:
+    """The topics of a twin run. ``odom`` and ``truth`` are (x, y, theta, v, omega) columns, ``wheels``
+    (angle left/right [rad], speed left/right [rad/s], torque left/right [N m]), ``reference`` (x, y, theta)."""
+    T = store.types
+    topics = [
+        _Topic(CMD_TOPICS[0], TWIST, t, _twist(store), {"linear.x": cmd_v, "angular.z": cmd_w}),
+        _Topic(ODOM_TOPIC, ODOMETRY, t, _odometry_template(store, ODOM_FRAME, BASE_FRAME, ros1),
+               _odometry_columns(t, *odom)),
+        _Topic("/tf", "tf2_msgs/msg/TFMessage", t, _tf_template(store, ros1), {
+            **_stamp_columns(t, "transforms[0].header.stamp."),
+            "transforms[0].transform.translation.x": odom[0], "transforms[0].transform.translation.y": odom[1],
+            "transforms[0].transform.rotation.z": np.sin(np.asarray(odom[2]) / 2),
+            "transforms[0].transform.rotation.w": np.cos(np.asarray(odom[2]) / 2)}),
+        _Topic("/joint_states", "sensor_msgs/msg/JointState", t, _joint_template(store, ros1), {
+            **_stamp_columns(t), "position[0]": wheels[0], "position[1]": wheels[1], "velocity[0]": wheels[2],
+            "velocity[1]": wheels[3], "effort[0]": wheels[4], "effort[1]": wheels[5]}),
+        _Topic("/ground_truth", ODOMETRY, t, _odometry_template(store, ODOM_FRAME, TRUTH_FRAME, ros1),
+               _odometry_columns(t, *truth)),
+        _Topic("/clock", "rosgraph_msgs/msg/Clock", t,
+               T["rosgraph_msgs/msg/Clock"](clock=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)),
+               _stamp_columns(t, "clock.")),
+    ]
+    if reference is not None:
+        pose = T["geometry_msgs/msg/PoseStamped"](header=_header(store, ODOM_FRAME, ros1), pose=T[
+            "geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                      orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+        topics.append(_Topic("/reference", "geometry_msgs/msg/PoseStamped", t, pose, {
+            **_stamp_columns(t), "pose.position.x": reference[0], "pose.position.y": reference[1],
+            "pose.orientation.z": np.sin(np.asarray(reference[2]) / 2),
+            "pose.orientation.w": np.cos(np.asarray(reference[2]) / 2)}))
+    return topics
+
+
+def write_bag(path: str | Path, topics: list[_Topic]) -> Path:
+    """Write the topics to a bag whose format the extension picks; atomically (a temporary file, renamed)."""
+    path = Path(path)
+    if path.suffix not in FORMATS:
+        raise ConfigError(f"{path}: unknown bag extension (expected {', '.join(FORMATS)})")
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, expected a bag file name")
+    if not path.parent.is_dir():
+        raise ConfigError(f"{path}: folder {path.parent} does not exist")
+    fmt = FORMATS[path.suffix]
+    ros1 = fmt == "ros1"
+    store = _typestore(ros1)
+    serialized = []
+    for topic in topics:
+        layout = learn_layout(store, topic.msgtype, topic.template, ros1)
+        serialized.append((topic, serialize_many(layout, topic.columns, len(topic.times_s))))
+    with atomic_path(path, suffix=path.suffix + ".part") as tmp:
+        if ros1:
+            tmp.unlink()
+            with Writer1(tmp) as writer:
+                _write_all(writer, store, serialized)
+        else:
+            with tempfile.TemporaryDirectory(dir=path.parent) as work:
+                folder = Path(work) / "bag"
+                plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
+                with Writer2(folder, version=9, storage_plugin=plugin) as writer:
+                    _write_all(writer, store, serialized)
+                inner = next(folder.glob(f"*{path.suffix}"))
+                shutil.move(str(inner), tmp)
+    return path
+
+
+def _write_all(writer, store, serialized) -> None:
+    connections = {}
+    for topic, _ in serialized:
+        connections[topic.name] = writer.add_connection(topic.name, topic.msgtype, typestore=store)
+    # one stream in time order, as a recorder writes it
+    events = sorted(((int(round(t * 1e9)), i, k) for i, (topic, _) in enumerate(serialized)
+                     for k, t in enumerate(topic.times_s)))
+    for ns, i, k in events:
+        topic, raws = serialized[i]
+        writer.write(connections[topic.name], ns, raws[k])
+
+
+def write_run_bag(result, path: str | Path) -> Path:
+    """A tracking run (twin.studies.tracking.TrackingResult) as the twin's topics; ROS time = simulated time."""
+    path = Path(path)
+    ros1 = path.suffix == ".bag"
+    twin = result.plants["twin"]
+    odo, drive, wheels = twin.odometry, twin.drive, twin.wheel_angles
+    topics = robot_topics(
+        _typestore(ros1), ros1, result.t, twin.command.v, twin.command.omega,
+        (odo.x, odo.y, odo.theta, odo.v, odo.omega),
+        (twin.pose.x, twin.pose.y, twin.pose.theta, twin.velocity.v, twin.velocity.omega),
+        (wheels.left_rad, wheels.right_rad, drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s,
+         drive.torque_left_N_m, drive.torque_right_N_m),
+        reference=(result.reference.x, result.reference.y, result.reference.theta))
+    return write_bag(path, topics)
+
+
+def write_excitation_bag(run, path: str | Path) -> Path:
+    """An identification excitation (twin.studies.excitation_run.ExcitationRun): what was fitted."""
+    path = Path(path)
+    ros1 = path.suffix == ".bag"
+    r, odo, drive, wheels = run.record, run.odometry_pose, run.drive, run.wheel_angles
+    topics = robot_topics(
+        _typestore(ros1), ros1, r.t, r.v_cmd, r.omega_cmd, (odo.x, odo.y, odo.theta, r.v, r.omega),
+        (run.truth_pose.x, run.truth_pose.y, run.truth_pose.theta, run.truth_v, run.truth_omega),
+        (wheels.left_rad, wheels.right_rad, drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s,
+         drive.torque_left_N_m, drive.torque_right_N_m))
+    return write_bag(path, topics)
