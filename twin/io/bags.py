@@ -383,3 +383,20 @@ def write_excitation_bag(run, path: str | Path) -> Path:
         (wheels.left_rad, wheels.right_rad, drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s,
          drive.torque_left_N_m, drive.torque_right_N_m))
     return write_bag(path, topics)
+
+
+def write_log_bag(log: RobotLog, path: str | Path, *, cmd_topic: str = "/cmd_vel", child_frame: str = "base_link"
+                  ) -> Path:
+    """A robot log as a bag: its commands as Twist (bag time = command time) and its measured velocities as
+    Odometry stamped at their own instants (pose fields zero). For converting other data sets to bags."""
+    path = Path(path)
+    ros1 = path.suffix == ".bag"
+    store = _typestore(ros1)
+    c, m = log.commands, log.measurements
+    zeros = np.zeros(m.n)
+    topics = [
+        _Topic(cmd_topic, TWIST, c.t_s, _twist(store), {"linear.x": c.v, "angular.z": c.omega}),
+        _Topic(ODOM_TOPIC, ODOMETRY, m.t_s, _odometry_template(store, ODOM_FRAME, child_frame, ros1),
+               _odometry_columns(m.t_s, zeros, zeros, zeros, m.v, m.omega)),
+    ]
+    return write_bag(path, topics)

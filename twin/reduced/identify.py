@@ -186,7 +186,7 @@ def _channel_residuals(sim, target, log_start):
     return (lambda x: evaluate(x)[0]), (lambda x: evaluate(x)[1])
 
 
-def fit_problem(sim, target: np.ndarray, start: tuple[float, float]) -> ChannelFit:
+def fit_problem(sim, target: np.ndarray, start: tuple[float, float], tolerance: float = 1e-12) -> ChannelFit:
     """Fit (delta_inertia, delta_gain) of one channel from one start; the status is provisional
     (converged or not): the protocol tells a local minimum from the best one across starts."""
     log_start = np.log(np.asarray(start, dtype=float))
@@ -194,8 +194,8 @@ def fit_problem(sim, target: np.ndarray, start: tuple[float, float]) -> ChannelF
     scale = FIRST_STEP_E_FOLDS / _MINPACK_FACTOR
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         try:
-            result = least_squares(fun, np.zeros(2), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                                   max_nfev=MAX_EVALUATIONS, x_scale=np.full(2, scale))
+            result = least_squares(fun, np.zeros(2), jac=jac, method="lm", xtol=tolerance, ftol=tolerance,
+                                   gtol=tolerance, max_nfev=MAX_EVALUATIONS, x_scale=np.full(2, scale))
         except ValueError:  # the residuals are not finite at the start itself: nowhere to go from
             residuals = fun(np.zeros(2))
             return ChannelFit(tuple(float(x) for x in start), math.inf, "diverged", 0, 1,

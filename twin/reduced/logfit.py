@@ -8,7 +8,7 @@ is fitted, the rest held out.
 Dead time. The channel's cost is not differentiable in the delay on a sample
 grid, but with the exact fractional-delay solution it is a smooth-enough
 function of T between breakpoints, so T is searched rather than put into LM:
-a grid from 0 to ``MAX_DEAD_TIME_S`` in 25 ms steps, each point an LM fit of
+a grid from 0 to ``MAX_DEAD_TIME_S`` in 50 ms steps, each point an LM fit of
 delta warm-started from its neighbour, then a golden-section search on the
 best bracket down to 1 ms. At the best T the paper's protocol runs from its
 random starts (statuses, consensus). The interval of T comes from the same
@@ -39,7 +39,7 @@ from twin.reduced.model import Delta
 
 MAX_DEAD_TIME_S = 0.5
 """Upper end of the dead-time search [s]: above the 50-250 ms that users report for real drive chains."""
-DEAD_TIME_GRID_S = 0.025
+DEAD_TIME_GRID_S = 0.05
 DEAD_TIME_TOLERANCE_S = 0.001
 GAP_LIMIT_S = 1.0
 """A pause longer than this in either stream [s] splits the log into segments. Above the Kobuki's 0.6 s
@@ -48,6 +48,9 @@ HOLDOUT_FRACTION = 0.3
 MIN_TIME_CONSTANTS = 10.0
 """A fit needs at least this many of the channel's time constants of data."""
 MIN_SEGMENT_SAMPLES = 10
+#: LM's tolerances while searching the dead time (the final fit at the best one uses the protocol's 1e-12):
+#: the cost at 1e-8 relative is settled to far below its change over a millisecond of delay.
+SEARCH_TOLERANCE = 1e-8
 _WARM_START = (0.5, 0.5)
 
 
@@ -138,8 +141,9 @@ class ChannelData:
 
         return sim
 
-    def fit(self, delay_s: float, start=_WARM_START, measurement: str | None = None) -> ChannelFit:
-        return fit_problem(self.simulator(delay_s, measurement), self.target, start)
+    def fit(self, delay_s: float, start=_WARM_START, measurement: str | None = None,
+            tolerance: float = 1e-12) -> ChannelFit:
+        return fit_problem(self.simulator(delay_s, measurement), self.target, start, tolerance)
 
     def residuals(self, delay_s: float, delta_inertia: float, delta_gain: float) -> np.ndarray:
         tau, gain = delta_inertia / delta_gain, 1.0 / delta_gain
@@ -147,13 +151,13 @@ class ChannelData:
 
 
 def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]]]:
-    """The dead time that minimises the channel's cost: a 25 ms grid, then golden section to 1 ms."""
+    """The dead time that minimises the channel's cost: a 50 ms grid, then golden section to 1 ms."""
     profile = []
     start = _WARM_START
     best = (math.inf, 0.0)
     fits = {}
     for delay in np.arange(0.0, MAX_DEAD_TIME_S + 1e-9, DEAD_TIME_GRID_S):
-        fit = data.fit(float(delay), start)
+        fit = data.fit(float(delay), start, tolerance=SEARCH_TOLERANCE)
         cost = fit.cost if fit.status == "converged" else math.inf
         profile.append((float(delay), float(cost)))
         fits[float(delay)] = fit
@@ -165,7 +169,7 @@ def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]
     warm = fits[center].estimate if fits[center].status == "converged" else _WARM_START
 
     def cost_at(delay):
-        fit = data.fit(delay, warm)
+        fit = data.fit(delay, warm, tolerance=SEARCH_TOLERANCE)
         c = fit.cost if fit.status == "converged" else math.inf
         profile.append((float(delay), float(c)))
         return c
@@ -299,7 +303,7 @@ def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: 
         total = 0.0
         for name, _, _, keys in CHANNELS:
             start = (getattr(result.delta, keys[0]), getattr(result.delta, keys[1]))
-            total += 2.0 * data[name].fit(delays[name], start, measurement=model).cost
+            total += 2.0 * data[name].fit(delays[name], start, measurement=model, tolerance=SEARCH_TOLERANCE).cost
         evidence[model] = total
     return LogIdentification(result, delays, ci, validation, without, fit_segments + hold_segments, gaps,
                              measurement, evidence, profiles, fit_end)

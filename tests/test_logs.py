@@ -1,0 +1,276 @@
+"""Robot logs in and out: bags written and read in all three formats, the layouts, the dead time, real data."""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+from rosbags.highlevel import AnyReader
+
+from twin.io import bags, rosmsg
+from twin.io.mrclam import read_mrclam
+from twin.io.scenario import load_scenario
+from twin.reduced.events import RobotLog, Stream, event_grid, held_input, simulate_events
+from twin.reduced.identify import identify
+from twin.reduced.logfit import identify_log
+from twin.reduced.model import Delta
+from twin.robot.sim import Twin
+from twin.studies.identification import identify_data, identify_twin
+from twin.studies.tracking import run_tracking
+
+ROOT = Path(__file__).resolve().parent.parent
+MRCLAM = ROOT.parent / "shared" / "data" / "mrclam"
+PIONEER = Delta(0.5338, 0.2168, 0.9560, 1.0590)
+
+
+@pytest.fixture(scope="module")
+def run_result():
+    return run_tracking(load_scenario(ROOT / "scenarios" / "paper_circle.yaml"), duration_s=20.0, record_bodies=False)
+
+
+@pytest.mark.parametrize("ros1", [True, False], ids=["ROS 1", "ROS 2 CDR"])
+def test_bulk_serialisation_equals_rosbags_message_by_message(ros1):
+    store = bags._typestore(ros1)
+    rng = np.random.default_rng(0)
+    t = np.sort(rng.uniform(0, 100, 5))
+    topics = bags.robot_topics(store, ros1, t, *rng.normal(size=(2, 5)), rng.normal(size=(5, 5)),
+                               rng.normal(size=(5, 5)), rng.normal(size=(6, 5)), reference=rng.normal(size=(3, 5)))
+    for topic in topics:
+        layout = rosmsg.learn_layout(store, topic.msgtype, topic.template, ros1)
+        raws = rosmsg.serialize_many(layout, topic.columns, t.size)
+        deserialize = store.deserialize_ros1 if ros1 else store.deserialize_cdr
+        serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
+        for k in range(t.size):
+            msg = deserialize(raws[k], topic.msgtype)
+            for path, values in topic.columns.items():
+                assert float(rosmsg._get(msg, path)) == float(np.asarray(values)[k]), (topic.name, path)
+            assert bytes(serialize(msg, topic.msgtype)) == raws[k]  # byte for byte what rosbags writes
+
+
+@pytest.mark.parametrize("suffix", [".mcap", ".db3", ".bag"])
+def test_a_run_bag_reads_back_in_rosbags(tmp_path, run_result, suffix):
+    path = bags.write_run_bag(run_result, tmp_path / f"run{suffix}")
+    assert path.is_file() and not list(tmp_path.glob(".*part"))  # one file, written atomically
+    twin = run_result.plants["twin"]
+    n = run_result.t.size
+    with AnyReader([path], default_typestore=bags._typestore(suffix == ".bag")) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {t: n for t in ("/mobile_base/commands/velocity", "/odom", "/tf", "/joint_states",
+                                         "/ground_truth", "/reference", "/clock")}
+        odom = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages() if c.topic == "/odom"]
+    assert [m.header.frame_id for m in odom[:1]] == ["odom"] and odom[0].child_frame_id == "base_footprint"
+    np.testing.assert_array_equal([m.twist.twist.linear.x for m in odom], twin.odometry.v)
+    np.testing.assert_array_equal([m.pose.pose.position.y for m in odom], twin.odometry.y)
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in odom]
+    np.testing.assert_allclose(stamps, run_result.t, atol=1e-9)
+    log = bags.read_log(path)
+    np.testing.assert_array_equal(log.measurements.omega, twin.odometry.omega)
+    np.testing.assert_array_equal(log.commands.v, twin.command.v)
+    assert log.meta["time_source"] == {"commands": "receive", "odometry": "header"}
+    assert log.meta["kobuki_odometry"]
+
+
+def test_the_mcap_opens_in_rerun(tmp_path, run_result):
+    from twin.io.viewer import rerun_executable
+
+    mcap = bags.write_run_bag(run_result, tmp_path / "run.mcap")
+    rrd = tmp_path / "run.rrd"
+    convert = subprocess.run([rerun_executable(), "mcap", "convert", str(mcap), "-o", str(rrd)], capture_output=True,
+                             text=True)
+    assert convert.returncode == 0, convert.stderr
+    verify = subprocess.run([rerun_executable(), "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+
+
+def _debian_rosbag() -> bool:
+    python = Path("/usr/bin/python3")
+    if not python.is_file():
+        return False
+    return subprocess.run([str(python), "-c", "import rosbag"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _debian_rosbag(), reason="Debian's ROS 1 rosbag is not installed (apt-get install "
+                                                  "python3-rosbag); CI installs it")
+def test_the_ros1_bag_opens_in_debians_rosbag(tmp_path, run_result):
+    path = bags.write_run_bag(run_result, tmp_path / "run.bag")
+    code = ("import rosbag, json, sys\n"
+            f"b = rosbag.Bag({str(path)!r})\n"
+            "info = b.get_type_and_topic_info().topics\n"
+            "v = [m.twist.twist.linear.x for _, m, _ in b.read_messages(topics=['/odom'])]\n"
+            "print(json.dumps({'topics': {k: [t.msg_type, t.message_count] for k, t in info.items()}, 'v': v}))")
+    out = subprocess.run(["/usr/bin/python3", "-c", code], capture_output=True, text=True, check=True).stdout
+    doc = json.loads(out)
+    n = run_result.t.size
+    assert doc["topics"]["/odom"] == ["nav_msgs/Odometry", n]
+    assert doc["topics"]["/tf"] == ["tf2_msgs/TFMessage", n]
+    np.testing.assert_array_equal(doc["v"], run_result.plants["twin"].odometry.v)
+    info = subprocess.run(["rosbag", "info", str(path)], capture_output=True, text=True)
+    assert info.returncode == 0 and "/joint_states" in info.stdout
+
+
+def test_the_twins_bag_gives_back_its_delta(tmp_path, nominal_model):
+    """twin identify --bag, then --data on that bag: delta within 0.1 % of the in-process fit of the same
+    seconds (measured: 0.015 %), and no dead time (the twin has none)."""
+    report = identify_twin(twin=Twin(nominal_model), starts=2, seed=0, duration_s=30.0)
+    path = bags.write_excitation_bag(report.excitation_runs["fit"], tmp_path / "fit.mcap")
+    back = identify_data(path, starts=2, seed=0)
+    rows = int(np.count_nonzero(report.fit_record.t <= back.found.fit_end_s + 1e-9))
+    in_process = identify(report.fit_record.slice(0, rows), starts=2, seed=0)
+    np.testing.assert_allclose(back.result.delta.as_array(), in_process.delta.as_array(), rtol=1e-3)
+    assert max(back.result.dead_time_s.values()) <= 0.002
+    assert back.source["measurement"] == "mean"  # Kobuki odometry: child frame base_footprint
+
+
+def _delayed_log(seed=1, dead=(0.15, 0.12), duration=120.0, noise=(0.003, 0.01)):
+    rng = np.random.default_rng(seed)
+    tc = np.cumsum(rng.uniform(0.01, 0.03, int(duration / 0.02)))
+    tc = tc[tc < duration]
+    hold = np.searchsorted(np.arange(0, duration + 2, 1.0), tc, side="right")
+    u = {"v": rng.uniform(-0.4, 0.4, hold.max() + 1)[hold], "omega": rng.uniform(-1.5, 1.5, hold.max() + 1)[hold]}
+    tm = np.sort(np.arange(0.5, duration, 0.02) + rng.normal(0, 0.001, np.arange(0.5, duration, 0.02).size))
+    y = {}
+    for (name, keys), T, sd in zip((("v", ("delta1", "delta3")), ("omega", ("delta2", "delta4"))), dead, noise,
+                                   strict=True):
+        b, values = held_input(tc, u[name], 0.6, T)
+        d_in, d_gain = getattr(PIONEER, keys[0]), getattr(PIONEER, keys[1])
+        y[name] = np.r_[0.0, simulate_events(event_grid(tm, b, values), d_in / d_gain, 1 / d_gain, 0.0, "mean")]
+        y[name] += rng.normal(0, sd, tm.size)
+    return RobotLog(Stream(tc, u["v"], u["omega"]), Stream(tm, y["v"], y["omega"]), source="synthetic")
+
+
+def test_dead_time_and_delta_from_a_log_on_two_clocks():
+    """Commands at irregular instants, odometry at its own jittered 50 Hz, 150 and 120 ms of dead time:
+    recovered within a millisecond (measured 0.0 and 0.01 ms), delta within 0.2 % (measured 0.16 %), and
+    the held-out fit beats the delay-free model's (measured 98.7 against 88.6 %)."""
+    found = identify_log(_delayed_log())
+    assert found.dead_time_s["v"] == pytest.approx(0.15, abs=1e-3)
+    assert found.dead_time_s["omega"] == pytest.approx(0.12, abs=1e-3)
+    for name, truth in (("v", 0.15), ("omega", 0.12)):
+        lo, hi = found.dead_time_ci95[name]
+        assert lo <= truth <= hi
+    np.testing.assert_allclose(found.result.delta.as_array(), PIONEER.as_array(), rtol=2e-3)
+    for key in ("fit_v_percent", "fit_omega_percent"):
+        assert found.validation[key] > found.validation_without_dead_time[key] + 5.0
+    assert found.measurement_evidence["mean"] < found.measurement_evidence["instant"]  # the data say "mean"
+
+
+def test_the_delayed_reduced_plant_is_the_logs_model():
+    """A scenario's reduced plant with an input delay responds as the log model with that dead time."""
+    from twin.reduced.model import ReducedPlant
+    from twin.state import PlanarState
+    from twin.studies.tracking import ReducedModelPlant
+
+    plant = ReducedModelPlant(ReducedPlant(PIONEER, PlanarState(), substep_s=0.0005), {"v": 0.13, "omega": 0.0})
+    t = np.arange(0, 3.0001, 0.02)
+    u = np.where(t >= 0.5, 0.3, 0.0)
+    v = []
+    for k in range(t.size):
+        v.append(plant.measure().measured.v)
+        plant.command(float(u[k]), 0.0)
+        plant.advance(0.02)
+    b, values = held_input(t, u, None, 0.13)
+    expected = simulate_events(event_grid(t, b, values), PIONEER.time_constant_v_s, 1 / PIONEER.delta3, 0.0, "instant")
+    np.testing.assert_allclose(v[1:], expected, atol=2e-6)  # the plant's 0.5 ms substeps against the exact ZOH
+
+
+def test_a_command_latency_delays_the_twin(tmp_path):
+    """drive.command_latency_s: the twin starts moving that much after the step command."""
+    path = tmp_path / "s.yaml"
+    path.write_text("duration_s: 2\ntrajectory: {type: line, speed_m_s: 0.3}\ncontroller: {pose_source: ground_truth,"
+                    " dynamic: {enabled: false}}\ndrive: {command_latency_s: 0.2}\n")
+    result = run_tracking(load_scenario(path), record_bodies=False)
+    v = result.plants["twin"].velocity.v
+    first = result.t[np.flatnonzero(np.abs(v) > 1e-4)[0]]
+    assert first == pytest.approx(0.22, abs=1e-9)  # commanded at 0, acting from 0.2, seen at the next tick
+
+
+@pytest.fixture(scope="module")
+def mrclam_bags(tmp_path_factory):
+    if not MRCLAM.is_dir():
+        pytest.skip("the MRCLAM logs are not beside the project (shared/data/mrclam)")
+    out = tmp_path_factory.mktemp("mrclam")
+    paths = {}
+    for robot in (1, 2, 3):
+        log = read_mrclam(MRCLAM, robot, start_s=60.0, duration_s=420.0)
+        paths[robot] = bags.write_log_bag(log, out / f"robot{robot}.bag", child_frame="vicon")
+    return paths
+
+
+@pytest.mark.parametrize("robot", [1, 2, 3])
+def test_real_robots_dead_time_and_held_out_fit(mrclam_bags, robot):
+    """Seven minutes of each real iRobot Create, through a ROS 1 bag and the CLI: the yaw channel's dead time
+    lies near 80-90 ms on every robot (measured 77-93 ms; the data set's own cross-correlation, 150-250 ms,
+    also counts the 0.1 s lag of the time constant), and with it both held-out fits beat the delay-free ones
+    (measured yaw 34.6-52.3 % against 32.2-51.1 %, v 13.3-38.1 % against 12.8-38.0 %)."""
+    proc = run_cli("identify", "--data", str(mrclam_bags[robot]), "--json", "--no-record", "--save",
+                   str(mrclam_bags[robot].with_suffix(".yaml")))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["data"]["format"] == "ros1" and doc["data"]["measurement"] == "instant"
+    assert 0.05 <= doc["dead_time_s"]["omega"] <= 0.14
+    for key in ("fit_v_percent", "fit_omega_percent"):
+        assert doc["validation"][key] > doc["validation_without_dead_time"][key]
+    assert doc["validation"]["fit_omega_percent"] > 30.0
+
+
+# ------------------------------------------------------------------ bad input
+def _bag(tmp_path, topics, name="bad.mcap"):
+    return bags.write_bag(tmp_path / name, topics)
+
+
+def _cmd_and_odom(store, ros1, t, cmd_topic="/cmd_vel", odom_topic="/odom", extra=()):
+    z = np.zeros(t.size)
+    out = [bags._Topic(cmd_topic, bags.TWIST, t, bags._twist(store), {"linear.x": np.sin(t), "angular.z": np.cos(t)}),
+           bags._Topic(odom_topic, bags.ODOMETRY, t, bags._odometry_template(store, "odom", "base_footprint", ros1),
+                       bags._odometry_columns(t, z, z, z, np.sin(t), np.cos(t)))]
+    return out + list(extra)
+
+
+def test_bad_logs(tmp_path):
+    store = bags._typestore(False)
+    t = np.arange(200) * 0.02
+    only_odom = _bag(tmp_path, _cmd_and_odom(store, False, t)[1:], "odom_only.mcap")
+    assert_one_line_error(run_cli("identify", "--data", str(only_odom)), "no velocity command topic")
+    only_cmd = _bag(tmp_path, _cmd_and_odom(store, False, t)[:1], "cmd_only.mcap")
+    assert_one_line_error(run_cli("identify", "--data", str(only_cmd)), "no odometry topic")
+    two = _bag(tmp_path, _cmd_and_odom(store, False, t, cmd_topic="/a") + [
+        bags._Topic("/b", bags.TWIST, t, bags._twist(store), {"linear.x": t})], "two.mcap")
+    assert_one_line_error(run_cli("identify", "--data", str(two)), "2 velocity command topics", "/a, /b",
+                          "--cmd-topic")
+    assert_one_line_error(run_cli("identify", "--data", str(two), "--cmd-topic", "/c"), "--cmd-topic /c",
+                          "no such topic", "/a, /b")
+    assert_one_line_error(run_cli("identify", "--data", str(two), "--cmd-topic", "/a", "--odom-topic", "/a"),
+                          "--odom-topic /a is a")
+    good = _bag(tmp_path, _cmd_and_odom(store, False, t), "good.mcap")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    assert_one_line_error(run_cli("identify", "--data", str(cut)), "cut.mcap", "not a readable mcap bag")
+    folder = tmp_path / "ros2"
+    folder.mkdir()
+    shutil.copy(good, folder / "x.mcap")
+    assert_one_line_error(run_cli("identify", "--data", str(folder)), "metadata.yaml")
+    backwards = _cmd_and_odom(store, False, t)
+    backwards[1].columns.update(bags._stamp_columns(t[::-1]))
+    assert_one_line_error(run_cli("identify", "--data", str(_bag(tmp_path, backwards, "back.mcap"))),
+                          "/odom", "header stamps go backwards")
+    assert_one_line_error(run_cli("identify", "--data", str(tmp_path / "x.txt")), "log not found")
+    (tmp_path / "x.txt").write_text("t\n")
+    assert_one_line_error(run_cli("identify", "--data", str(tmp_path / "x.txt")), "unknown log format")
+
+
+def test_logs_that_cannot_identify(tmp_path):
+    store = bags._typestore(True)
+    t = np.arange(3000) * 0.02
+    steady = _cmd_and_odom(store, True, t)
+    steady[0].columns["linear.x"] = np.full(t.size, 0.2)
+    assert_one_line_error(run_cli("identify", "--data", str(_bag(tmp_path, steady, "steady.bag"))),
+                          "the v command never changes")
+    short = _delayed_log(duration=3.0)
+    path = bags.write_log_bag(short, tmp_path / "short.bag")
+    assert_one_line_error(run_cli("identify", "--data", str(path), "--dead-time", "0"),
+                          "shorter than 10 time constants")
+    assert_one_line_error(run_cli("identify", "--data", str(path), "--start", "5", "--end", "9"),
+                          "holds no measurements")
