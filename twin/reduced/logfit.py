@@ -51,6 +51,8 @@ MIN_SEGMENT_SAMPLES = 10
 #: LM's tolerances while searching the dead time (the final fit at the best one uses the protocol's 1e-12):
 #: the cost at 1e-8 relative is settled to far below its change over a millisecond of delay.
 SEARCH_TOLERANCE = 1e-8
+SEARCH_SPAN_S = 180.0
+"""How much of the fitted log the dead-time search uses [s]."""
 _WARM_START = (0.5, 0.5)
 
 
@@ -148,6 +150,19 @@ class ChannelData:
     def residuals(self, delay_s: float, delta_inertia: float, delta_gain: float) -> np.ndarray:
         tau, gain = delta_inertia / delta_gain, 1.0 / delta_gain
         return self.simulator(delay_s)(tau, gain)[0] - self.target
+
+
+def _first_span(segments: list[Segment], span_s: float) -> list[Segment]:
+    out, used = [], 0.0
+    for seg in segments:
+        length = seg.end_s - seg.start_s
+        if used + length <= span_s:
+            out.append(seg)
+            used += length
+        else:
+            out.append(Segment(seg.start_s, seg.start_s + (span_s - used), seg.n))
+            break
+    return out
 
 
 def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]]]:
@@ -261,9 +276,13 @@ def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: 
     data = {name: ChannelData(log, name, fit_segments, measurement) for name, *_ in CHANNELS}
     profiles: dict[str, list] = {}
     if dead_time == "auto":
+        # The search runs on the first SEARCH_SPAN_S of fitted data: a dead time is a property of every
+        # transient, and more data sharpen delta, not where the delay lies (the final fit uses all of it).
+        search_segments = _first_span(fit_segments, SEARCH_SPAN_S)
         delays = {}
         for name in data:
-            delays[name], profiles[name] = search_dead_time(data[name])
+            searched = ChannelData(log, name, search_segments, measurement)
+            delays[name], profiles[name] = search_dead_time(searched)
     else:
         delays = {name: float(dead_time) for name in data}
     problems = {name: (data[name].simulator(delays[name]), data[name].target) for name in data}
