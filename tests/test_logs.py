@@ -40,10 +40,11 @@ def test_bulk_serialisation_equals_rosbags_message_by_message(ros1):
                                rng.normal(size=(5, 5)), rng.normal(size=(6, 5)), reference=rng.normal(size=(3, 5)))
     for topic in topics:
         layout = rosmsg.learn_layout(store, topic.msgtype, topic.template, ros1)
-        raws = rosmsg.serialize_many(layout, topic.columns, t.size)
+        n = len(topic.times_s)
+        raws = rosmsg.serialize_many(layout, topic.columns, n)
         deserialize = store.deserialize_ros1 if ros1 else store.deserialize_cdr
         serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
-        for k in range(t.size):
+        for k in range(n):
             msg = deserialize(raws[k], topic.msgtype)
             for path, values in topic.columns.items():
                 assert float(rosmsg._get(msg, path)) == float(np.asarray(values)[k]), (topic.name, path)
@@ -58,8 +59,8 @@ def test_a_run_bag_reads_back_in_rosbags(tmp_path, run_result, suffix):
     n = run_result.t.size
     with AnyReader([path], default_typestore=bags._typestore(suffix == ".bag")) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == {t: n for t in ("/mobile_base/commands/velocity", "/odom", "/tf", "/joint_states",
-                                         "/ground_truth", "/reference", "/clock")}
+        assert counts == {"/mobile_base/commands/velocity": n - 1, **{t: n for t in (
+            "/odom", "/tf", "/joint_states", "/ground_truth", "/reference", "/clock")}}
         odom = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages() if c.topic == "/odom"]
     assert [m.header.frame_id for m in odom[:1]] == ["odom"] and odom[0].child_frame_id == "base_footprint"
     np.testing.assert_array_equal([m.twist.twist.linear.x for m in odom], twin.odometry.v)
@@ -68,7 +69,7 @@ def test_a_run_bag_reads_back_in_rosbags(tmp_path, run_result, suffix):
     np.testing.assert_allclose(stamps, run_result.t, atol=1e-9)
     log = bags.read_log(path)
     np.testing.assert_array_equal(log.measurements.omega, twin.odometry.omega)
-    np.testing.assert_array_equal(log.commands.v, twin.command.v)
+    np.testing.assert_array_equal(log.commands.v, twin.command.v[:-1])
     assert log.meta["time_source"] == {"commands": "receive", "odometry": "header"}
     assert log.meta["kobuki_odometry"]
 

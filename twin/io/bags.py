@@ -281,10 +281,13 @@ def _joint_template(store, ros1: bool):
 
 def robot_topics(store, ros1: bool, t, cmd_v, cmd_w, odom, truth, wheels, reference=None) -> list[_Topic]:
     """The topics of a twin run. ``odom`` and ``truth`` are (x, y, theta, v, omega) columns, ``wheels``
-    (angle left/right [rad], speed left/right [rad/s], torque left/right [N m]), ``reference`` (x, y, theta)."""
+    (angle left/right [rad], speed left/right [rad/s], torque left/right [N m]), ``reference`` (x, y, theta).
+    A command is sent at every tick but the last (nothing follows it)."""
     T = store.types
+    sent = slice(None, -1)
     topics = [
-        _Topic(CMD_TOPICS[0], TWIST, t, _twist(store), {"linear.x": cmd_v, "angular.z": cmd_w}),
+        _Topic(CMD_TOPICS[0], TWIST, t[sent], _twist(store),
+               {"linear.x": np.asarray(cmd_v)[sent], "angular.z": np.asarray(cmd_w)[sent]}),
         _Topic(ODOM_TOPIC, ODOMETRY, t, _odometry_template(store, ODOM_FRAME, BASE_FRAME, ros1),
                _odometry_columns(t, *odom)),
         _Topic("/tf", "tf2_msgs/msg/TFMessage", t, _tf_template(store, ros1), {
