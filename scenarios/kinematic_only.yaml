@@ -9,3 +9,8 @@ controller:
   kinematic: {mode: klancar, zeta: 0.9, b: 800}
   dynamic: {enabled: false}
 odometry: {wheel_radius: calibrated}
+# Without dynamic compensation the twin still regulates, with errors a few times larger (measured 2.6 mm).
+expect:
+  twin:
+    regulated: {equals: true}
+    settled: {max_position_error_m: {min: 0.0015, max: 0.008}}

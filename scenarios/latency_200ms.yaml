@@ -18,3 +18,8 @@ controller:
             dead_time_v_s: 0.2, dead_time_omega_s: 0.2}
 odometry: {wheel_radius: calibrated}
 drive: {command_latency_s: 0.2}
+# The delay slows the regulation (measured 5.6 s against 2.2 s without) but the slow circle still settles.
+expect:
+  twin:
+    regulation_time_s: {min: 4.0}
+    settled: {max_position_error_m: {max: 0.004}}

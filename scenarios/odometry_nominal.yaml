@@ -10,3 +10,10 @@ controller:
   kinematic: {mode: klancar, zeta: 0.9, b: 800}
   dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: analytic}}
 odometry: {wheel_radius: nominal}
+# An expected failure: with the nominal 35 mm radius the odometry drifts (measured 19 mm in 120 s), so the
+# twin, which the controller steers by odometry, leaves the 10 mm band for good.
+expect:
+  twin:
+    regulated: {equals: false}
+    settled: {max_position_error_m: {min: 0.01}}
+  reduced: {regulated: {equals: true}}

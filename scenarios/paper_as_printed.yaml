@@ -9,3 +9,7 @@ controller:
   kinematic: {mode: paper, zeta: 0.9, b: 800}
   dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: analytic}}
 odometry: {wheel_radius: calibrated}
+# An expected failure: eqs. (8)-(9) as printed push away from the reference and never regulate.
+expect:
+  twin: {regulated: {equals: false}}
+  reduced: {regulated: {equals: false}}

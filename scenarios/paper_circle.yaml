@@ -22,3 +22,15 @@ controller:
     # Or {source: file, path: ../recordings/identified_delta.yaml} after `twin identify`.
     delta: {source: analytic}
 odometry: {wheel_radius: calibrated}
+# What the run must show (`twin run` exits 1 otherwise; `twin check scenarios/` in CI): the paper's
+# simulation errors (section 3.1) bound the twin, our own measured ones (1.1 mm, 1.1 mrad after the first
+# minute) a tighter band, and the reduced plant tracks exactly with its own delta.
+expect:
+  twin:
+    settled:
+      max_abs: {e_x_m: {max: 0.031}, e_y_m: {max: 0.025}, e_theta_rad: {max: 0.014}}
+      max_position_error_m: {max: 0.003}
+    regulation_time_s: {max: 3.5}
+  reduced:
+    regulated: {equals: true}
+    settled: {max_position_error_m: {max: 1.0e-6}}

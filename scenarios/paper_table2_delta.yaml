@@ -10,3 +10,10 @@ controller:
   kinematic: {mode: klancar, zeta: 0.9, b: 800}
   dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: paper_table2}}
 odometry: {wheel_radius: calibrated}
+# The paper's Table 2 delta on our physics: the twin stays 20-80 mm off (measured 44 mm, the size of the
+# paper's laboratory errors) and never regulates; the reduced plant with those delta diverges.
+expect:
+  twin:
+    regulated: {equals: false}
+    settled: {max_position_error_m: {min: 0.02, max: 0.08}}
+  reduced: {regulated: {equals: false}}

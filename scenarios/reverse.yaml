@@ -9,3 +9,7 @@ controller:
   kinematic: {mode: klancar, zeta: 0.9, b: 800}
   dynamic: {enabled: true, k_v: 5, k_omega: 5, delta: {source: analytic}}
 odometry: {wheel_radius: calibrated}
+expect:
+  twin:
+    regulation_time_s: {max: 3.5}
+    settled: {max_position_error_m: {max: 0.003}}

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+EXIT_EXPECTATION_FAILED = 1
 # Bounds shown in --help; twin/limits.py holds the same numbers (a test checks they agree),
 # written out here because importing the package's numerics would slow `twin --help`.
 MAX_DURATION_S = 3600.0
@@ -73,6 +74,12 @@ def _existing_log(text: str) -> str:
     return text
 
 
+def _existing_target(text: str) -> str:
+    if not Path(text).exists():
+        raise argparse.ArgumentTypeError(f"{text}: no such scenario file or folder")
+    return text
+
+
 BAG_EXTENSIONS = (".bag", ".mcap", ".db3")
 
 
@@ -82,6 +89,15 @@ def _bag_output(text: str) -> str:
         raise argparse.ArgumentTypeError(f"{text}: unknown bag extension (expected {', '.join(BAG_EXTENSIONS)})")
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a bag file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
+    return text
+
+
+def _junit_output(text: str) -> str:
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a JUnit file name")
     if not path.parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
     return text
@@ -177,6 +193,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--bag", metavar="PATH", type=_bag_output,
                    help="also write the run as a bag (.mcap, .db3 or .bag by extension): commands, /odom, /tf, "
                         "/joint_states, /ground_truth, /reference, /clock")
+    p.add_argument("--no-expect", action="store_true", help="run without checking the scenario's expect: block")
+    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output,
+                   help="write the expectations' results as a JUnit XML report")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_run)
@@ -194,7 +213,23 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
     p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/sweeps/<name>)")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
+    p.add_argument("--no-expect", action="store_true", help="run without checking the sweep's expect: block")
+    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output,
+                   help="write the expectations' results as a JUnit XML report")
     p.set_defaults(handler=_cmd_sweep)
+
+    p = sub.add_parser("check", help="run scenarios and sweeps as CI checks: expectations, exit codes, JUnit",
+                       description="Run every scenario and sweep file named (and those directly inside the folders "
+                                   "named), check each file's expect: block, print a summary and write one JUnit "
+                                   "report. Exit code 0 when every expectation holds, 1 when one fails or a run "
+                                   "breaks, 2 for bad input (every file is validated before anything runs).")
+    p.add_argument("targets", nargs="+", metavar="DIR|FILE", type=_existing_target)
+    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/check)")
+    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output, help="write one JUnit XML report")
+    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=1, metavar="N",
+                   help=f"files run in parallel, 1 to {MAX_WORKERS} (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    p.set_defaults(handler=_cmd_check)
 
     p = sub.add_parser("view", help="open a recording in the Rerun viewer",
                        description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
@@ -281,8 +316,13 @@ def _cmd_identify(args) -> int:
     return 0
 
 
+def _outcome_dict(o) -> dict:
+    return {"name": o.expectation.name, "value": o.value, "bound": o.expectation.bound.text(), "passed": o.passed}
+
+
 def _cmd_run(args) -> int:
     from twin.control.metrics import format_metrics_table
+    from twin.io.expectations import evaluate, format_outcomes, write_junit
     from twin.io.scenario import load_scenario
     from twin.studies.run import run_scenario
 
@@ -299,19 +339,28 @@ def _cmd_run(args) -> int:
 
         recorders = (*recorders, lambda result, stem: [write_run_bag(result, args.bag)])
     outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders)
-    if args.json:
-        print(json.dumps(outputs.as_dict(), indent=2))
-        return 0
     r = outputs.result
-    print(f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
-          f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
-    print(format_metrics_table(r.results_dict()))
-    for path in outputs.paths:
-        print(f"wrote {path}")
-    return 0
+    outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
+    if args.junit:
+        write_junit(args.junit, [(r.scenario.name, outcomes, None)])
+    if args.json:
+        doc = outputs.as_dict()
+        doc["expectations"] = [_outcome_dict(o) for o in outcomes]
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
+              f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
+        print(format_metrics_table(r.results_dict()))
+        if outcomes:
+            print()
+            print(format_outcomes(outcomes))
+        for path in outputs.paths:
+            print(f"wrote {path}")
+    return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
 
 
 def _cmd_sweep(args) -> int:
+    from twin.io.expectations import evaluate_sweep, format_outcomes, write_junit
     from twin.studies.sweep import run_sweep
     from twin.studies.sweep_report import format_summary
     from twin.studies.sweep_spec import load_sweep
@@ -320,15 +369,46 @@ def _cmd_sweep(args) -> int:
     out = args.out or f"recordings/sweeps/{spec.name}"
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.json and sys.stderr.isatty())
+    outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
+    if args.junit:
+        write_junit(args.junit, [(spec.name, outcomes, None)])
     if args.json:
-        print(json.dumps(outcome.as_dict(), indent=2))
-        return 0
-    print(f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already done) "
-          f"in {outcome.wall_s:.1f} s")
-    print(format_summary(spec, outcome.rows))
-    for path in outcome.outputs:
-        print(f"wrote {path}")
-    return 0
+        doc = outcome.as_dict()
+        doc["expectations"] = [_outcome_dict(o) for o in outcomes]
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already "
+              f"done) in {outcome.wall_s:.1f} s")
+        print(format_summary(spec, outcome.rows))
+        if outcomes:
+            print()
+            print(format_outcomes(outcomes))
+        for path in outcome.outputs:
+            print(f"wrote {path}")
+    return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
+
+
+def _cmd_check(args) -> int:
+    from twin.io.expectations import write_junit
+    from twin.studies.check import format_check, run_check
+
+    results = run_check(args.targets, out_dir=args.out or "recordings/check", workers=args.workers)
+    if args.junit:
+        write_junit(args.junit, [(r.name, r.outcomes, r.error) for r in results])
+    if args.json:
+        print(json.dumps({"files": [{"file": r.file, "name": r.name, "kind": r.kind, "passed": r.passed,
+                                     "error": r.error, "seconds": r.seconds, "outputs": r.outputs,
+                                     "expectations": [_outcome_dict(o) for o in r.outcomes]} for r in results],
+                          "passed": all(r.passed for r in results)}, indent=2))
+    else:
+        for r in results:
+            if r.outcomes and not r.passed:
+                from twin.io.expectations import format_outcomes
+
+                print(format_outcomes(r.outcomes, r.name))
+                print()
+        print(format_check(results))
+    return 0 if all(r.passed for r in results) else EXIT_EXPECTATION_FAILED
 
 
 def _run_payload_study(args) -> int:

@@ -25,6 +25,7 @@ from twin.errors import ConfigError
 from twin.io.atomic import write_text
 from twin.io.config import Section, read_yaml
 from twin.io.datafiles import load_dead_time, load_delta
+from twin.io.expectations import parse_scenario_expectations
 from twin.limits import MAX_DURATION_S
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
 from twin.robot.perturb import Perturbation
@@ -166,6 +167,8 @@ class Scenario:
     drive: DriveSpec = field(default_factory=DriveSpec)
     raw: dict = field(default_factory=dict)
     payload_step: PayloadStep | None = None
+    expectations: list = field(default_factory=list)
+    """twin.io.expectations.Expectation: what the run must show (the file's ``expect:``)."""
 
     @property
     def odometry_radii(self) -> str | tuple[float, float]:
@@ -472,10 +475,14 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
     drv = root.section("drive")
     drive = DriveSpec(**drv.read(DriveSpec))
     drv.done()
+    expectations = parse_scenario_expectations(root.get("expect", None, kind=dict))
+    if expectations and step is not None:
+        raise ConfigError("expect: a payload_step scenario reports a study, not tracking metrics; expectations do "
+                          "not apply to it")
     root.done()
     return Scenario(name=scenario_name, path=path, **top, trajectory=trajectory, trajectory_spec=traj_spec,
                     initial_pose=initial, controller=controller, model=model, odometry_radius=odometry,
-                    metrics=metrics, drive=drive, raw=dict(data), payload_step=step)
+                    metrics=metrics, drive=drive, raw=dict(data), payload_step=step, expectations=expectations)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -27,30 +27,20 @@ from twin.io.recording import write_tracking_recording
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
-from twin.reduced.model import DELTA_KEYS, Delta
+from twin.reduced.model import Delta
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
 from twin.robot.sim import Twin
 from twin.studies.identification import identify_twin
 from twin.studies.sweep_report import write_plots, write_sweep_recording
-from twin.studies.sweep_spec import FIELD_UNITS, RESULTS, SIDECAR, STUDIES, TRACE_DIR, SweepSpec
+from twin.studies.sweep_spec import (
+    FIELD_UNITS,
+    RESULTS,
+    SIDECAR,
+    TRACE_DIR,
+    SweepSpec,
+    columns,
+)
 from twin.studies.tracking import run_tracking
-
-METRIC_COLUMNS = ("max_position_error_m", "mean_position_error_m", "max_e_theta_rad", "rms_e_v_m_s")
-
-
-def field_column(name: str) -> str:
-    """CSV column of a perturbation field: its name carries its unit already (payload_kg, ...)."""
-    return name
-
-
-def columns(spec: SweepSpec) -> list[str]:
-    cols = ["variant"] + [field_column(f) for f in spec.swept_fields + spec.fixed_fields]
-    cols += [f"{k}_analytic" for k in DELTA_KEYS] + [f"{k}_identified" for k in DELTA_KEYS]
-    cols += ["fit_v_percent", "fit_omega_percent"]
-    cols += [f"{s}_{m}" for s in STUDIES for m in METRIC_COLUMNS]
-    cols += ["status", "error", "seconds"]
-    return cols
-
 
 COLUMN_DOCS = {
     "variant": "hash of the variant's spec (perturbation + sweep settings): the resume key",

@@ -13,9 +13,11 @@ import numpy as np
 
 from twin.errors import ConfigError
 from twin.io.config import Section, read_yaml
+from twin.io.expectations import parse_sweep_expectations
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MAX_SWEEP_VARIANTS, MIN_IDENTIFICATION_DURATION_S
 from twin.reduced.excitation import KINDS
+from twin.reduced.model import DELTA_KEYS
 from twin.robot.build import DEFAULT_MODEL, _read_spec
 from twin.robot.perturb import Perturbation
 
@@ -24,6 +26,23 @@ STUDIES = ("a_stale", "b_reidentified", "c_online")
 RESULTS = "results.csv"
 SIDECAR = "sweep.json"
 TRACE_DIR = "traces"
+
+METRIC_COLUMNS = ("max_position_error_m", "mean_position_error_m", "max_e_theta_rad", "rms_e_v_m_s")
+
+
+def field_column(name: str) -> str:
+    """CSV column of a perturbation field: its name carries its unit already (payload_kg, ...)."""
+    return name
+
+
+def columns(spec: SweepSpec) -> list[str]:
+    cols = ["variant"] + [field_column(f) for f in spec.swept_fields + spec.fixed_fields]
+    cols += [f"{k}_analytic" for k in DELTA_KEYS] + [f"{k}_identified" for k in DELTA_KEYS]
+    cols += ["fit_v_percent", "fit_omega_percent"]
+    cols += [f"{s}_{m}" for s in STUDIES for m in METRIC_COLUMNS]
+    cols += ["status", "error", "seconds"]
+    return cols
+
 
 FIELD_UNITS = {
     "payload_kg": "kg", "payload_x_m": "m", "payload_y_m": "m", "wheel_wear_left_mm": "mm",
@@ -55,6 +74,8 @@ class SweepSpec:
     fixed_fields: list[str] = field(default_factory=list)
     record_variants: bool = False
     raw: dict = field(default_factory=dict)
+    expectations: list = field(default_factory=list)
+    """twin.io.expectations.Expectation over the results columns (the sweep file's ``expect:``)."""
 
     def settings_fingerprint(self) -> str:
         """What, besides the perturbation, decides a variant's row: scenario, durations, methods."""
@@ -161,11 +182,14 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
     for i, v in enumerate(variants):
         Perturbation.from_mapping(v, where=f"variant {i}").check_model(robot, where=f"variant {i}")
     record_variants = root.get("record_variants", False, kind=bool)
+    expect_raw = root.get("expect", None, kind=dict)
     root.done()
     swept = names
     fixed = [f for f in fixed_raw if f not in swept]
-    return SweepSpec(name, path, scenario_path, duration, settings, adaptation, variants, swept, fixed,
+    spec = SweepSpec(name, path, scenario_path, duration, settings, adaptation, variants, swept, fixed,
                      record_variants, dict(data) if isinstance(data, dict) else {})
+    spec.expectations.extend(parse_sweep_expectations(expect_raw, columns(spec), swept))
+    return spec
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
