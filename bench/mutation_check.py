@@ -126,8 +126,13 @@ def run_tests(root: Path, keep_going: bool) -> tuple[int, list[str], float]:
     env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
     # The golden test catches any change of the paper profile's results at all; it is left out so that
     # the table shows which physics test catches each error.
-    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", "tests",
-            "--ignore", "tests/test_golden.py"]
+    # The physics and numerics tests run first, so that the table names the test that guards the quantity
+    # (the scenario checks of test_check.py catch most errors too, as a side effect).
+    first = ["tests/test_delta.py", "tests/test_model.py", "tests/test_twin_physics.py", "tests/test_identify.py",
+             "tests/test_identify_twin.py", "tests/test_perturb_sweep.py", "tests/test_tracking.py"]
+    rest = sorted(str(p.relative_to(root)) for p in (root / "tests").glob("test_*.py")
+                  if str(p.relative_to(root)) not in first and p.name != "test_golden.py")
+    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", *first, *rest]
     if not keep_going:
         args.insert(4, "-x")
     tic = time.perf_counter()

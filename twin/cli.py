@@ -22,6 +22,7 @@ MAX_SEED = 2**31 - 1
 MAX_STARTS = 1000
 MAX_WORKERS = 256
 MAX_FIXED_DEAD_TIME_S = 1.0
+MAX_REAL_TIME_FACTOR = 100.0
 SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.reduced.excitation.KINDS (a test checks they agree)
 
 
@@ -231,6 +232,38 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     p.set_defaults(handler=_cmd_check)
 
+    p = sub.add_parser("ros", help="ROS 1: the twin as the Kobuki base on a live master, the controller as a node",
+                       description="ROS 1 nodes (rospy: Debian's /usr/bin/python3, see the README's ROS 1 section).")
+    ros = p.add_subparsers(dest="ros_command", required=True, metavar="NODE")
+    q = ros.add_parser("base", help="the twin as the mobile_base node (kobuki_node's topics)",
+                       description="Run the twin as the ROS 1 node mobile_base: it takes Twist commands on "
+                                   "/mobile_base/commands/velocity and /cmd_vel and publishes /odom, /tf, "
+                                   "/joint_states, /mobile_base/sensors/imu_data and /ground_truth at 50 Hz.")
+    q.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
+    q.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
+                   help="take the initial pose, the model and the command latency from this scenario")
+    q.add_argument("--real-time-factor", type=_number(0.0, MAX_REAL_TIME_FACTOR, low_open=True), default=1.0,
+                   metavar="F", help=f"with --sim-time: run F times faster than real time (0 to "
+                                     f"{MAX_REAL_TIME_FACTOR:g}; default 1)")
+    q.add_argument("--sim-time", action="store_true", help="publish /clock and step physics in lock-step with it")
+    q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
+                   help="stop after this much simulated time (default: until SIGINT or SIGTERM)")
+    q.add_argument("--record", metavar="PATH.rrd", type=_output_file,
+                   help="write a Rerun recording of the session when the node ends")
+    q.set_defaults(handler=_cmd_ros_base)
+    q = ros.add_parser("controller", help="the paper's controller stack as a node (for the twin or a robot)",
+                       description="Track a scenario's reference over ROS: subscribe to /odom, publish "
+                                   "/mobile_base/commands/velocity at the controller rate, with the scenario's "
+                                   "laws, gains and delta. Limits every command to 0.7 m/s and pi rad/s and stops "
+                                   "on lost odometry. Prints the paper-style metrics at the end.")
+    q.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
+    q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
+                   help="override the scenario's duration_s")
+    q.add_argument("--model", metavar="PATH", type=_existing_file,
+                   help="the model whose analytic delta a scenario with delta source analytic uses")
+    q.add_argument("--json", action="store_true", help="print one JSON object, as twin run --json")
+    q.set_defaults(handler=_cmd_ros_controller)
+
     p = sub.add_parser("view", help="open a recording in the Rerun viewer",
                        description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
     p.add_argument("recording", nargs="?", metavar="RECORDING", type=_existing_file,
@@ -386,6 +419,51 @@ def _cmd_sweep(args) -> int:
         for path in outcome.outputs:
             print(f"wrote {path}")
     return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
+
+
+def _cmd_ros_base(args) -> int:
+    from twin.ros.runtime import require_rospy
+
+    require_rospy()
+    from twin.io.scenario import load_scenario
+    from twin.ros.base import BaseNode, base_from_scenario, write_session_recording
+
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    twin, pose, latency = base_from_scenario(scenario, args.model)
+    if args.real_time_factor != 1.0 and not args.sim_time:
+        from twin.errors import ConfigError
+
+        raise ConfigError("--real-time-factor: only with --sim-time (in wall-clock time the base runs at 1)")
+    node = BaseNode(twin, real_time_factor=args.real_time_factor, sim_time=args.sim_time,
+                    duration_s=args.duration, initial_pose=pose, command_latency_s=latency)
+    report = node.run()
+    if args.record:
+        write_session_recording(node, args.record)
+    print(json.dumps(report.as_dict()))
+    if report.error:
+        print(f"twin ros base: error: {report.error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_ros_controller(args) -> int:
+    from twin.ros.runtime import require_rospy
+
+    require_rospy()
+    from twin.control.metrics import format_metrics_table
+    from twin.io.scenario import load_scenario
+    from twin.ros.controller import ControllerNode
+
+    scenario = load_scenario(args.scenario)
+    report = ControllerNode(scenario, duration_s=args.duration, model=args.model).run()
+    doc = report.as_dict(scenario.name)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"scenario {scenario.name} over ROS: errors against "
+              f"{'/ground_truth' if report.plant == 'twin' else 'the odometry (no /ground_truth)'}")
+        print(format_metrics_table(doc["results"], plants=(report.plant,)))
+    return 0
 
 
 def _cmd_check(args) -> int:

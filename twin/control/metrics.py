@@ -143,7 +143,7 @@ def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: fl
     )
 
 
-def format_metrics_table(results: dict) -> str:
+def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "reduced")) -> str:
     """Both plants' steady-state maxima beside the paper's simulation and laboratory figures."""
     cols = [("e_x [m]", "e_x_m"), ("e_y [m]", "e_y_m"), ("e_theta [rad]", "e_theta_rad"),
             ("e_v [m/s]", "e_v_m_s"), ("e_omega [rad/s]", "e_omega_rad_s")]
@@ -153,12 +153,12 @@ def format_metrics_table(results: dict) -> str:
         + f"{'t_reg [s]':>11}{'mean |e_xy| [m]':>17}"
     )
     lines = [head, "-" * len(head)]
-    for plant in ("twin", "reduced"):
+    for plant in plants:
         m = results[plant]
         t_reg = "never" if m["regulation_time_s"] is None else f"{m['regulation_time_s']:.2f}"
         lines.append(f"{plant:<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols)
                      + f"{t_reg:>11}{m['mean_position_error_m']:>17.5f}")
-    for plant in ("twin", "reduced"):
+    for plant in plants:
         m = results[plant]["settled"]
         lines.append(f"{plant + ', second half of run':<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols))
     for name, paper in (("paper, simulation", PAPER_SIMULATION), ("paper, laboratory", PAPER_LABORATORY)):

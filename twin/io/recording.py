@@ -393,3 +393,17 @@ def write_identification_recording(report, path: str | Path, name: str = "identi
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{name}-latest.rrd")))
     return out
+
+
+def write_series_recording(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: str = "") -> list[Path]:
+    """Named time series (entity path -> (t [s], values)) as a recording of time-series plots, atomically."""
+    blueprint = rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(name="Pose", origin="state", plot_legend=_LEGEND_TOP_LEFT),
+        rrb.TimeSeriesView(name="Velocities", origin="velocity", plot_legend=_LEGEND_TOP_RIGHT)), collapse_panels=True)
+    with recording_stream(path, blueprint) as rec:
+        if title:
+            rec.log("info/title", rr.TextDocument(f"# {title}", media_type=rr.MediaType.MARKDOWN), static=True)
+        for entity, (t, values) in series.items():
+            name = entity.split("/", 1)[1].replace("/", " ")
+            _series(rec, entity, np.asarray(t, float), np.asarray(values, float), name, COLORS["twin"])
+    return [path]

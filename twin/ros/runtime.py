@@ -1,0 +1,35 @@
+"""Finding rospy and the master, with one-line errors where either is missing."""
+
+from __future__ import annotations
+
+import os
+import time
+
+from twin.errors import ConfigError
+
+INSTALL = ("apt-get install python3-rospy python3-rosmaster python3-rostopic python3-rosbag python3-geometry-msgs "
+           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs, then run twin from a "
+           "'/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
+
+
+def require_rospy():
+    try:
+        import rospy  # noqa: F401 - the import is the check
+    except ImportError:
+        raise ConfigError(f"rospy cannot be imported by this Python: {INSTALL}") from None
+    return rospy
+
+
+def wait_for_master(timeout_s: float = 3.0) -> str:
+    """The master's URI, once it answers; a ConfigError naming ROS_MASTER_URI when it does not in time."""
+    import rosgraph
+
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if rosgraph.is_master_online(uri):
+            return uri
+        if time.monotonic() > deadline:
+            raise ConfigError(f"no ROS master answers at ROS_MASTER_URI={uri} (start one with roscore, or set "
+                              f"ROS_MASTER_URI)")
+        time.sleep(0.1)
