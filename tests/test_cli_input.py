@@ -86,6 +86,23 @@ CASES = [
     ("check", "--junit", ["check", SCENARIO, "--junit", "{tmp}"], "is a folder"),
     ("check", "--workers", ["check", SCENARIO, "--workers", "0"], "--workers: must be in [1, 256]"),
     ("check", "--json", ["check", SCENARIO, "--json=1"], "ignored explicit argument"),
+    ("ros", "ros_command", ["ros"], "the following arguments are required: NODE"),
+    ("ros", "ros_command", ["ros", "bridge"], "invalid choice"),
+    ("ros base", "--model", ["ros", "base", "--model", "{tmp}/none.xml"], "file not found"),
+    ("ros base", "--scenario", ["ros", "base", "--scenario", "{tmp}/none.yaml"], "file not found"),
+    ("ros base", "--real-time-factor", ["ros", "base", "--sim-time", "--real-time-factor", "0"],
+     "--real-time-factor: must be in (0, 100]"),
+    ("ros base", "--real-time-factor", ["ros", "base", "--sim-time", "--real-time-factor", "101"],
+     "--real-time-factor: must be in (0, 100]"),
+    ("ros base", "--real-time-factor", ["ros", "base", "--real-time-factor", "5"], "only with --sim-time"),
+    ("ros base", "--sim-time", ["ros", "base", "--sim-time=1"], "ignored explicit argument"),
+    ("ros base", "--duration", ["ros", "base", "--duration", "-1"], "--duration: must be in (0, 3600]"),
+    ("ros base", "--record", ["ros", "base", "--record", "{tmp}"], "is a folder"),
+    ("ros controller", "scenario", ["ros", "controller", "{tmp}/none.yaml"], "file not found"),
+    ("ros controller", "--duration", ["ros", "controller", SCENARIO, "--duration", "1e9"],
+     "--duration: must be in (0, 3600]"),
+    ("ros controller", "--model", ["ros", "controller", SCENARIO, "--model", "{tmp}"], "is a folder"),
+    ("ros controller", "--json", ["ros", "controller", SCENARIO, "--json=1"], "ignored explicit argument"),
     ("view", "recording", ["view", "{tmp}/none.rrd"], "file not found"),
     ("snapshot", "recording", ["snapshot", "{tmp}/none.rrd", "--out", "{tmp}/a.png"], "file not found"),
     ("snapshot", "--at", ["snapshot", SCENARIO, "--at", "-1", "--out", "{tmp}/a.png"], "--at: must be in [0, 3600]"),
@@ -107,13 +124,17 @@ def test_bad_option_value(tmp_path, command, option, argv, fragment):
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
 
 
-def _options(parser):
+def _options(parser, prefix=""):
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     for name, p in sub.choices.items():
         for action in p._actions:
             if isinstance(action, argparse._HelpAction):
                 continue
-            yield name, action.option_strings[0] if action.option_strings else action.dest
+            if isinstance(action, argparse._SubParsersAction):  # `twin ros base`: its own options, walked too
+                yield prefix + name, action.dest
+                yield from _options(p, prefix=f"{prefix}{name} ")
+                continue
+            yield prefix + name, action.option_strings[0] if action.option_strings else action.dest
 
 
 def test_every_option_has_a_bad_case():

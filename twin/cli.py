@@ -422,18 +422,18 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_ros_base(args) -> int:
+    from twin.errors import ConfigError
+    from twin.io.scenario import load_scenario
     from twin.ros.runtime import require_rospy
 
+    # The user's input is checked before rospy is looked for, so a typo reads the same everywhere.
+    if args.real_time_factor != 1.0 and not args.sim_time:
+        raise ConfigError("--real-time-factor: only with --sim-time (in wall-clock time the base runs at 1)")
+    scenario = load_scenario(args.scenario) if args.scenario else None
     require_rospy()
-    from twin.io.scenario import load_scenario
     from twin.ros.base import BaseNode, base_from_scenario, write_session_recording
 
-    scenario = load_scenario(args.scenario) if args.scenario else None
     twin, pose, latency = base_from_scenario(scenario, args.model)
-    if args.real_time_factor != 1.0 and not args.sim_time:
-        from twin.errors import ConfigError
-
-        raise ConfigError("--real-time-factor: only with --sim-time (in wall-clock time the base runs at 1)")
     node = BaseNode(twin, real_time_factor=args.real_time_factor, sim_time=args.sim_time,
                     duration_s=args.duration, initial_pose=pose, command_latency_s=latency)
     report = node.run()
@@ -447,14 +447,14 @@ def _cmd_ros_base(args) -> int:
 
 
 def _cmd_ros_controller(args) -> int:
-    from twin.ros.runtime import require_rospy
-
-    require_rospy()
     from twin.control.metrics import format_metrics_table
     from twin.io.scenario import load_scenario
-    from twin.ros.controller import ControllerNode
+    from twin.ros.runtime import require_rospy
 
     scenario = load_scenario(args.scenario)
+    require_rospy()
+    from twin.ros.controller import ControllerNode
+
     report = ControllerNode(scenario, duration_s=args.duration, model=args.model).run()
     doc = report.as_dict(scenario.name)
     if args.json:
