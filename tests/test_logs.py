@@ -1,6 +1,7 @@
 """Robot logs in and out: bags written and read in all three formats, the layouts, the dead time, real data."""
 
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -22,7 +23,10 @@ from twin.studies.identification import identify_data, identify_twin
 from twin.studies.tracking import run_tracking
 
 ROOT = Path(__file__).resolve().parent.parent
-MRCLAM = ROOT.parent / "shared" / "data" / "mrclam"
+# The data set sits beside the checkout (../shared) or inside it (shared/); TWIN_MRCLAM_DIR names another place.
+MRCLAM = next((p for p in (Path(os.environ.get("TWIN_MRCLAM_DIR", "/nonexistent")),
+                           ROOT / "shared" / "data" / "mrclam", ROOT.parent / "shared" / "data" / "mrclam")
+               if p.is_dir()), ROOT.parent / "shared" / "data" / "mrclam")
 PIONEER = Delta(0.5338, 0.2168, 0.9560, 1.0590)
 
 
@@ -191,7 +195,8 @@ def test_a_command_latency_delays_the_twin(tmp_path):
 @pytest.fixture(scope="module")
 def mrclam_bags(tmp_path_factory):
     if not MRCLAM.is_dir():
-        pytest.skip("the MRCLAM logs are not beside the project (shared/data/mrclam)")
+        pytest.skip("the MRCLAM logs are not beside the project (../shared/data/mrclam or shared/data/mrclam); "
+                    "set TWIN_MRCLAM_DIR to their folder")
     out = tmp_path_factory.mktemp("mrclam")
     paths = {}
     for robot in (1, 2, 3):
