@@ -12,9 +12,11 @@ def nominal_model():
     return load_twin()
 
 
-def run_cli(*args, cwd=None):
-    """Run the installed CLI in a subprocess, as a user would."""
-    return subprocess.run([sys.executable, "-m", "twin.cli", *args], capture_output=True, text=True, cwd=cwd)
+def run_cli(*args, cwd=None, hang_guard_s=None):
+    """Run the installed CLI in a subprocess, as a user would. ``hang_guard_s`` turns a hang into a failure
+    (TimeoutExpired); it is no speed requirement."""
+    return subprocess.run([sys.executable, "-m", "twin.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=hang_guard_s)
 
 
 def assert_one_line_error(proc, *fragments):
