@@ -144,7 +144,8 @@ def test_every_option_has_a_bad_case():
 
 
 def test_the_cli_states_the_library_limits():
-    """The CLI writes the bounds out (importing them would slow --help); they must agree."""
+    """The bounds the CLI enforces and prints are the library's; its list of signals (written out, since
+    the excitation module imports numpy) is the excitation module's."""
     assert (cli.MAX_DURATION_S, cli.MIN_IDENTIFICATION_DURATION_S, cli.MAX_SEED, cli.MAX_STARTS, cli.MAX_WORKERS) == (
         limits.MAX_DURATION_S, limits.MIN_IDENTIFICATION_DURATION_S, limits.MAX_SEED, limits.MAX_STARTS,
         limits.MAX_WORKERS)

@@ -12,18 +12,24 @@ import math
 import sys
 from pathlib import Path
 
+# Pure constants, no numerics: importing them keeps `twin --help` fast.
+from twin.limits import (
+    KOBUKI_OMEGA_MAX_RAD_S,
+    KOBUKI_V_MAX_M_S,
+    MAX_DURATION_S,
+    MAX_SEED,
+    MAX_STARTS,
+    MAX_WORKERS,
+    MIN_IDENTIFICATION_DURATION_S,
+)
+
 EXIT_BAD_INPUT = 2
 EXIT_EXPECTATION_FAILED = 1
-# Bounds shown in --help; twin/limits.py holds the same numbers (a test checks they agree),
-# written out here because importing the package's numerics would slow `twin --help`.
-MAX_DURATION_S = 3600.0
-MIN_IDENTIFICATION_DURATION_S = 2.0
-MAX_SEED = 2**31 - 1
-MAX_STARTS = 1000
-MAX_WORKERS = 256
 MAX_FIXED_DEAD_TIME_S = 1.0
 MAX_REAL_TIME_FACTOR = 100.0
-SIGNALS = ["steps", "prbs", "multisine", "chirp"]  # twin.reduced.excitation.KINDS (a test checks they agree)
+# twin.reduced.excitation.KINDS, written out because that module imports numpy, which would slow `twin --help`
+# (a test checks they agree).
+SIGNALS = ["steps", "prbs", "multisine", "chirp"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -254,8 +260,9 @@ def _parser() -> argparse.ArgumentParser:
     q = ros.add_parser("controller", help="the paper's controller stack as a node (for the twin or a robot)",
                        description="Track a scenario's reference over ROS: subscribe to /odom, publish "
                                    "/mobile_base/commands/velocity at the controller rate, with the scenario's "
-                                   "laws, gains and delta. Limits every command to 0.7 m/s and pi rad/s and stops "
-                                   "on lost odometry. Prints the paper-style metrics at the end.")
+                                   f"laws, gains and delta. Limits every command to the Kobuki's "
+                                   f"{KOBUKI_V_MAX_M_S:g} m/s and {KOBUKI_OMEGA_MAX_RAD_S:.3g} rad/s and stops on "
+                                   "lost odometry. Prints the paper-style metrics at the end.")
     q.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
     q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
                    help="override the scenario's duration_s")

@@ -8,6 +8,14 @@ simulated time is 180 000 control ticks and about 1 GB of traces at 50 Hz.
 
 from __future__ import annotations
 
+import math
+
+KOBUKI_V_MAX_M_S = 0.7
+"""The Kobuki's top linear speed [m/s] (turtlebot2-parameters.md, the base's specifications): the bound on
+excitations, the ROS controller's commands and the viewer's sliders."""
+KOBUKI_OMEGA_MAX_RAD_S = math.pi
+"""The Kobuki's top yaw rate [rad/s] (180 deg/s, same source)."""
+
 MAX_DURATION_S = 3600.0
 """Longest run, excitation or window [s]."""
 MIN_IDENTIFICATION_DURATION_S = 2.0

@@ -16,11 +16,11 @@ continuous-time physics, as additions to the unchanged robot.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 from twin.io.atomic import write_text
+from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 from twin.robot.build import (
     DEFAULT_MODEL,
     FORWARD_LOOP,
@@ -36,7 +36,7 @@ MODELS = DEFAULT_MODEL.parent
 ROBOT = "turtlebot2.xml"
 DRIVEN = MODELS / "turtlebot2_driven.xml"
 #: The viewer's sliders span the Kobuki's limits: 0.7 m/s and 180 deg/s.
-V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = 0.7, math.pi
+V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = KOBUKI_V_MAX_M_S, KOBUKI_OMEGA_MAX_RAD_S
 
 
 def driven_xml() -> str:

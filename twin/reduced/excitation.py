@@ -16,10 +16,10 @@ import numpy as np
 from scipy.signal import chirp, max_len_seq
 
 from twin.errors import ConfigError
+from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 
 KINDS = ("steps", "prbs", "multisine", "chirp")
-V_LIMIT_M_S = 0.7
-OMEGA_LIMIT_RAD_S = math.pi
+V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = KOBUKI_V_MAX_M_S, KOBUKI_OMEGA_MAX_RAD_S
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,6 @@ and against the odometry otherwise (a real robot), and says which.
 
 from __future__ import annotations
 
-import math
 import signal
 import threading
 import time
@@ -27,6 +26,7 @@ from twin.control.loop import ERRORS, CommandLimits, Controller, DynamicCompensa
 from twin.control.metrics import plant_metrics, tracking_errors
 from twin.control.trajectory import stack as stack_references
 from twin.errors import TwinError
+from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 from twin.reduced.adaptive import FixedDelta
 from twin.robot.build import load_twin
 from twin.ros import messages
@@ -34,7 +34,7 @@ from twin.ros.runtime import wait_for_master
 from twin.state import PlanarState, Signals
 
 #: The Kobuki's own limits (specifications.rst), enforced on every command whatever a scenario asks.
-V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = 0.7, math.pi
+V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = KOBUKI_V_MAX_M_S, KOBUKI_OMEGA_MAX_RAD_S
 #: No odometry for this long [s of wall-clock time, also in simulated time] stops the robot and the run.
 LOST_ODOMETRY_S = 0.5
 FIRST_ODOMETRY_TIMEOUT_S = 10.0
