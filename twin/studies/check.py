@@ -7,10 +7,7 @@ fails (a physics error, say) is an error in the report, not the end of the job.
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +17,7 @@ from twin.io.expectations import Outcome, evaluate, evaluate_sweep
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.studies.payload_step import run_payload_study
+from twin.studies.pool import process_pool
 from twin.studies.run import run_scenario
 from twin.studies.sweep import run_sweep
 from twin.studies.sweep_spec import load_sweep
@@ -110,20 +108,8 @@ def run_check(targets: list[str], *, out_dir: str | Path = "recordings/check", w
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     if workers == 1 or len(jobs) == 1:
         return [check_one(str(p), k, str(out_dir)) for p, k in jobs]
-    ctx = multiprocessing.get_context("forkserver")
-    env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    try:
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-            return list(pool.map(check_one, [str(p) for p, _ in jobs], [k for _, k in jobs],
-                                 [str(out_dir)] * len(jobs)))
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with process_pool(min(workers, len(jobs))) as pool:
+        return list(pool.map(check_one, [str(p) for p, _ in jobs], [k for _, k in jobs], [str(out_dir)] * len(jobs)))
 
 
 def format_check(results: list[CheckResult]) -> str:

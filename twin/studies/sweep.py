@@ -16,6 +16,7 @@ import json
 import os
 import socket
 import time
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from twin.reduced.model import Delta
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
 from twin.robot.sim import Twin
 from twin.studies.identification import identify_twin
+from twin.studies.pool import WORKER_ENV, process_pool
 from twin.studies.sweep_report import write_plots, write_sweep_recording
 from twin.studies.sweep_spec import (
     FIELD_UNITS,
@@ -210,39 +212,16 @@ def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
         ) from None
 
 
-#: One BLAS thread per worker: the pool already uses every core, and OpenBLAS's
-#: own threads would oversubscribe them (measured: 2-worker speed-up 1.49 -> 1.55).
-_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
 def _run_local(tasks, workers, on_row):
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
     if workers == 1:
         for task in tasks:
             on_row(run_variant(task))
         return
-    # forkserver: workers fork from a clean server that has imported the heavy
-    # modules once, so they start fast, and no state of this (threaded) process
-    # crosses a fork.
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(
-        ["twin.studies.sweep", "twin.studies.identification", "twin.studies.tracking", "twin.robot.sim"]
-    )
-    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
-    os.environ.update(_WORKER_ENV)  # inherited by the fork server, which starts at the first submit
-    try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = [pool.submit(run_variant, t) for t in tasks]
-            for future in as_completed(futures):
-                on_row(future.result())
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with process_pool(workers, preload=("twin.studies.sweep", "twin.studies.identification", "twin.studies.tracking",
+                                        "twin.robot.sim")) as pool:
+        futures = [pool.submit(run_variant, t) for t in tasks]
+        for future in as_completed(futures):
+            on_row(future.result())
 
 
 def _run_ray(tasks, workers, address, on_row):
@@ -255,7 +234,7 @@ def _run_ray(tasks, workers, address, on_row):
     started = False
     if not ray.is_initialized():
         kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-                      runtime_env={"env_vars": dict(_WORKER_ENV)})
+                      runtime_env={"env_vars": dict(WORKER_ENV)})
         if address:
             ray.init(address=address, **kwargs)
         else:
