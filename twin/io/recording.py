@@ -111,30 +111,20 @@ def tracking_blueprint() -> rrb.Blueprint:
     )
 
 
+def _fit_views(stage: str, title: str) -> list[rrb.TimeSeriesView]:
+    """Command, measurement and prediction of each channel of one identification stage, a view each."""
+    series = ("command", "measured", "predicted")
+    return [rrb.TimeSeriesView(name=f"{title}: {k}", origin="/", plot_legend=_LEGEND,
+                               contents=[f"/identification/{stage}/{s}/{k}" for s in series])
+            for k in ("v", "omega")]
+
+
 def identification_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Vertical(
+            rrb.Horizontal(*_fit_views("fit", "Fit")),
             rrb.Horizontal(
-                *(
-                    rrb.TimeSeriesView(
-                        name=f"Fit: {k}",
-                        origin="/",
-                        plot_legend=_LEGEND,
-                        contents=[f"/identification/fit/{s}/{k}" for s in ("command", "measured", "predicted")],
-                    )
-                    for k in ("v", "omega")
-                ),
-            ),
-            rrb.Horizontal(
-                *(
-                    rrb.TimeSeriesView(
-                        name=f"Held out: {k}",
-                        origin="/",
-                        plot_legend=_LEGEND,
-                        contents=[f"/identification/validation/{s}/{k}" for s in ("command", "measured", "predicted")],
-                    )
-                    for k in ("v", "omega")
-                ),
+                *_fit_views("validation", "Held out"),
                 rrb.TextDocumentView(name="Identification", origin="info/identification"),
             ),
         ),
