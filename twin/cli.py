@@ -558,13 +558,14 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from twin.errors import TwinError
 
+    command = " ".join(filter(None, (args.command, getattr(args, "ros_command", None))))  # `twin ros base`
     try:
         return args.handler(args)
     except TwinError as exc:
-        print(f"twin {args.command}: error: {_message(exc)}", file=sys.stderr)
+        print(f"twin {command}: error: {_message(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f"twin {args.command}: interrupted", file=sys.stderr)
+        print(f"twin {command}: interrupted", file=sys.stderr)
         return 130
 
 
