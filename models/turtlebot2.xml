@@ -129,6 +129,12 @@
       <geom name="kinect" type="box" size="0.0365 0.14 0.0365" pos="-0.087 0 0.2285"
             mass="0.564" rgba="0.05 0.05 0.05 1"/>
       <site name="top_plate" pos="0 0 0.3996" size="0.005" group="4"/>
+      <!--
+        The Kobuki's z gyro, on the yaw axis in the base's frame (its exact place on the main board is not
+        published; a rate gyro reads the body's angular velocity wherever it sits). Read only by the
+        kobuki drive profile (twin/robot/kobuki_twin.py); the paper profile ignores it.
+      -->
+      <site name="gyro" pos="0 0 0.03" size="0.005" group="4"/>
 
       <!-- [P1..P3,P9] drive wheels on the axle at y = +/- half track -->
       <body name="wheel_left" pos="0 0.115 0.025">
@@ -147,4 +153,8 @@
       </body>
     </body>
   </worldbody>
+
+  <sensor>
+    <gyro name="gyro" site="gyro"/>
+  </sensor>
 </mujoco>

@@ -20,8 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin.control.interfaces import KinematicOutput
+from twin.control.interfaces import KinematicOutput, TickResult
 from twin.control.trajectory import Reference
+from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 from twin.reduced.model import Delta
 from twin.state import PlanarState
 
@@ -135,3 +136,24 @@ class InverseDynamics:
 
     def __call__(self, u: KinematicOutput, m: Measured) -> tuple[float, float]:
         return inverse_dynamics(self.delta, *regressors(u, m, self.k_v, self.k_omega), m)
+
+
+@dataclass(frozen=True)
+class HeldCommand:
+    """An open-loop controller (``controller.law: "twin.control.laws:HeldCommand"``): the same (v, omega) at
+    every tick, whatever the reference and the pose. For step responses run as scenarios, where the
+    reference only serves to measure the errors against."""
+
+    v_m_s: float = 0.0
+    omega_rad_s: float = 0.0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.v_m_s) and abs(self.v_m_s) <= KOBUKI_V_MAX_M_S):
+            raise ValueError(f"v_m_s must be within +-{KOBUKI_V_MAX_M_S} m/s, got {self.v_m_s}")
+        if not (math.isfinite(self.omega_rad_s) and abs(self.omega_rad_s) <= KOBUKI_OMEGA_MAX_RAD_S):
+            raise ValueError(f"omega_rad_s must be within +-{KOBUKI_OMEGA_MAX_RAD_S:.4f} rad/s, got {self.omega_rad_s}")
+
+    def tick(self, t_s: float, ref: Reference, measured: PlanarState,
+             previous_command: tuple[float, float]) -> TickResult:
+        out = KinematicOutput(self.v_m_s, self.omega_rad_s, 0.0, 0.0)
+        return TickResult(out, (self.v_m_s, self.omega_rad_s), None)

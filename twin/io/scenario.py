@@ -11,6 +11,7 @@ schema tables in scenarios/README.md are generated from the same fields
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib
 import math
 import sys
@@ -28,6 +29,7 @@ from twin.io.datafiles import load_dead_time, load_delta
 from twin.io.expectations import parse_scenario_expectations
 from twin.limits import MAX_DURATION_S
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
+from twin.robot.kobuki import KOBUKI_COMMAND_LATENCY_S, AccelerationLimits, GyroSpec, KobukiProfile, PidGains
 from twin.robot.perturb import Perturbation
 from twin.schema import param, schema_rows
 from twin.state import PlanarState
@@ -36,6 +38,7 @@ DeltaSourceKind = Literal["analytic", "file", "paper_table2", "inline"]
 PoseSource = Literal["odometry", "ground_truth"]
 KinematicMode = Literal["klancar", "paper"]
 OdometryRadius = Literal["nominal", "calibrated"]
+DriveProfileName = Literal["paper", "kobuki"]
 DELTA_SOURCES: tuple[str, ...] = DeltaSourceKind.__args__
 POSE_SOURCES: tuple[str, ...] = PoseSource.__args__
 ODOMETRY_RADII: tuple[str, ...] = OdometryRadius.__args__
@@ -57,9 +60,23 @@ class DeltaSource:
 
 @dataclass(frozen=True)
 class DriveSpec:
-    command_latency_s: float = param(0.0, low=0.0, high=1.0, unit="s",
-                                     doc="the twin acts on each command this much later (transport and firmware "
-                                         "delay; a whole number of 2 ms physics steps)")
+    profile: DriveProfileName = param("paper", doc="paper: the PD loop of the paper's Appendix 1, commands taken as "
+                                                   "real numbers; kobuki: the real base's command path, wheel PID, "
+                                                   "gyro and sensor clock (docs/kobuki.md)")
+    command_latency_s: float | None = param(
+        None, low=0.0, high=1.0, unit="s",
+        doc=f"the twin acts on each command this much later (transport and firmware delay; a whole number of 2 ms "
+            f"physics steps); default 0 on the paper profile, {KOBUKI_COMMAND_LATENCY_S:g} on kobuki (kobuki issue "
+            f"389, a user report)")
+    kobuki: KobukiProfile | None = None
+    """The kobuki profile's parts (None on the paper profile)."""
+
+    @property
+    def latency_s(self) -> float:
+        """The command latency in force [s]: the given one, else the profile's default."""
+        if self.command_latency_s is not None:
+            return self.command_latency_s
+        return KOBUKI_COMMAND_LATENCY_S if self.profile == "kobuki" else 0.0
 
 
 @dataclass(frozen=True)
@@ -433,6 +450,31 @@ def _odometry_radius(sec: Section) -> str | float:
     return float(value)
 
 
+#: The kobuki profile's sub-sections of ``drive``.
+KOBUKI_SECTIONS = {"pid": PidGains, "gyro": GyroSpec, "acceleration_limits": AccelerationLimits}
+
+
+def _drive(sec: Section) -> DriveSpec:
+    top = sec.read(DriveSpec)
+    kobuki_keys = [f.name for f in dataclasses.fields(KobukiProfile) if "bounds" in f.metadata] + list(KOBUKI_SECTIONS)
+    if top["profile"] != "kobuki":
+        given = [k for k in kobuki_keys if k in sec.data]
+        if given:
+            raise ConfigError(f"{sec.key(given[0])}: only with drive.profile: kobuki")
+        sec.done()
+        return DriveSpec(**top)
+    parts = {}
+    for name, cls in KOBUKI_SECTIONS.items():
+        sub = sec.section(name)
+        parts[name] = cls(**sub.read(cls))
+        sub.done()
+    spec = DriveSpec(**top)
+    profile = KobukiProfile(**sec.read(KobukiProfile), pid=parts["pid"], gyro=parts["gyro"],
+                            limits=parts["acceleration_limits"], command_latency_s=spec.latency_s)
+    sec.done()
+    return dataclasses.replace(spec, kobuki=profile)
+
+
 def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = None) -> Scenario:
     base = path.parent if path is not None else Path.cwd()
     root = Section(data, "")
@@ -472,9 +514,7 @@ def parse_scenario(data: Any, *, name: str = "scenario", path: Path | None = Non
     met = root.section("metrics")
     metrics = MetricsSpec(**met.read(MetricsSpec))
     met.done()
-    drv = root.section("drive")
-    drive = DriveSpec(**drv.read(DriveSpec))
-    drv.done()
+    drive = _drive(root.section("drive"))
     expectations = parse_scenario_expectations(root.get("expect", None, kind=dict))
     if expectations and step is not None:
         raise ConfigError("expect: a payload_step scenario reports a study, not tracking metrics; expectations do "
@@ -525,9 +565,10 @@ def schema_markdown() -> str:
     sections = [("initial_pose", InitialPose), ("controller", ControllerSpec), ("controller.kinematic", KinematicSpec),
                 ("controller.dynamic", DynamicSpec), ("controller.dynamic.delta", DeltaSource),
                 ("controller.limits", LimitsSpec), ("metrics", MetricsSpec), ("drive", DriveSpec),
-                ("payload_step", PayloadStep)]
+                ("drive (profile: kobuki)", KobukiProfile), ("drive.pid", PidGains), ("drive.gyro", GyroSpec),
+                ("drive.acceleration_limits", AccelerationLimits), ("payload_step", PayloadStep)]
     for prefix, cls in sections:
-        rows = schema_rows(cls, prefix + ".")
+        rows = schema_rows(cls, prefix.split(" ")[0] + ".")
         if cls is DeltaSource:
             rows += [("controller.dynamic.delta.path", "string", "-", "", "with source: file; relative to the scenario "
                                                                           "file or the working directory"),

@@ -251,8 +251,7 @@ class Twin:
             if self._cmd_step is not None:
                 until_timeout = self._cmd_step + self.timeout_steps - self.step_count
                 if until_timeout <= 0:
-                    self._cmd, self._cmd_step = (0.0, 0.0), None
-                    self._apply_command()
+                    self._timeout()
                 else:
                     chunk = min(chunk, until_timeout)
             self._run_chunk(chunk)
@@ -261,9 +260,18 @@ class Twin:
             self._check()
             self._track_turns()
             if self.step_count % per == 0:
-                left, right = self.model.wheel_qpos
-                qpos = self.data.qpos
-                self.odometry_model.update(float(qpos[left]), float(qpos[right]), self.step_count * self._dt)
+                self._sensor_tick()
+
+    def _timeout(self) -> None:
+        """The driver's cmd_vel timeout: the command becomes zero."""
+        self._cmd, self._cmd_step = (0.0, 0.0), None
+        self._apply_command()
+
+    def _sensor_tick(self) -> None:
+        """A sensor packet: the odometry integrates the encoder ticks since the last one."""
+        left, right = self.model.wheel_qpos
+        qpos = self.data.qpos
+        self.odometry_model.update(float(qpos[left]), float(qpos[right]), self.step_count * self._dt)
 
     def _run_chunk(self, k: int) -> None:
         m, d = self.mj, self.data
@@ -435,6 +443,12 @@ class Twin:
     def odometry(self) -> PlanarState:
         """The pose and twist the base last reported (updated at the odometry rate)."""
         return self.odometry_model.state
+
+    def imu(self) -> tuple[float, float]:
+        """(heading [rad], yaw rate [rad/s]) as the base's inertial packet reports them. The paper profile has
+        no gyro model: it reports MuJoCo's own (twin/robot/kobuki_twin.py has the gyro)."""
+        g = self.ground_truth()
+        return g.theta, g.omega
 
     def drive_state(self) -> DriveState:
         dofs = list(self.model.wheel_dof)

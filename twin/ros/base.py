@@ -3,7 +3,8 @@
 Subscribes to ``/mobile_base/commands/velocity`` and ``/cmd_vel`` (geometry_msgs/Twist): a command is held
 and times out after 0.6 s, as on the robot (the twin's own firmware timeout). Publishes at the odometry
 rate (50 Hz): ``/odom`` (frame odom, child base_footprint, from the encoders), ``/tf``, ``/joint_states``,
-``/mobile_base/sensors/imu_data`` (yaw and yaw rate; from MuJoCo until the twin has a gyro model) and,
+``/mobile_base/sensors/imu_data`` (yaw and yaw rate: the gyro's on the kobuki drive profile, MuJoCo's on the
+paper profile) and,
 clearly apart, ``/ground_truth``, which a real robot does not have. Frame and topic names are private
 parameters with the Kobuki's defaults.
 
@@ -33,13 +34,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from tf2_msgs.msg import TFMessage
 
-from twin.errors import ConfigError, TwinError
+from twin.errors import TwinError
 from twin.io.recording import write_series_recording
 from twin.robot.build import load_twin
 from twin.robot.sim import Twin
 from twin.ros import messages
 from twin.ros.runtime import wait_for_master
-from twin.studies.tracking import TwinPlant
+from twin.studies.tracking import TwinPlant, scenario_latency, scenario_twin
 
 DEFAULTS = {"odom_frame": "odom", "base_frame": "base_footprint", "publish_tf": True,
             "command_topic": "/mobile_base/commands/velocity", "cmd_vel_topic": "/cmd_vel", "odom_topic": "/odom",
@@ -175,7 +176,7 @@ class BaseNode:
         pubs["joints"].publish(messages.joint_state(
             twin.wheel_angles(), (drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s),
             (drive.torque_left_N_m, drive.torque_right_N_m), stamp))
-        pubs["imu"].publish(messages.imu(truth.theta, truth.omega, stamp, child))
+        pubs["imu"].publish(messages.imu(*twin.imu(), stamp, child))
         pubs["truth"].publish(messages.odometry(truth, stamp, frame, f"{child}_ground_truth"))
         log = self.session
         log.t.append(stamp.to_sec())
@@ -203,9 +204,5 @@ def base_from_scenario(scenario, model: str | None) -> tuple[Twin, tuple[float, 
     """The twin a scenario describes (model, odometry radii), its initial pose and its command latency."""
     if scenario is None:
         return Twin(load_twin(model)), (0.0, 0.0, 0.0), 0.0
-    twin = Twin(load_twin(model or scenario.model), odometry_radii_m=scenario.odometry_radii)
-    latency = scenario.drive.command_latency_s
-    step = twin.model.timestep_s
-    if abs(latency / step - round(latency / step)) > 1e-6:
-        raise ConfigError(f"drive.command_latency_s: {latency:g} s is not a whole number of {step:g} s physics steps")
-    return twin, scenario.initial_pose.as_tuple(), latency
+    twin = scenario_twin(scenario, load_twin(model or scenario.model))
+    return twin, scenario.initial_pose.as_tuple(), scenario_latency(scenario, twin.model.timestep_s)

@@ -25,8 +25,8 @@ from twin.reduced.adaptive import RecursiveLeastSquares, ScheduledDelta
 from twin.reduced.model import Delta
 from twin.robot.build import load_twin, read_plant
 from twin.robot.delta import analytic_delta
+from twin.robot.factory import make_twin
 from twin.robot.perturb import PAYLOAD_HALF_SIZE_M, Perturbation, perturbed_twin_model
-from twin.robot.sim import Twin
 from twin.studies.identification import identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -106,7 +106,8 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     nominal = model.delta
     loaded = perturbed_twin_model(Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m),
                                   scenario.model)
-    reidentified = identify_twin(twin=Twin(loaded), starts=2, duration_s=identification_s).result.delta
+    reidentified = identify_twin(twin=make_twin(loaded, scenario.drive.kobuki), starts=2,
+                                 duration_s=identification_s).result.delta
     after: dict = {}
 
     def event(twin):
@@ -114,7 +115,7 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
 
     runs = {}
     for study in STUDIES:
-        twin = Twin(model, odometry_radii_m=scenario.odometry_radii)
+        twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=scenario.odometry_radii)
         adapter = {"a_fixed": None,
                    "b_reidentified": lambda name, d, h: ScheduledDelta(nominal, reidentified, step.time_s),
                    "c_online": lambda name, d, h: RecursiveLeastSquares(d, h)}[study]

@@ -29,8 +29,8 @@ from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.model import Delta
+from twin.robot.factory import make_twin
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
-from twin.robot.sim import Twin
 from twin.studies.identification import identify_twin
 from twin.studies.pool import WORKER_ENV, process_pool
 from twin.studies.sweep_report import write_plots, write_sweep_recording
@@ -98,7 +98,8 @@ def run_variant(task: VariantTask) -> dict:
         radii = odometry_radii(perturbation, scenario.odometry_radii)
         ident = task.identification
         # Re-identification sees the robot through its own odometry, mis-calibrated or not.
-        report = identify_twin(twin=Twin(model, odometry_radii_m=odometry_radii(perturbation)),
+        ident_twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=odometry_radii(perturbation))
+        report = identify_twin(twin=ident_twin,
                                starts=ident["starts"], seed=ident["seed"],
                                duration_s=ident["duration_s"], signal=ident["signal"],
                                validation_signal=ident["validation_signal"])
@@ -106,7 +107,7 @@ def run_variant(task: VariantTask) -> dict:
             row[f"{k}_identified"] = v
         row["fit_v_percent"] = report.validation.fit_v_percent
         row["fit_omega_percent"] = report.validation.fit_omega_percent
-        twin = Twin(model, odometry_radii_m=radii)
+        twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=radii)
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
         bodies = task.recording_dir is not None

@@ -32,6 +32,8 @@ from twin.io.scenario import Scenario
 from twin.limits import MAX_DURATION_S
 from twin.reduced.adaptive import FixedDelta
 from twin.reduced.model import Delta, ReducedPlant
+from twin.robot.build import TwinModel, load_twin
+from twin.robot.factory import make_twin
 from twin.robot.sim import Twin
 from twin.state import PlanarState, Signals
 
@@ -139,6 +141,22 @@ class ReducedModelPlant:
         self._now = end
 
 
+def scenario_twin(scenario: Scenario, model: TwinModel | None = None) -> Twin:
+    """The twin a scenario describes: its model (or ``model``, already compiled), drive profile and odometry."""
+    model = model if model is not None else load_twin(scenario.model)
+    return make_twin(model, scenario.drive.kobuki, odometry_radii_m=scenario.odometry_radii)
+
+
+def scenario_latency(scenario: Scenario, physics_step_s: float) -> float:
+    """The command latency [s] the plant wrapper adds, refused unless it is a whole number of physics steps.
+    On the kobuki profile the twin itself delays what the driver sends (twin/robot/kobuki_twin.py): none here."""
+    latency = scenario.drive.latency_s
+    if abs(latency / physics_step_s - round(latency / physics_step_s)) > 1e-6:
+        raise ConfigError(f"drive.command_latency_s: {latency:g} s is not a whole number of "
+                          f"{physics_step_s:g} s physics steps")
+    return 0.0 if scenario.drive.kobuki is not None else latency
+
+
 def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
     """The control period [s], refused unless it is a whole number of physics steps."""
     period = 1.0 / rate_Hz
@@ -168,7 +186,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     if duration < spec.period_s:
         raise ParameterError("duration_s", f"{duration:g} s is shorter than one control period ({spec.period_s:g} s)")
     if twin is None:
-        twin = Twin.load(scenario.model, odometry_radii_m=scenario.odometry_radii)
+        twin = scenario_twin(scenario)
     dt_phys = twin.model.timestep_s
     period = check_control_period(spec.rate_Hz, dt_phys)
     if controller_delta is not None:
@@ -180,10 +198,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
 
     x0, y0, th0 = scenario.initial_pose.as_tuple()
     twin.reset(x0, y0, th0)
-    latency = scenario.drive.command_latency_s
-    if abs(latency / dt_phys - round(latency / dt_phys)) > 1e-6:
-        raise ConfigError(f"drive.command_latency_s: {latency:g} s is not a whole number of "
-                          f"{dt_phys:g} s physics steps")
+    latency = scenario_latency(scenario, dt_phys)
     dead_time = scenario.resolve_dead_time() if controller_delta is None else {"v": 0.0, "omega": 0.0}
     plants = {"twin": TwinPlant(twin, spec.pose_source, latency),
               "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),

@@ -1,0 +1,222 @@
+"""What the real Kobuki's command path does to the paper's controller and to the paper's identification.
+
+    python bench/bench_kobuki.py [--part spin|deadtime|tracking|identify|all] [--figure docs/figures/kobuki_spin.png]
+
+Every figure of docs/kobuki.md comes from here:
+
+- spin: the 1 rad/s spin command on the PID (kobuki issues 395/397: "fast to about 0.7, then a slow creep
+  to 1.0"), with the paper's PD beside it; ``--figure`` writes the plot;
+- deadtime: command step to the first change in the reported odometry (kobuki issue 389: about 200 ms);
+- tracking: paper_circle and figure8 with the paper's controller and the twin's analytic delta, on the
+  paper profile, on the kobuki profile with each part alone, and with all of them;
+- identify: the paper's protocol (twin identify: 60 s multisine, LM from random starts) on each profile
+  variant: delta, time constants, steady gains and held-out fits, plus the two-time-constant model.
+
+Markdown tables on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from twin.io.config import read_yaml
+from twin.io.scenario import parse_scenario
+from twin.reduced.second_order import fit_second_order
+from twin.robot.build import load_twin
+from twin.robot.kobuki import AccelerationLimits, KobukiProfile, PidGains
+from twin.robot.kobuki_twin import KobukiTwin
+from twin.robot.sim import Twin
+from twin.studies.identification import identify_twin
+from twin.studies.tracking import run_tracking
+
+ROOT = Path(__file__).resolve().parent.parent
+#: turtlebot_bringup's velocity smoother (smoother.yaml): 1.0 m/s^2 and 2.0 rad/s^2, decelerating 1.5 times
+#: faster, run as the driver's limiter.
+SMOOTHER = {"linear_acc_m_s2": 1.0, "linear_dec_m_s2": 1.5, "angular_acc_rad_s2": 2.0, "angular_dec_rad_s2": 3.0}
+#: Everything off: the kobuki profile reduced to the paper's loop (the base of "each part alone").
+NONE = {"command_encoding": False, "wheel_controller": "paper_pd", "heading": "encoders",
+        "acceleration_limiter": False, "sensor_clock": False, "command_latency_s": 0.0}
+ALONE = {
+    "encoding": {"command_encoding": True},
+    "PID": {"wheel_controller": "pid"},
+    "gyro heading": {"heading": "gyro"},
+    "latency 170 ms": {"command_latency_s": 0.17},
+    "limiter": {"acceleration_limiter": True},
+    "velocity smoother": {"acceleration_limiter": True, "acceleration_limits": SMOOTHER},
+    "sensor clock": {"sensor_clock": True},
+}
+ALL = {"command_encoding": True, "wheel_controller": "pid", "heading": "gyro", "acceleration_limiter": False,
+       "sensor_clock": True}
+
+
+def variants() -> list[tuple[str, dict | None]]:
+    out: list[tuple[str, dict | None]] = [("paper profile", None), ("kobuki, all parts off", dict(NONE))]
+    out += [(f"+ {name} alone", {**NONE, **change}) for name, change in ALONE.items()]
+    out += [("kobuki defaults (all but the limiter)", dict(ALL)),
+            ("kobuki defaults + limiter", {**ALL, "acceleration_limiter": True})]
+    return out
+
+
+def profile_of(drive: dict) -> KobukiProfile:
+    latency = drive.get("command_latency_s", 0.17)
+    fields = {k: v for k, v in drive.items() if k not in ("command_latency_s", "acceleration_limits")}
+    limits = AccelerationLimits(**drive.get("acceleration_limits", {}))
+    return dataclasses.replace(KobukiProfile(**fields), command_latency_s=latency, limits=limits)
+
+
+# ------------------------------------------------------------------ spin
+def spin_response(profile: KobukiProfile | None, duration_s: float = 12.0):
+    model = load_twin()
+    twin = Twin(model) if profile is None else KobukiTwin(model, profile)
+    twin.reset()
+    t, w = [], []
+    for _ in range(int(round(duration_s / 0.02))):
+        twin.command(0.0, 1.0)
+        twin.advance(0.02)
+        t.append(twin.time_s)
+        w.append(twin.ground_truth().omega)
+    return np.array(t), np.array(w)
+
+
+def part_spin(figure: str | None) -> None:
+    pid = dataclasses.replace(KobukiProfile(), command_latency_s=0.0)
+    paper_pd = dataclasses.replace(pid, wheel_controller="paper_pd")
+    curves = {"kobuki PID (factory gains)": spin_response(pid), "kobuki, paper's PD": spin_response(paper_pd),
+              "paper profile": spin_response(None)}
+    print("| 1 rad/s spin | ω at 0.3 s | at 1 s | at 3 s | at 6 s | at 12 s | time to 0.95 rad/s |")
+    print("|---|---|---|---|---|---|---|")
+    for name, (t, w) in curves.items():
+        at = [float(np.interp(x, t, w)) for x in (0.3, 1.0, 3.0, 6.0, 12.0)]
+        reach = t[np.argmax(w >= 0.95)] if (w >= 0.95).any() else math.nan
+        print(f"| {name} | " + " | ".join(f"{a:.3f}" for a in at) + f" | {reach:.2f} s |")
+    if figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        for name, (t, w) in curves.items():
+            ax.plot(t, w, label=name)
+        ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+        ax.axhline(0.7, color="0.6", lw=0.8, ls=":")
+        ax.text(6.2, 0.64, "kobuki issues 395/397: 'about 0.7 quickly, then creeps to 1.0'", fontsize=8)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("yaw rate [rad/s] (MuJoCo)")
+        ax.set_title("1 rad/s spin command, from rest (no latency)")
+        ax.legend(loc="lower right", fontsize=8)
+        Path(figure).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(figure, dpi=130, bbox_inches="tight")
+        print(f"\nwrote {figure}")
+
+
+# ------------------------------------------------------------------ dead time
+def part_deadtime() -> None:
+    print("| latency [s] | command step to the first odometry change [ms] |")
+    print("|---|---|")
+    model = load_twin()
+    for latency in (0.0, 0.17):
+        twin = KobukiTwin(model, dataclasses.replace(KobukiProfile(), command_latency_s=latency))
+        twin.reset()
+        for _ in range(50):
+            twin.command(0.0, 0.0)
+            twin.advance(0.02)
+        start, first = twin.time_s, None
+        for _ in range(50):
+            twin.command(0.2, 0.0)
+            twin.advance(0.02)
+            if first is None and twin.odometry().v != 0.0:
+                first = twin.time_s - start
+        print(f"| {latency:g} | {1000 * first:.0f} |")
+
+
+# ------------------------------------------------------------------ tracking
+def variant_twin(model, drive: dict | None, ki_zero: bool = False) -> Twin:
+    if drive is None:
+        return Twin(model)
+    profile = profile_of(drive)
+    if ki_zero:
+        profile = dataclasses.replace(profile, pid=PidGains(ki=0.0))
+    return KobukiTwin(model, profile)
+
+
+def track(scenario_file: str, drive: dict | None, delta_source: str, identified=None):
+    data = copy.deepcopy(read_yaml(ROOT / "scenarios" / scenario_file, "scenario"))
+    data.pop("expect", None)
+    if drive is not None:
+        data["drive"] = {"profile": "kobuki", **drive}
+    data["controller"]["dynamic"]["delta"] = {"source": "paper_table2" if delta_source == "paper_table2"
+                                              else "analytic"}
+    result = run_tracking(parse_scenario(data, name=scenario_file), record_bodies=False,
+                          controller_delta=identified if delta_source == "identified" else None)
+    return result.plants["twin"].metrics.as_dict()
+
+
+def cell(m: dict) -> str:
+    """max |e_x| / |e_y| [mm] / |e_theta| [mrad] after regulation (over the whole run if it never regulates)."""
+    s = m["settled"]["max_abs"] if m.get("settled") else m["max_abs"]
+    reg = m["regulation_time_s"]
+    tail = "" if reg is not None else " (never regulated)"
+    return f"{1000 * s['e_x_m']:.0f} / {1000 * s['e_y_m']:.0f} / {1000 * s['e_theta_rad']:.0f}{tail}"
+
+
+def part_tracking() -> None:
+    model = load_twin()
+    identified = {}
+    for name, drive in variants():
+        identified[name] = identify_twin(twin=variant_twin(model, drive), starts=2, duration_s=60.0).result.delta
+    for scenario in ("paper_circle.yaml", "figure8.yaml"):
+        print(f"\n{scenario}: the twin's max |e_x| / |e_y| [mm] / |e_θ| [mrad] after regulation, with the "
+              f"controller's δ from: the paper profile's physics (analytic), the paper's Table 2, or identified "
+              f"on the same variant (60 s multisine)")
+        print("| variant | analytic δ | Table 2 δ | δ identified on the variant |")
+        print("|---|---|---|---|")
+        for name, drive in variants():
+            cells = [cell(track(scenario, drive, source, identified[name]))
+                     for source in ("analytic", "paper_table2", "identified")]
+            print(f"| {name} | " + " | ".join(cells) + " |")
+
+
+# ------------------------------------------------------------------ identification
+def part_identify() -> None:
+    model = load_twin()
+    rows = [(name, drive) for name, drive in variants()]
+    rows.insert(4, ("+ PID alone, no integral (ki = 0)", {**NONE, "wheel_controller": "pid"}))
+    print("| variant | δ1 | δ2 | δ3 | δ4 | τ_v [s] | τ_ω [s] | gain v | gain ω | held-out fit v / ω [%] "
+          "| two-τ model fit v / ω [%] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, drive in rows:
+        twin = variant_twin(model, drive, ki_zero="ki = 0" in name)
+        report = identify_twin(twin=twin, starts=4, duration_s=60.0)
+        d = report.result.delta
+        two = [fit_second_order(report.validation_record, channel, fit_on=report.fit_record)
+               for channel in ("v", "omega")]
+        print(f"| {name} | {d.delta1:.3f} | {d.delta2:.3f} | {d.delta3:.3f} | {d.delta4:.3f} "
+              f"| {d.delta1 / d.delta3:.3f} | {d.delta2 / d.delta4:.3f} | {1 / d.delta3:.3f} | {1 / d.delta4:.3f} "
+              f"| {report.validation.fit_v_percent:.1f} / {report.validation.fit_omega_percent:.1f} "
+              f"| {two[0].fit_percent:.1f} / {two[1].fit_percent:.1f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--part", choices=("spin", "deadtime", "tracking", "identify", "all"), default="all")
+    parser.add_argument("--figure", default=None, help="write the spin figure here (PNG)")
+    args = parser.parse_args()
+    if args.part in ("spin", "all"):
+        part_spin(args.figure)
+    if args.part in ("deadtime", "all"):
+        part_deadtime()
+    if args.part in ("tracking", "all"):
+        part_tracking()
+    if args.part in ("identify", "all"):
+        part_identify()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,19 @@
+# The creep of the Kobuki's wheel PID (kobuki issues 395 and 397: "a 1 rad/s spin command reaches about
+# 0.7 rad/s quickly, then creeps up to 1.0 over several seconds"): an open-loop 1 rad/s spin command on the
+# kobuki profile. The reference (a 1 mm circle at 1 rad/s) only serves to measure e_omega against; the
+# reduced plant, the paper's first-order model with the twin's analytic delta, settles at 1/delta4 = 0.86
+# rad/s instead. Open the recording's velocity plot to see the jump and the creep (docs/kobuki.md).
+name: kobuki_spin
+duration_s: 20
+trajectory: {type: circle, radius_m: 0.001, omega_rad_s: 1.0}
+controller:
+  law: "twin.control.laws:HeldCommand"
+  params: {v_m_s: 0.0, omega_rad_s: 1.0}
+drive: {profile: kobuki}
+expect:
+  twin:
+    # the last quarter (t > 15 s): the creep has reached 1 rad/s (measured e_omega 0.0026 rad/s)
+    max_abs: {e_omega_rad_s: {max: 0.01}}
+  reduced:
+    # the first-order model does not creep: 1 - 1/delta4 = 0.138 rad/s short
+    max_abs: {e_omega_rad_s: {min: 0.13, max: 0.15}}
