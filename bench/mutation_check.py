@@ -101,6 +101,30 @@ MUTATIONS = {
         "forward.armature = ka_over_R * drive.kDT / r",
         "half the D gain in the native loop",
     ),
+    "encoding-negative-radius": (
+        "twin/robot/kobuki.py",
+        "speed = (radius + half) * omega_rad_s if radius > 0.0 else (radius - half) * omega_rad_s",
+        "speed = (radius + half) * omega_rad_s",
+        "send the inner wheel's speed on arcs with a negative radius",
+    ),
+    "pid-integral-per-second": (
+        "twin/robot/kobuki.py",
+        "ki_V_per_m=self.ki * self.rate_Hz * volts_per_count_m_s",
+        "ki_V_per_m=self.ki * volts_per_count_m_s",
+        "map the firmware's per-tick integral gain as if it were per second",
+    ),
+    "gyro-no-calibration": (
+        "twin/robot/kobuki_twin.py",
+        "self._gyro.scale = 1.0 / float(self.data.site_xmat[site][8])",
+        "self._gyro.scale = 1.0",
+        "leave out the gyro's scale calibration for the chassis's tilt",
+    ),
+    "packet-wait-skipped": (
+        "twin/robot/kobuki_twin.py",
+        "        if not self.profile.sensor_clock:\n            self._send()\n\n    def _timeout",
+        "        self._send()\n\n    def _timeout",
+        "forward commands to the firmware at once instead of on the next sensor packet",
+    ),
 }
 
 

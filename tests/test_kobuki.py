@@ -343,3 +343,44 @@ def test_bad_kobuki_drive_sections(tmp_path, old, new, fragments):
     path.write_text(BASE.replace(old, new, 1))
     assert_one_line_error(run_cli("run", str(path), "--out", str(tmp_path)), *fragments)
     assert not list(tmp_path.glob("*.npz"))
+
+
+# ------------------------------------------------------------------ the two-time-constant reduced model
+def test_second_order_model_with_its_zero_on_a_pole_is_the_first_order_model():
+    """An independent check of the exact discretisation: T_z = T_1 cancels a pole, leaving the paper's model,
+    which twin.reduced.identify.simulate integrates in closed form (measured 2e-15)."""
+    from twin.reduced.excitation import ExcitationSpec, generate
+    from twin.reduced.identify import simulate
+    from twin.reduced.record import VelocityRecord
+    from twin.reduced.second_order import simulate_second_order
+
+    t, v, w = generate(ExcitationSpec(kind="multisine", duration_s=20.0, seed=1))
+    record = VelocityRecord(t, v, w, np.zeros_like(v), np.zeros_like(w))
+    first = simulate(t, v, 0.176, 0.862, 0.0, "mean")
+    np.testing.assert_allclose(simulate_second_order(record, "v", 0.862, 0.05, 0.176, 0.05), first,
+                               rtol=0, atol=1e-13)
+
+
+def test_two_time_constants_capture_the_pid_where_one_cannot(nominal_model):
+    """On the PID (no latency, no encoding), the first-order model finds only the fast P part (tau 9 ms) and
+    predicts held-out steps poorly (measured 84.6 / 82.5 %); the two-time-constant model predicts them
+    (97.3 / 98.2 %) and its constants are the PI loop's: the slow pole is the creep (kp + load) / ki
+    (fitted 2.64 / 2.70 s, predicted 2.71 s), and T_z / T_2 the fast fraction kp / (kp + load) (0.741 / 0.741
+    against 0.739)."""
+    from twin.reduced.excitation import ExcitationSpec
+    from twin.reduced.identify import identify, validate
+    from twin.reduced.second_order import fit_second_order
+    from twin.studies.excitation_run import run_excitation
+
+    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, wheel_controller="pid"))
+    fit = run_excitation(twin, ExcitationSpec(kind="multisine", duration_s=60.0, seed=0)).record
+    held = run_excitation(twin, ExcitationSpec(kind="steps", duration_s=60.0, seed=1)).record
+    first = validate(held, identify(fit, starts=2).delta)
+    assert max(first.fit_v_percent, first.fit_omega_percent) < 87.0
+    si, load = twin.pid_si, _motor_load(nominal_model)
+    for channel in ("v", "omega"):
+        two = fit_second_order(held, channel, fit_on=fit)
+        assert two.fit_percent > 96.0, channel
+        assert two.t2_s == pytest.approx((si.kp_V_s_per_m + load) / si.ki_V_per_m, rel=0.04), channel
+        assert two.tz_s / two.t2_s == pytest.approx(si.kp_V_s_per_m / (si.kp_V_s_per_m + load), rel=0.01), channel
+        assert two.gain == pytest.approx(1.0, abs=0.006), channel  # the integral: no steady-state error

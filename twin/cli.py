@@ -142,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
                                    "random starts, from an excitation run on the twin or from a CSV of "
                                    "recorded data (columns t,v_cmd,omega_cmd,v,omega in s, m/s, rad/s).")
     p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
+    p.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
+                   help="excite the twin this scenario describes: its model, odometry and drive profile "
+                        "(drive.profile: kobuki identifies the real base's command path)")
     p.add_argument("--data", metavar="LOG", type=_existing_log,
                    help="identify from a robot's log instead of the twin: a ROS 1 .bag, a ROS 2 bag (a folder with "
                         "metadata.yaml, or one .mcap or .db3 file) or a CSV with t,v_cmd,omega_cmd,v,omega")
@@ -315,6 +318,8 @@ def _cmd_identify(args) -> int:
                  if value is not None]
     if data_only and not args.data:
         raise ConfigError(f"{data_only[0]}: only with --data")
+    if args.scenario and args.data:
+        raise ConfigError("--scenario: describes a twin to excite; with --data the log is identified instead")
     if args.data:
         if args.bag:
             raise ConfigError("--bag: writes the twin's excitation; with --data there is none to write")
@@ -325,9 +330,17 @@ def _cmd_identify(args) -> int:
     else:
         if args.dead_time not in (None, 0.0):
             raise ConfigError("--dead-time: the twin has no transport delay; only with --data")
+        twin = None
+        if args.scenario:
+            from twin.io.scenario import load_scenario
+            from twin.robot.build import load_twin
+            from twin.studies.tracking import scenario_twin
+
+            scenario = load_scenario(args.scenario)
+            twin = scenario_twin(scenario, load_twin(args.model or scenario.model))
         report = identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
                                signal=args.signal, validation_signal=args.validation_signal,
-                               measurement=args.measurement or "mean")
+                               measurement=args.measurement or "mean", twin=twin)
     save = args.save or "recordings/identified_delta.yaml"
     path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
                       validation=report.validation.as_dict(), dead_time_s=report.result.dead_time_s)

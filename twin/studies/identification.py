@@ -120,7 +120,9 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
     result = identify(fit_run.record, starts=starts, seed=seed, measurement=measurement)
     t_fit = time.perf_counter() - tic - t_sim
     validation = validate(val_run.record, result.delta, measurement)
-    source = {"kind": "identified", "model": str(twin.model.path), "excitation": signal, "seed": seed,
+    profile = getattr(twin, "profile", None)
+    source = {"kind": "identified", "model": str(twin.model.path),
+              "drive_profile": "paper" if profile is None else "kobuki", "excitation": signal, "seed": seed,
               "duration_s": duration_s, "validation_excitation": validation_signal,
               "validation_seed": seed + 1, "measurement": measurement}
     return IdentifyReport(result, validation, fit_run.record, val_run.record, twin.model.delta, source,
