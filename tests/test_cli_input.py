@@ -16,6 +16,8 @@ from twin.reduced.excitation import KINDS
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = str(ROOT / "scenarios" / "paper_circle.yaml")
 SWEEP = str(ROOT / "scenarios" / "sweeps" / "payload.yaml")
+#: Any existing .csv: the calibrate cases fail before the log is read.
+CSV = str(ROOT / "examples" / "waypoints" / "lab_loop.csv")
 
 
 def run(argv, tmp_path):
@@ -63,6 +65,25 @@ CASES = [
     ("identify", "--save", ["identify", "--save", "{tmp}"], "is a folder"),
     ("identify", "--json", ["identify", "--json=1"], "ignored explicit argument"),
     ("identify", "--no-record", ["identify", "--no-record=1"], "ignored explicit argument"),
+    ("calibrate", "log", ["calibrate", "{tmp}/none.bag"], "log not found"),
+    ("calibrate", "--params", ["calibrate", CSV, "--params", "mass_kg,foo"], "--params: foo: unknown parameter"),
+    ("calibrate", "--params", ["calibrate", CSV, "--params", "wheel_radius_m"], "no calibratable parameter"),
+    ("calibrate", "--params", ["calibrate", CSV, "--params", "kDR"], "--params: kDR: set with kDT"),
+    ("calibrate", "--params", ["calibrate", CSV, "--params", "kDT,kDT"], "names a parameter twice"),
+    ("calibrate", "--model", ["calibrate", CSV, "--model", "{tmp}/none.xml"], "file not found"),
+    ("calibrate", "--out", ["calibrate", CSV, "--out", SCENARIO], "is a file, expected a folder"),
+    ("calibrate", "--out", ["calibrate", CSV, "--out", SCENARIO + "/sub"], "--out"),
+    ("calibrate", "--dead-time", ["calibrate", CSV, "--dead-time", "-1"], "--dead-time: must be in [0, 1]"),
+    ("calibrate", "--starts", ["calibrate", CSV, "--starts", "0"], "--starts: must be in [1, 20]"),
+    ("calibrate", "--seed", ["calibrate", CSV, "--seed", "-1"], "--seed: must be in"),
+    ("calibrate", "--workers", ["calibrate", CSV, "--workers", "0"], "--workers: must be in [1, 256]"),
+    ("calibrate", "--cmd-topic", ["calibrate", CSV, "--cmd-topic", "/cmd_vel"], "--cmd-topic: a CSV log has no"),
+    ("calibrate", "--odom-topic", ["calibrate", CSV, "--odom-topic", "/odom"], "--odom-topic: a CSV log has no"),
+    ("calibrate", "--time", ["calibrate", CSV, "--time", "gps"], "invalid choice"),
+    ("calibrate", "--json", ["calibrate", CSV, "--json=1"], "ignored explicit argument"),
+    ("calibrate", "--no-record", ["calibrate", CSV, "--no-record=1"], "ignored explicit argument"),
+    ("run", "--model", ["run", SCENARIO, "--model", "{tmp}/none.xml"], "file not found"),
+    ("sweep", "--model", ["sweep", SWEEP, "--model", "{tmp}"], "is a folder"),
     ("run", "scenario", ["run", "{tmp}/none.yaml"], "file not found"),
     ("run", "--out", ["run", SCENARIO, "--out", SCENARIO], "is a file, expected a folder"),
     ("run", "--duration", ["run", SCENARIO, "--duration", "-3"], "--duration: must be in (0, 3600]"),

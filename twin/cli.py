@@ -188,11 +188,43 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_identify)
 
+    p = sub.add_parser("calibrate", help="fit the twin's physical parameters to a robot's log",
+                       description="Fit physical parameters of the MJCF and the firmware (the keys of twin model "
+                                   "--json) so that the full MuJoCo twin, driven by the log's commands, reproduces "
+                                   "the log's odometry. Writes a calibrated model that --model accepts everywhere, "
+                                   "a report with intervals, and a Rerun recording. See docs/calibration.md.")
+    p.add_argument("log", metavar="LOG", type=_existing_log,
+                   help="any log that twin identify --data reads: a ROS 1 .bag, a ROS 2 bag or a CSV")
+    p.add_argument("--params", metavar="NAME,...",
+                   help="parameters to fit (default kDT,viscous_friction_N_m_s, what a command-plus-odometry log "
+                        "identifies); also kPT, kPR, battery_V, resistance_ohm, mass_kg, yaw_inertia_kg_m2")
+    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF to start from (default models/scene.xml)")
+    p.add_argument("--out", metavar="DIR", type=_output_folder,
+                   help="output folder (default recordings/calibration)")
+    p.add_argument("--dead-time", type=_dead_time, metavar="auto|SECONDS",
+                   help=f"the commands' delay: 'auto' (default) takes the reduced model's search on the log; a "
+                        f"number (0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it")
+    p.add_argument("--starts", type=_number(1, 20, integer=True), default=3, metavar="N",
+                   help="fits from N starts: the log's delta, the nominal robot, random ones (1 to 20, default 3)")
+    p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
+                   help=f"seed of the random starts, 0 to {MAX_SEED}")
+    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=2, metavar="N",
+                   help=f"processes for the Jacobian's rollouts, 1 to {MAX_WORKERS} (default 2)")
+    p.add_argument("--cmd-topic", metavar="TOPIC", help="the Twist or TwistStamped topic (as twin identify --data)")
+    p.add_argument("--odom-topic", metavar="TOPIC", help="the nav_msgs/Odometry topic (as twin identify --data)")
+    p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
+                   help="header stamps or the bag's receive times (default: header where a message has one)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+    p.set_defaults(handler=_cmd_calibrate)
+
     p = sub.add_parser("run", help="run a tracking scenario on the twin and the reduced model",
                        description="Run a scenario (scenarios/*.yaml): the paper's kinematic and dynamic "
                                    "controllers drive the MuJoCo twin and the reduced model in the same run. "
                                    "Prints both plants' tracking metrics beside the paper's.")
     p.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
+    p.add_argument("--model", metavar="PATH", type=_existing_file,
+                   help="MJCF instead of the scenario's model (a `twin calibrate` model, say)")
     p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/)")
     p.add_argument(
         "--duration",
@@ -215,6 +247,8 @@ def _parser() -> argparse.ArgumentParser:
                                    "analytic and re-identified delta, and tracking with (a) the nominal delta, "
                                    "(b) re-identified delta, (c) on-line adaptation. Resumable.")
     p.add_argument("sweep", metavar="SWEEP.yaml", type=_existing_file)
+    p.add_argument("--model", metavar="PATH", type=_existing_file,
+                   help="MJCF every variant perturbs, instead of the scenario's model (a `twin calibrate` model, say)")
     p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), metavar="N",
                    help=f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
@@ -373,6 +407,40 @@ def _outcome_dict(o) -> dict:
     return {"name": o.expectation.name, "value": o.value, "bound": o.expectation.bound.text(), "passed": o.passed}
 
 
+def _cmd_calibrate(args) -> int:
+    from twin.errors import ConfigError
+    from twin.studies.calibration import calibrate, format_report, parse_params
+
+    params = parse_params(args.params)
+    if Path(args.log).suffix.lower() == ".csv":
+        given = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
+                                          ("--time", None if args.time_source == "auto" else args.time_source))
+                 if value is not None]
+        if given:
+            raise ConfigError(f"{given[0]}: a CSV log has no topics or stamps to choose; only with a bag")
+    out = Path(args.out or "recordings/calibration")
+    result = calibrate(args.log, params=params, model_path=args.model, out_dir=out, starts=args.starts,
+                       seed=args.seed, dead_time=args.dead_time or "auto", workers=args.workers,
+                       cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, time_source=args.time_source)
+    outputs = [result.model_path]
+    if not args.no_record:
+        from twin.io.recording import write_calibration_recording
+
+        outputs += write_calibration_recording(result.series, result.costs, out / "calibration.rrd",
+                                               title=f"twin calibrate {args.log}")
+    from twin.io.atomic import write_text
+
+    doc = result.as_dict()
+    outputs.append(write_text(out / "calibration.json", json.dumps(doc, indent=2) + "\n"))
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(format_report(result))
+        for path in outputs:
+            print(f"wrote {path}")
+    return 0
+
+
 def _cmd_run(args) -> int:
     from twin.control.metrics import format_metrics_table
     from twin.io.expectations import evaluate, format_outcomes, write_junit
@@ -391,7 +459,8 @@ def _cmd_run(args) -> int:
         from twin.io.bags import write_run_bag
 
         recorders = (*recorders, lambda result, stem: [write_run_bag(result, args.bag)])
-    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders)
+    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders,
+                           model=args.model)
     r = outputs.result
     outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
     if args.junit:
@@ -421,7 +490,7 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.sweep)
     out = args.out or f"recordings/sweeps/{spec.name}"
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.json and sys.stderr.isatty())
+                        resume=args.resume, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
     outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
     if args.junit:
         write_junit(args.junit, [(spec.name, outcomes, None)])

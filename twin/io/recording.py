@@ -397,3 +397,30 @@ def write_series_recording(series: dict[str, tuple[np.ndarray, np.ndarray]], pat
             name = entity.split("/", 1)[1].replace("/", " ")
             _series(rec, entity, np.asarray(t, float), np.asarray(values, float), name, COLORS["twin"])
     return [path]
+
+
+def write_calibration_recording(series: dict[str, tuple[np.ndarray, np.ndarray]], costs, path: Path,
+                                title: str = "") -> list[Path]:
+    """``twin calibrate``'s recording: the log's odometry, the nominal and the calibrated twin on the same
+    velocity plots (entity paths velocity/<who>/<v|omega>), and the cost at each evaluation of the fit (on an
+    ``evaluation`` timeline of its own), atomically."""
+    blueprint = rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(name="v [m/s]", origin="velocity", contents=["+ velocity/*/v"],
+                           plot_legend=_LEGEND_TOP_RIGHT),
+        rrb.TimeSeriesView(name="omega [rad/s]", origin="velocity", contents=["+ velocity/*/omega"],
+                           plot_legend=_LEGEND_TOP_RIGHT),
+        rrb.TimeSeriesView(name="cost per evaluation", origin="calibration", plot_legend=_LEGEND_TOP_RIGHT)),
+        collapse_panels=True)
+    palette = {"log": COLORS["odometry"], "nominal": COLORS["reference"], "calibrated": COLORS["twin"]}
+    with recording_stream(path, blueprint) as rec:
+        if title:
+            rec.log("info/title", rr.TextDocument(f"# {title}", media_type=rr.MediaType.MARKDOWN), static=True)
+        for entity, (t, values) in series.items():
+            who = entity.split("/")[1]
+            values = np.asarray(values, float)
+            keep = np.isfinite(values)
+            _series(rec, entity, np.asarray(t, float)[keep], values[keep], who, palette.get(who, COLORS["twin"]))
+        rec.log("calibration/cost", rr.SeriesLines(names=["0.5 |r|^2"], colors=[COLORS["twin"]]), static=True)
+        rec.send_columns("calibration/cost", indexes=[rr.TimeColumn("evaluation", sequence=np.arange(len(costs)))],
+                         columns=rr.Scalars.columns(scalars=np.asarray(costs, dtype=float)))
+    return [path]

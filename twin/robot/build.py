@@ -140,6 +140,19 @@ def _check_physical(spec: mujoco.MjSpec, path: Path) -> None:
             raise ConfigError(f"{path}: joint '{name}' armature (rotor inertia) must be >= 0, got {joint.armature}")
 
 
+def _check_per_wheel_d(drive: DriveParams, half_track_m: float, path: Path) -> None:
+    """The D part is tendon armature, and MuJoCo adds a tendon's armature to the mass matrix only between a joint
+    and its ancestors in the tree (engine_core_smooth.c, mj_tendonArmature): the two wheels are siblings, so the
+    inertia the v and omega tendons put between them is dropped. It cancels exactly when k_DR = d k_DT, where the
+    loop is one PD per wheel, as the paper's gains are and as the Kobuki's per-wheel controller must be. Any
+    other pair would be built wrong without a word; it is refused instead. The tolerance is MJCF's: MuJoCo writes
+    numbers to 6 significant digits (a `twin calibrate` model), 5e-6 relative each."""
+    expected = half_track_m * drive.kDT
+    if not math.isclose(drive.kDR, expected, rel_tol=1e-5, abs_tol=1e-12):
+        raise ConfigError(f"{path}: firmware kDR = {drive.kDR:g} V s^2/rad must be d kDT = {expected:g}: the twin "
+                          f"builds the D part per wheel (MuJoCo keeps no inertia between the two wheel joints)")
+
+
 def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
     try:
         return spec.compile()
@@ -283,6 +296,7 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     plant, wheels = read_plant(physical, viscous)
     plant.validate(str(path))
     delta = analytic_delta(plant, drive, firmware_radius)
+    _check_per_wheel_d(drive, plant.half_track_m, path)
 
     add_drive(spec, plant, firmware_radius, drive)
     mj = _compile(spec, path)

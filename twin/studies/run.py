@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,8 +38,9 @@ def utc_stamp() -> str:
 
 
 def run_scenario(path: str | Path, *, out_dir: str | Path | None = None, duration_s: float | None = None,
-                 write: bool = True, recorders=()) -> RunOutputs:
+                 write: bool = True, recorders=(), model: str | Path | None = None) -> RunOutputs:
     """Run the scenario at ``path``. Writes ``<out>/<scenario>-<UTC>.npz`` and ``.json`` unless ``write`` is False.
+    ``model`` replaces the scenario's MJCF (a calibrated robot, say).
 
     ``recorders`` are callables (result, stem) -> list of paths, run after the
     arrays are written (the Rerun recording is one).
@@ -46,6 +48,8 @@ def run_scenario(path: str | Path, *, out_dir: str | Path | None = None, duratio
     import json
 
     scenario = load_scenario(path)
+    if model is not None:
+        scenario = dataclasses.replace(scenario, model=Path(model))
     result = run_tracking(scenario, duration_s=duration_s)
     outputs = RunOutputs(result)
     if not write:

@@ -75,6 +75,8 @@ class VariantTask:
     trace_path: str | None
     recording_dir: str | None = None
     """Where to write this variant's own recordings of (a), (b), (c), when the sweep asks for them."""
+    model_path: str | None = None
+    """The MJCF every variant perturbs (the scenario's model, or ``--model``; None: models/scene.xml)."""
 
 
 def _tracking_metrics(result) -> dict:
@@ -91,7 +93,7 @@ def run_variant(task: VariantTask) -> dict:
     row: dict = {"variant": task.key, **task.perturbation, "status": "ok", "error": ""}
     try:
         perturbation = Perturbation.from_mapping(task.perturbation)
-        model = perturbed_twin_model(perturbation)
+        model = perturbed_twin_model(perturbation, task.model_path)
         for k, v in model.delta.as_dict().items():
             row[f"{k}_analytic"] = v
         scenario = load_scenario(task.scenario_path)
@@ -271,7 +273,8 @@ class SweepOutcome:
 
 def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: str = "local",
               ray_address: str | None = None, resume: bool = False, progress: bool = False,
-              plots: bool = True, record: bool = True) -> SweepOutcome:
+              plots: bool = True, record: bool = True, model_path: str | Path | None = None) -> SweepOutcome:
+    """Run every variant of ``spec``; ``model_path`` replaces the scenario's model (a calibrated robot, say)."""
     tic = time.perf_counter()
     out = Path(out_dir)
     if workers is None:
@@ -293,7 +296,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         )
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
-    nominal = perturbed_twin_model(Perturbation()).delta
+    if model_path is None:
+        model_path = load_scenario(spec.scenario_path).model
+    model_path = None if model_path is None else str(model_path)
+    nominal = perturbed_twin_model(Perturbation(), model_path).delta
     tasks = []
     keys = []
     for variant in spec.variants:
@@ -305,11 +311,12 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         recordings = str(out / "variants") if spec.record_variants else None
         tasks.append(VariantTask(key, variant, str(spec.scenario_path), spec.tracking_duration_s,
                                  spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), trace,
-                                 recordings))
+                                 recordings, model_path))
     table.start()
     sidecar = {
         "sweep": spec.name, "file": str(spec.path) if spec.path else None, "raw": spec.raw,
-        "scenario": str(spec.scenario_path), "swept_fields": {f: FIELD_UNITS[f] for f in spec.swept_fields},
+        "scenario": str(spec.scenario_path), "model": model_path,
+        "swept_fields": {f: FIELD_UNITS[f] for f in spec.swept_fields},
         "fixed_fields": {f: FIELD_UNITS[f] for f in spec.fixed_fields},
         "variants": len(spec.variants), "nominal_delta": nominal.as_dict(), "backend": backend, "workers": workers,
         "columns": cols, "column_docs": COLUMN_DOCS,

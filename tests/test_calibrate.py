@@ -1,0 +1,159 @@
+"""`twin calibrate` (docs/calibration.md): a robot made by the twin with known non-nominal physics is calibrated
+back from its log, through a bag and the CLI, with and without a dead time; a pair that odometry cannot
+separate is reported and one of it fixed; the calibrated model is an MJCF that plain MuJoCo loads and every
+command takes.
+
+The "robot": k_DT x 1.3 (26 V s^2/m, with k_DR = d k_DT), viscous friction x 2 (0.0108 N m s/rad), a 13.0 V
+battery, 60 s of random steps (0.3 m/s, 1.5 rad/s), its odometry from the encoder ticks as the Kobuki's is.
+"""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import pytest
+
+from tests.conftest import assert_one_line_error, run_cli
+from twin.io.bags import write_log_bag
+from twin.reduced.events import RobotLog, Stream
+from twin.reduced.excitation import ExcitationSpec
+from twin.robot.build import load_twin
+from twin.robot.sim import Twin
+from twin.robot.tunable import spec_edit
+from twin.studies.calibration import calibrate
+from twin.studies.excitation_run import run_excitation
+
+TRUTH = {"kDT": 26.0, "viscous_friction_N_m_s": 0.0108, "battery_V": 13.0}
+
+
+def _robot_log(nominal_model, *, dead_time_s: float = 0.0, seed: int = 5) -> RobotLog:
+    robot = load_twin(edit=spec_edit(TRUTH, nominal_model))
+    run = run_excitation(Twin(robot), ExcitationSpec(kind="steps", duration_s=60.0, seed=seed))
+    rec = run.record
+    # A dead time: the commands were sent (and logged) that much before the robot acted on them.
+    return RobotLog(Stream(rec.t - dead_time_s, rec.v_cmd, rec.omega_cmd), Stream(rec.t, rec.v, rec.omega),
+                    f"twin robot (dead time {dead_time_s:g} s)")
+
+
+@pytest.fixture(scope="module")
+def robot_bag(nominal_model, tmp_path_factory):
+    return write_log_bag(_robot_log(nominal_model), tmp_path_factory.mktemp("robot") / "robot.bag",
+                         child_frame="base_footprint")
+
+
+@pytest.fixture(scope="module")
+def calibrated(robot_bag, tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibrated")
+    proc = run_cli("calibrate", str(robot_bag), "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout), out
+
+
+def test_calibration_recovers_the_robots_physics(calibrated):
+    """Each identifiable parameter within 3 % (measured: k_DT -0.01 %, friction +0.03 %), inside its own interval;
+    the held-out 30 % predicted to 98 % or better (measured 99.2 / 98.7 %), as well as the log's own delta do
+    (99.2 / 98.6 %), where the nominal twin manages 95.4 / 93.2 %."""
+    doc, _ = calibrated
+    for name in ("kDT", "viscous_friction_N_m_s"):
+        p = doc["parameters"][name]
+        assert p["estimate"] == pytest.approx(TRUTH[name], rel=0.03), name
+        assert p["ci95"][0] <= TRUTH[name] <= p["ci95"][1], name
+        assert p["nominal"] != pytest.approx(TRUTH[name], rel=0.1), name  # the robot really differs
+    v = doc["validation"]
+    assert v["fit_v_percent"] >= 98.0 and v["fit_omega_percent"] >= 98.0
+    assert v["fit_v_percent"] >= v["identified_delta_fit_v_percent"] - 0.05
+    assert v["fit_omega_percent"] >= v["identified_delta_fit_omega_percent"] - 0.05
+    assert v["nominal_fit_v_percent"] < v["fit_v_percent"] - 2.0
+    assert doc["dead_time_s"]["estimate"] == 0.0
+    assert set(doc) >= {"parameters", "fixed", "correlation", "validation", "dead_time_s", "model",
+                        "delta_calibrated", "delta_identified", "seconds"}
+    # the delta the calibrated physics implies is the one the log's identification finds
+    for key, value in doc["delta_calibrated"].items():
+        assert value == pytest.approx(doc["delta_identified"][key], rel=0.01), key
+
+
+def test_the_calibrated_model_is_an_mjcf_every_command_takes(calibrated, tmp_path):
+    doc, out = calibrated
+    path = doc["model"]
+    assert path == str(out / "calibrated_model.xml")
+    mujoco.MjModel.from_xml_path(path)  # plain MuJoCo
+    shown = run_cli("model", "--model", path, "--json")
+    assert shown.returncode == 0, shown.stderr
+    params = json.loads(shown.stdout)["params"]
+    for name in ("kDT", "viscous_friction_N_m_s"):
+        # MuJoCo's MJCF writer keeps 6 significant digits
+        assert params[name] == pytest.approx(doc["parameters"][name]["estimate"], rel=1e-5), name
+    assert params["kDR"] == pytest.approx(params["kDT"] * params["half_track_m"], rel=1e-5)
+    assert params["mass_kg"] == pytest.approx(4.9, abs=1e-5)  # what was not calibrated is untouched
+    ran = run_cli("run", "scenarios/paper_circle.yaml", "--model", path, "--duration", "2", "--no-record",
+                  "--out", str(tmp_path), "--json")
+    assert ran.returncode in (0, 1), ran.stderr  # runs (a 2 s run may fail the scenario's expectations)
+    assert json.loads(ran.stdout)["delta_analytic"]["delta1"] == pytest.approx(doc["delta_calibrated"]["delta1"],
+                                                                                rel=1e-5)
+    assert (out / "calibration.json").is_file() and (out / "calibration.rrd").is_file()
+
+
+def test_calibration_through_a_dead_time(nominal_model):
+    """Commands logged 100 ms before the robot acts: the dead time is found (to the 2 ms physics step) and the
+    physics is recovered as without it."""
+    result = calibrate(None, log=_robot_log(nominal_model, dead_time_s=0.1))
+    assert result.dead_time_s["estimate"] == pytest.approx(0.1, abs=0.004)
+    for name in ("kDT", "viscous_friction_N_m_s"):
+        assert result.parameters[name].estimate == pytest.approx(TRUTH[name], rel=0.03), name
+    assert min(result.validation["fit_v_percent"], result.validation["fit_omega_percent"]) >= 98.0
+
+
+def test_mass_and_d_gain_are_not_separable_from_odometry(nominal_model):
+    """Mass and k_DT both set delta1: the fit says so (correlation measured -0.996) and keeps the mass nominal,
+    instead of reporting a pair that trades one for the other."""
+    result = calibrate(None, params=("kDT", "mass_kg"), log=_robot_log(nominal_model), starts=2)
+    assert [f["name"] for f in result.fixed] == ["mass_kg"]
+    assert result.fixed[0]["partner"] == "kDT" and abs(result.fixed[0]["correlation"]) > 0.98
+    assert "not separable from kDT" in result.fixed[0]["reason"]
+    assert result.parameters["kDT"].estimate == pytest.approx(TRUTH["kDT"], rel=0.03)
+
+
+def test_a_log_that_never_saturates_cannot_calibrate_the_battery(robot_bag, tmp_path):
+    """The battery only matters where a motor reaches its voltage; this log never does (at 13 V either)."""
+    proc = run_cli("calibrate", str(robot_bag), "--params", "kDT,battery_V", "--out", str(tmp_path / "o"))
+    assert_one_line_error(proc, "battery_V", "does not identify it", "never reach the battery")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_log_too_short(nominal_model, tmp_path):
+    log = _robot_log(nominal_model)
+    short = RobotLog(log.commands.window(0.0, 5.0), log.measurements.window(0.0, 5.0), "five seconds")
+    bag = write_log_bag(short, tmp_path / "short.bag", child_frame="base_footprint")
+    assert_one_line_error(run_cli("calibrate", str(bag), "--out", str(tmp_path / "o")), "too short to calibrate")
+
+
+def test_an_output_folder_that_cannot_be_written(robot_bag, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert_one_line_error(run_cli("calibrate", str(robot_bag), "--out", str(blocker / "sub")), "--out",
+                          "cannot be written")
+
+
+def test_unknown_and_tied_parameters(robot_bag):
+    assert_one_line_error(run_cli("calibrate", str(robot_bag), "--params", "kDT,spring_rate"), "spring_rate",
+                          "unknown parameter")
+    assert_one_line_error(run_cli("calibrate", str(robot_bag), "--params", "top_speed_m_s"),
+                          "no calibratable parameter")
+    assert_one_line_error(run_cli("calibrate", str(robot_bag), "--params", "kDR"), "set with kDT")
+
+
+def test_the_twin_refuses_a_d_gain_pair_it_cannot_build(tmp_path):
+    """MuJoCo adds tendon armature only between a joint and its ancestors; the two wheels are siblings, so the twin
+    can only build k_DR = d k_DT (one PD per wheel). Measured on MuJoCo's mass matrix: with k_DT = 26 and the
+    nominal k_DR the wheel-wheel entry is 0 where the loop needs 0.033 kg m^2, and a spin responded to k_DT."""
+    import shutil
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "models"
+    for name in ("scene.xml", "turtlebot2.xml", "turtlebot2_driven.xml"):
+        shutil.copy(root / name, tmp_path / name)
+    robot = tmp_path / "turtlebot2.xml"
+    robot.write_text(robot.read_text().replace('name="firmware_kDR_V_s2_per_rad" data="2.3"',
+                                               'name="firmware_kDR_V_s2_per_rad" data="3.0"'))
+    assert_one_line_error(run_cli("model", "--model", str(tmp_path / "scene.xml")), "kDR = 3", "must be d kDT")

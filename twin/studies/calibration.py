@@ -1,0 +1,581 @@
+"""``twin calibrate``: fit the twin's physical parameters (MJCF and firmware) to one robot's log.
+
+The fit is output error of the full MuJoCo twin: each evaluation rolls the twin out over the log, driven by
+the log's commands at their own instants (shifted by the dead time), and compares its odometry velocity with
+the log's at the log's own measurement instants. The twin's side is the odometry without the encoder's
+quantisation (the mean wheel speed over each 20 ms period): the quantisation is the log's measurement noise,
+and the expected value is what a model should predict; it also keeps the cost smooth in the parameters.
+
+- The dead time comes from the reduced model's search on the same log (twin/reduced/logfit.py) and is held
+  there, because a rollout can only shift commands by whole 2 ms steps.
+- Starts: the physics whose analytic delta matches the log's identified delta (cheap: no MuJoCo), the
+  nominal robot, and random ones around it.
+- Levenberg-Marquardt (scipy's trust-region reflective, bounded) in log-parameters, with a forward-difference
+  Jacobian whose columns are rollouts run in parallel.
+- Identifiability from the Jacobian at the optimum: a pair whose estimates correlate beyond
+  ``SEPARABLE_CORRELATION`` is not separable, and the later-named one is fixed at its nominal value and the
+  rest refitted; a parameter that the log leaves uncertain by more than a factor ``UNIDENTIFIABLE_FACTOR``
+  is refused with an error naming it.
+- Intervals: the sandwich covariance under the ARMA(1,1) residual model of the identification
+  (twin/reduced/covariance.py), in log space, so the 95 % intervals are multiplicative.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from twin.errors import ConfigError, ParameterError
+from twin.io.atomic import write_text
+from twin.io.bags import read_log
+from twin.io.config import check_range
+from twin.limits import MAX_SEED, MAX_STARTS
+from twin.reduced.covariance import sandwich_covariance
+from twin.reduced.events import RobotLog
+from twin.reduced.identify import fit_percent
+from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
+from twin.reduced.model import DELTA_KEYS, Delta
+from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
+from twin.robot.delta import analytic_delta
+from twin.robot.sim import Twin
+from twin.robot.summary import model_summary
+from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
+from twin.studies.pool import process_pool
+
+#: What a command-plus-odometry log identifies (docs/calibration.md): k_DT (with k_DR = d k_DT) sets delta1 and
+#: delta2 together, the yaw inertia what delta2 needs beyond that, and the viscous friction delta3 and delta4;
+#: the mass and the P gains enter the same deltas and are not separable from these by odometry alone.
+DEFAULT_PARAMS = ("kDT", "viscous_friction_N_m_s")
+SEPARABLE_CORRELATION = 0.98
+UNIDENTIFIABLE_FACTOR = 1.5
+"""A parameter whose 95 % interval spans more than this factor either way is not identified by the log."""
+BURN_IN_S = 1.0
+"""The twin starts at rest at the log's first measurement; this much of the start is left out of the cost."""
+FD_STEP = 0.01
+"""Forward-difference step in log-parameter (1 %)."""
+MAX_EVALUATIONS = 30
+"""LM evaluations per start (each a rollout); the fits here converge in 4 to 8."""
+MIN_LOG_S = 10.0
+
+
+@dataclass
+class LogDrive:
+    """A log prepared for rollouts: command steps on the physics grid, measurements, windows."""
+
+    t0_s: float
+    cmd_steps: np.ndarray
+    cmd_v: np.ndarray
+    cmd_w: np.ndarray
+    meas_t: np.ndarray
+    meas_v: np.ndarray
+    meas_w: np.ndarray
+    fit_end_s: float
+    end_s: float
+    physics_step_s: float
+    ticks_per_period: int
+    dead_time_s: float
+
+    @classmethod
+    def from_log(cls, log: RobotLog, dead_time_s: float, physics_step_s: float, ticks_per_period: int,
+                 fit_end_s: float) -> LogDrive:
+        m, c = log.measurements, log.commands
+        t0 = float(m.t_s[0])
+        steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)
+        return cls(t0, np.maximum(steps, 0), c.v.copy(), c.omega.copy(), m.t_s - t0, m.v.copy(), m.omega.copy(),
+                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, ticks_per_period, dead_time_s)
+
+    def window(self, part: str) -> np.ndarray:
+        if part == "fit":
+            return (self.meas_t >= BURN_IN_S) & (self.meas_t <= self.fit_end_s)
+        return self.meas_t > self.fit_end_s
+
+    @property
+    def scales(self) -> tuple[float, float]:
+        fit = self.window("fit")
+        return (max(float(np.std(self.meas_v[fit])), 1e-6), max(float(np.std(self.meas_w[fit])), 1e-6))
+
+
+def rollout(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tick times [s], v [m/s], omega [rad/s]) of the twin's unquantised odometry over the log to until_s."""
+    twin.reset()
+    n_steps = int(math.ceil(until_s / drive.physics_step_s)) + 1
+    per = twin.steps_per_odometry
+    n_ticks = n_steps // per
+    angles = np.empty((n_ticks + 1, 2))
+    angles[0] = twin.wheel_angles()
+    cmd = 0
+    steps = drive.cmd_steps
+    # commands already in force at the start
+    while cmd < steps.size and steps[cmd] <= 0:
+        cmd += 1
+    if cmd:
+        twin.command(float(drive.cmd_v[cmd - 1]), float(drive.cmd_w[cmd - 1]))
+    now = 0
+    for k in range(1, n_ticks + 1):
+        tick = k * per
+        while cmd < steps.size and steps[cmd] < tick:
+            at = int(steps[cmd])
+            if at > now:
+                twin.step(at - now)
+                now = at
+            # the last of several commands in one step wins
+            while cmd + 1 < steps.size and steps[cmd + 1] == at:
+                cmd += 1
+            twin.command(float(drive.cmd_v[cmd]), float(drive.cmd_w[cmd]))
+            cmd += 1
+        twin.step(tick - now)
+        now = tick
+        angles[k] = twin.wheel_angles()
+    r = twin.model.firmware_radius_m
+    d = twin.model.plant.half_track_m
+    period = per * drive.physics_step_s
+    dq = np.diff(angles, axis=0)
+    v = r * (dq[:, 0] + dq[:, 1]) / (2.0 * period)
+    w = r * (dq[:, 1] - dq[:, 0]) / (2.0 * d * period)
+    t = np.arange(1, n_ticks + 1) * period
+    return t, v, w
+
+
+def predict(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The twin's v and omega at every measurement instant up to until_s (NaN after)."""
+    t, v, w = rollout(twin, drive, until_s)
+    keep = drive.meas_t <= t[-1]
+    v_at = np.full(drive.meas_t.size, np.nan)
+    w_at = np.full(drive.meas_t.size, np.nan)
+    v_at[keep] = np.interp(drive.meas_t[keep], t, v)
+    w_at[keep] = np.interp(drive.meas_t[keep], t, w)
+    return v_at, w_at
+
+
+# ------------------------------------------------------------------ one evaluation (also in worker processes)
+@dataclass(frozen=True)
+class Problem:
+    """Everything an evaluation needs; small enough to send to a worker."""
+
+    model_path: str
+    names: tuple[str, ...]
+    nominal: tuple[float, ...]
+    fixed: dict
+    drive: LogDrive
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        out = dict(self.fixed)
+        out.update({n: v0 * math.exp(float(xi)) for n, v0, xi in zip(self.names, self.nominal, x, strict=True)})
+        return out
+
+
+_NOMINAL_CACHE: dict[str, object] = {}
+
+
+def _nominal_model(path: str):
+    if path not in _NOMINAL_CACHE:
+        _NOMINAL_CACHE[path] = load_twin(path)
+    return _NOMINAL_CACHE[path]
+
+
+def model_for(path: str, values: dict[str, float]):
+    nominal = _nominal_model(path)
+    return load_twin(path, edit=spec_edit(values, nominal))
+
+
+def residuals(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """Scaled output errors of v and omega over the fit window."""
+    try:
+        twin = Twin(model_for(problem.model_path, problem.values(x)))
+        v, w = predict(twin, problem.drive, problem.drive.fit_end_s)
+    except ConfigError:
+        # an edit the physics refuses (an unstable loop, a negative mass): as bad as no fit at all
+        fit = problem.drive.window("fit")
+        return np.full(2 * int(fit.sum()), 1e3)
+    d = problem.drive
+    fit = d.window("fit")
+    sv, sw = d.scales
+    return np.concatenate([(v[fit] - d.meas_v[fit]) / sv, (w[fit] - d.meas_w[fit]) / sw])
+
+
+def _column(args):
+    problem, x, i = args
+    xp = np.array(x, dtype=float)
+    xp[i] += FD_STEP
+    return residuals(problem, xp)
+
+
+class _Evaluator:
+    """Residuals and forward-difference Jacobians, the Jacobian's columns in a process pool."""
+
+    def __init__(self, problem: Problem, pool):
+        self.problem, self.pool = problem, pool
+        self.costs: list[float] = []
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def fun(self, x):
+        r = residuals(self.problem, x)
+        self.costs.append(float(0.5 * r @ r))
+        self._last = (np.array(x, dtype=float), r)
+        return r
+
+    def jac(self, x):
+        if self._last is not None and np.array_equal(self._last[0], x):
+            r0 = self._last[1]
+        else:
+            r0 = residuals(self.problem, x)
+        tasks = [(self.problem, np.asarray(x, dtype=float), i) for i in range(len(x))]
+        columns = list(self.pool.map(_column, tasks)) if self.pool is not None else [_column(t) for t in tasks]
+        return np.column_stack([(c - r0) / FD_STEP for c in columns])
+
+
+# ------------------------------------------------------------------ results
+@dataclass
+class ParameterEstimate:
+    nominal: float
+    estimate: float
+    ci95: tuple[float, float]
+    unit: str
+
+    def as_dict(self) -> dict:
+        return {"nominal": self.nominal, "estimate": self.estimate, "ci95": list(self.ci95), "unit": self.unit}
+
+
+@dataclass
+class CalibrationResult:
+    """What ``twin calibrate`` found; ``as_dict`` is its JSON."""
+
+    parameters: dict[str, ParameterEstimate]
+    fixed: list[dict]
+    correlation: dict[str, dict[str, float]]
+    validation: dict[str, float]
+    dead_time_s: dict
+    model_path: Path | None
+    delta_calibrated: Delta
+    delta_identified: Delta | None
+    seconds: float
+    starts: list[dict]
+    costs: list[float]
+    series: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+    source: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"parameters": {k: p.as_dict() for k, p in self.parameters.items()}, "fixed": self.fixed,
+                "correlation": self.correlation, "validation": self.validation, "dead_time_s": self.dead_time_s,
+                "model": None if self.model_path is None else str(self.model_path),
+                "delta_calibrated": self.delta_calibrated.as_dict(),
+                "delta_identified": None if self.delta_identified is None else self.delta_identified.as_dict(),
+                "seconds": self.seconds, "starts": self.starts, "timings_s": self.timings_s, "source": self.source,
+                "notes": self.notes}
+
+
+# ------------------------------------------------------------------ the job
+def parse_params(text: str | None) -> tuple[str, ...]:
+    """``--params a,b``: names of twin model --json, each calibratable, none twice."""
+    if text is None:
+        return DEFAULT_PARAMS
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ParameterError("--params", "names no parameter")
+    known = set(_model_keys())
+    for name in names:
+        if name not in known:
+            raise ParameterError("--params", f"{name}: unknown parameter (the keys of `twin model --json`; "
+                                             f"calibratable: {', '.join(TUNABLE)})")
+        if name in TIED:
+            raise ParameterError("--params", f"{name}: {TIED[name]}")
+        if name not in TUNABLE:
+            raise ParameterError("--params", f"{name}: the model has no calibratable parameter of that name "
+                                             f"(calibratable: {', '.join(TUNABLE)})")
+    if len(set(names)) != len(names):
+        raise ParameterError("--params", "names a parameter twice")
+    return names
+
+
+def _model_keys() -> tuple[str, ...]:
+    return tuple(model_summary(_nominal_model(str(DEFAULT_MODEL)))["params"])
+
+
+def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
+    """Log-parameters whose analytic delta is closest to the log's identified delta (no MuJoCo)."""
+    plant_fields = {"viscous_friction_N_m_s", "mass_kg", "yaw_inertia_kg_m2"}
+    drive_fields = {"kPT": "kPT", "kDT": "kDT", "kPR": "kPR", "resistance_ohm": "motor_resistance_ohm",
+                    "battery_V": "battery_V"}
+    nominal = read_values(nominal_model, names)
+    target = identified.as_array()
+    if not set(names) - {"battery_V"}:
+        return np.zeros(len(names))
+
+    def deltas(x):
+        values = {n: nominal[n] * math.exp(float(xi)) for n, xi in zip(names, x, strict=True)}
+        plant = dataclasses.replace(nominal_model.plant, **{k: v for k, v in values.items() if k in plant_fields})
+        changes = {drive_fields[k]: v for k, v in values.items() if k in drive_fields}
+        if "kDT" in changes:
+            changes["kDR"] = nominal_model.plant.half_track_m * changes["kDT"]
+        drive = dataclasses.replace(nominal_model.drive, **changes)
+        try:
+            d = analytic_delta(plant, drive, nominal_model.firmware_radius_m).as_array()
+        except ConfigError:
+            return np.full(4 + len(names), 1e3)
+        # a faint pull to nominal for what delta cannot see
+        return np.concatenate([np.log(d / target), 1e-3 * np.asarray(x)])
+
+    return least_squares(deltas, np.zeros(len(names)), bounds=(-3.0, 3.0), method="trf").x
+
+
+def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS, model_path: str | Path | None = None,
+              out_dir: str | Path | None = None, starts: int = 3, seed: int = 0, dead_time: str | float = "auto",
+              workers: int = 2, cmd_topic: str | None = None, odom_topic: str | None = None,
+              time_source: str = "auto", log: RobotLog | None = None) -> CalibrationResult:
+    """Fit ``params`` of the model at ``model_path`` to the log; write the calibrated model into ``out_dir``."""
+    check_range("starts", starts, 1, MAX_STARTS)
+    check_range("seed", seed, 0, MAX_SEED)
+    tic = time.perf_counter()
+    if out_dir is not None:
+        check_output_folder(out_dir)
+    model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+    nominal_model = _nominal_model(str(model_path))
+    if log is None:
+        log = read_log(log_path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source)
+    if log.duration_s < MIN_LOG_S:
+        raise ConfigError(f"{log.source}: {log.duration_s:.3g} s of odometry is too short to calibrate (at least "
+                          f"{MIN_LOG_S:g} s; 60 s or more to pin the friction)")
+    found: LogIdentification | None = None
+    reduced_note = ""
+    try:
+        found = identify_log(log, starts=2, seed=seed, measurement="mean", dead_time=dead_time,
+                             holdout_fraction=HOLDOUT_FRACTION)
+    except ConfigError as exc:
+        # A log the first-order model cannot fit (a robot driven into saturation, say) can still be calibrated:
+        # without the dead-time search and without the start from its delta.
+        reduced_note = f"the reduced model was not identified on this log ({exc}); no delta start"
+    t_identify = time.perf_counter() - tic
+    if found is not None:
+        # One dead time for both channels, the twin's commands carry both: the mean of the two searched ones.
+        delay = float(np.mean(list(found.dead_time_s.values())))
+        fit_end = found.fit_end_s
+    else:
+        delay = 0.0 if dead_time == "auto" else float(dead_time)
+        m = log.measurements
+        fit_end = float(m.t_s[0]) + (1.0 - HOLDOUT_FRACTION) * (float(m.t_s[-1]) - float(m.t_s[0]))
+    delay = round(delay / nominal_model.timestep_s) * nominal_model.timestep_s
+    drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, Twin(nominal_model).steps_per_odometry,
+                              fit_end)
+    nominal = read_values(nominal_model, params)
+    fixed: list[dict] = []
+    active = list(params)
+    rng = np.random.default_rng(seed)
+    with process_pool(workers, preload=["twin.studies.calibration"]) if workers > 1 and len(params) > 1 \
+            else _no_pool() as pool:
+        while True:
+            problem = Problem(str(model_path), tuple(active), tuple(nominal[n] for n in active),
+                              {f["name"]: f["value"] for f in fixed}, drive)
+            evaluator = _Evaluator(problem, pool)
+            if not fixed:
+                _check_sensitivity(evaluator, active)
+            x_starts = _starts(active, nominal_model, found.result.delta if found else None, starts, rng)
+            low = np.array([math.log(TUNABLE[n].low / nominal[n]) if TUNABLE[n].low > 0 else -math.log(1e3)
+                            for n in active])
+            high = np.array([math.log(TUNABLE[n].high / nominal[n]) for n in active])
+            runs = []
+            for label, x0 in x_starts:
+                x0 = np.clip(x0, low + 1e-9, high - 1e-9)
+                sol = least_squares(evaluator.fun, x0, jac=evaluator.jac, bounds=(low, high), method="trf",
+                                    x_scale=1.0, max_nfev=MAX_EVALUATIONS, xtol=1e-6, ftol=1e-9)
+                runs.append((label, x0, sol))
+            best = min(runs, key=lambda r: r[2].cost)[2]
+            J = evaluator.jac(best.x)
+            _check_columns(J, best.fun, active)
+            cov, _ = sandwich_covariance(J, best.fun)
+            sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
+            corr = cov / np.outer(np.where(sigma > 0, sigma, 1.0), np.where(sigma > 0, sigma, 1.0))
+            tangled = _least_separable(corr, active)
+            if tangled is not None:
+                drop, partner, rho, multiple = tangled
+                fixed.append({"name": drop, "value": nominal[drop], "partner": partner, "correlation": rho,
+                              "reason": f"not separable from {partner} by this log (correlation {rho:+.3f}, "
+                                        f"multiple correlation {multiple:.3f}); fixed at its nominal value"})
+                active.remove(drop)
+                continue
+            for i, name in enumerate(active):
+                if 1.96 * sigma[i] > math.log(UNIDENTIFIABLE_FACTOR):
+                    raise ConfigError(f"--params: {name}: this log does not identify it (its 95 % interval spans a "
+                                      f"factor {math.exp(1.96 * sigma[i]):.3g} either way); excite what it acts on, "
+                                      f"or leave it out")
+            break
+    values = problem.values(best.x)
+    calibrated_model = model_for(str(model_path), values)
+    estimates = {}
+    for i, name in enumerate(active):
+        half = 1.96 * sigma[i]
+        estimates[name] = ParameterEstimate(nominal[name], values[name],
+                                            (values[name] * math.exp(-half), values[name] * math.exp(half)),
+                                            TUNABLE[name].unit)
+    correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(active)} for i, a in enumerate(active)}
+    t_fit = time.perf_counter() - tic - t_identify
+    # held-out: the calibrated and the nominal twin over the whole log, and the log's own delta
+    v_cal, w_cal = predict(Twin(calibrated_model), drive, drive.end_s)
+    v_nom, w_nom = predict(Twin(nominal_model), drive, drive.end_s)
+    hold = drive.window("holdout") & np.isfinite(v_cal) & np.isfinite(v_nom)
+    validation = {
+        "fit_v_percent": fit_percent(drive.meas_v[hold], v_cal[hold]),
+        "fit_omega_percent": fit_percent(drive.meas_w[hold], w_cal[hold]),
+        "nominal_fit_v_percent": fit_percent(drive.meas_v[hold], v_nom[hold]),
+        "nominal_fit_omega_percent": fit_percent(drive.meas_w[hold], w_nom[hold]),
+        "identified_delta_fit_v_percent": found.validation.get("fit_v_percent", math.nan) if found else math.nan,
+        "identified_delta_fit_omega_percent": (found.validation.get("fit_omega_percent", math.nan) if found
+                                               else math.nan),
+    }
+    model_file = None
+    if out_dir is not None:
+        model_file = write_calibrated_model(model_path, values, nominal_model, Path(out_dir) / "calibrated_model.xml",
+                                            comment=_provenance(log, values))
+    t = drive.meas_t + drive.t0_s
+    series = {"velocity/log/v": (t, drive.meas_v), "velocity/log/omega": (t, drive.meas_w),
+              "velocity/nominal/v": (t, v_nom), "velocity/nominal/omega": (t, w_nom),
+              "velocity/calibrated/v": (t, v_cal), "velocity/calibrated/omega": (t, w_cal)}
+    return CalibrationResult(
+        parameters=estimates, fixed=fixed, correlation=correlation, validation=validation,
+        dead_time_s={"estimate": delay, "per_channel": found.dead_time_s if found else None,
+                     "ci95": ({k: (list(v) if v else None) for k, v in found.dead_time_ci95.items()} if found
+                              else None),
+                     "source": ("given" if dead_time != "auto" else
+                                "the reduced model's search on the same log" if found else "none (see notes)")},
+        model_path=model_file, delta_calibrated=calibrated_model.delta,
+        delta_identified=found.result.delta if found else None, notes=[reduced_note] if reduced_note else [],
+        seconds=time.perf_counter() - tic,
+        starts=[{"start": label, "cost": float(sol.cost), "evaluations": int(sol.nfev), "status": int(sol.status),
+                 "estimate": {n: float(nominal[n] * math.exp(xi)) for n, xi in zip(active, sol.x, strict=True)}}
+                for label, _, sol in runs],
+        costs=evaluator.costs, series=series,
+        timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
+        source={"log": str(log_path), "model": str(model_path), "params": list(params)})
+
+
+def _starts(names, nominal_model, identified: Delta | None, n: int, rng) -> list[tuple[str, np.ndarray]]:
+    out = [("from the log's delta", _delta_start(names, nominal_model, identified))] if identified else []
+    out.append(("nominal", np.zeros(len(names))))
+    while len(out) < n:
+        out.append((f"random {len(out)}", rng.normal(0.0, 0.3, len(names))))
+    return out[:n]
+
+
+def _check_columns(J: np.ndarray, r: np.ndarray, names) -> None:
+    scale = np.linalg.norm(r) + 1e-12
+    for i, name in enumerate(names):
+        # a 1 % change that moves no prediction by more than rounding: the log cannot see it
+        if np.linalg.norm(J[:, i]) * FD_STEP < 1e-9 * scale:
+            raise ConfigError(f"--params: {name}: this log does not identify it (a {100 * FD_STEP:g} % change in it "
+                              f"changes no prediction{_why_blind(name)}); leave it out")
+
+
+def _check_sensitivity(evaluator: _Evaluator, names) -> None:
+    """Before any fit: a parameter the log cannot see at the nominal robot (the battery of a log that never
+    saturates) is refused at the cost of one Jacobian, not after the fits."""
+    x0 = np.zeros(len(names))
+    _check_columns(evaluator.jac(x0), evaluator.fun(x0), names)
+
+
+def _why_blind(name: str) -> str:
+    return {"battery_V": ": the motors never reach the battery's voltage over the log"}.get(name, "")
+
+
+def _least_separable(corr: np.ndarray, names: list[str]):
+    """(name, its most correlated partner, their correlation, its multiple correlation) of the parameter that the
+    others explain best, if they explain it beyond SEPARABLE_CORRELATION; ties go to the later-named one. The
+    multiple correlation also catches three parameters tangled with no pair beyond the line."""
+    if len(names) < 2:
+        return None
+    try:
+        inverse = np.linalg.inv(corr)
+    except np.linalg.LinAlgError:
+        inverse = np.linalg.pinv(corr)
+    multiple = np.sqrt(np.clip(1.0 - 1.0 / np.maximum(np.diag(inverse), 1.0), 0.0, 1.0))
+    i = len(names) - 1 - int(np.argmax(multiple[::-1] - 1e-12 * np.arange(len(names))))
+    if multiple[i] <= SEPARABLE_CORRELATION:
+        return None
+    others = [j for j in range(len(names)) if j != i]
+    j = max(others, key=lambda k: abs(corr[i, k]))
+    return names[i], names[j], float(corr[i, j]), float(multiple[i])
+
+
+class _no_pool:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _provenance(log: RobotLog, values: dict[str, float]) -> str:
+    fitted = ", ".join(f"{k} = {v:.6g}" for k, v in values.items())
+    return f"Calibrated by `twin calibrate` to {log.source}: {fitted}."
+
+
+def write_calibrated_model(model_path: Path, values: dict[str, float], nominal_model, target: Path,
+                           comment: str = "") -> Path:
+    """The source MJCF with the calibrated values, as one self-contained file (atomically)."""
+    spec = _read_spec(Path(model_path))
+    remove_drive(spec)
+    spec_edit(values, nominal_model)(spec)
+    spec.compile()
+    xml = spec.to_xml()
+    if comment:
+        xml = xml.replace("<mujoco", f"<!-- {comment} -->\n<mujoco", 1)
+    return write_text(target, xml)
+
+
+
+
+def check_output_folder(out_dir: str | Path) -> Path:
+    """Refuse, before the fit, a folder that cannot be written."""
+    out = Path(out_dir)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".twin-calibrate-{os.getpid()}.probe"
+        probe.write_text("")
+        probe.unlink()
+        if created:
+            out.rmdir()  # made again when the results are written: a failed fit leaves nothing behind
+    except OSError as exc:
+        raise ParameterError("--out", f"{out}: cannot be written ({exc.strerror or exc})") from None
+    return out
+
+
+def format_report(result: CalibrationResult) -> str:
+    """The terminal report: each parameter's nominal and calibrated value with its interval, what was fixed and
+    why, the held-out fits beside the nominal twin's and the log's own delta's, and the two deltas."""
+    lines = [f"{'parameter':<26}{'nominal':>12}{'calibrated':>14}{'95 % interval':>28}  unit", "-" * 90]
+    for name, p in result.parameters.items():
+        lines.append(f"{name:<26}{p.nominal:>12.5g}{p.estimate:>14.6g}{f'[{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]':>28}"
+                     f"  {p.unit}")
+    for f in result.fixed:
+        lines.append(f"{f['name']:<26}{f['value']:>12.5g}{'(fixed)':>14}  {f['reason']}")
+    if len(result.parameters) > 1:
+        names = list(result.parameters)
+        pairs = ", ".join(f"{a}-{b} {result.correlation[a][b]:+.3f}"
+                          for i, a in enumerate(names) for b in names[i + 1:])
+        lines.append(f"correlation: {pairs}")
+    dt = result.dead_time_s
+    lines.append(f"dead time: {1000 * dt['estimate']:.0f} ms ({dt['source']})")
+    v = result.validation
+    lines += ["", "held-out fit (last 30 % of the log)        v [%]   omega [%]",
+              f"  calibrated twin                       {v['fit_v_percent']:>7.2f}   {v['fit_omega_percent']:>7.2f}",
+              f"  nominal twin                          {v['nominal_fit_v_percent']:>7.2f}   "
+              f"{v['nominal_fit_omega_percent']:>7.2f}",
+              f"  the log's own delta (twin identify)   {v['identified_delta_fit_v_percent']:>7.2f}   "
+              f"{v['identified_delta_fit_omega_percent']:>7.2f}", ""]
+    lines.append(f"{'delta':<40}" + "".join(f"{k:>10}" for k in DELTA_KEYS))
+    lines.append(f"{'implied by the calibrated physics':<40}"
+                 + "".join(f"{x:>10.4f}" for x in result.delta_calibrated.as_array()))
+    if result.delta_identified is not None:
+        lines.append(f"{'identified from the log (twin identify)':<40}"
+                     + "".join(f"{x:>10.4f}" for x in result.delta_identified.as_array()))
+    lines += [f"  {note}" for note in result.notes]
+    lines.append(f"\ncalibrated in {result.seconds:.1f} s ({len(result.costs)} rollouts in the fits' own evaluations)")
+    return "\n".join(lines)
