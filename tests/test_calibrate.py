@@ -27,9 +27,11 @@ from twin.studies.excitation_run import run_excitation
 TRUTH = {"kDT": 26.0, "viscous_friction_N_m_s": 0.0108, "battery_V": 13.0}
 
 
-def _robot_log(nominal_model, *, dead_time_s: float = 0.0, seed: int = 5) -> RobotLog:
+def _robot_log(nominal_model, *, dead_time_s: float = 0.0, seed: int = 5, v_m_s: float = 0.3,
+               omega_rad_s: float = 1.5) -> RobotLog:
     robot = load_twin(edit=spec_edit(TRUTH, nominal_model))
-    run = run_excitation(Twin(robot), ExcitationSpec(kind="steps", duration_s=60.0, seed=seed))
+    run = run_excitation(Twin(robot), ExcitationSpec(kind="steps", duration_s=60.0, seed=seed, v_amplitude_m_s=v_m_s,
+                                                     omega_amplitude_rad_s=omega_rad_s))
     rec = run.record
     # A dead time: the commands were sent (and logged) that much before the robot acted on them.
     return RobotLog(Stream(rec.t - dead_time_s, rec.v_cmd, rec.omega_cmd), Stream(rec.t, rec.v, rec.omega),
@@ -114,8 +116,24 @@ def test_mass_and_d_gain_are_not_separable_from_odometry(nominal_model):
     assert result.parameters["kDT"].estimate == pytest.approx(TRUTH["kDT"], rel=0.03)
 
 
+def test_the_battery_from_a_log_at_the_kobukis_limits(nominal_model):
+    """Driven at 0.7 m/s and 3 rad/s, the robot's motors reach its 13.0 V in 3 % of the steps: the battery is
+    found by a scan over the pack's range and then fitted with the rest (measured 12.9999 V, k_DT 26.0005,
+    friction 0.0108003), and the calibrated twin predicts the held-out part better than the log's own delta,
+    which has no saturation (measured 99.7 / 99.3 % against 99.2 / 98.4 %)."""
+    result = calibrate(None, params=("kDT", "viscous_friction_N_m_s", "battery_V"),
+                       log=_robot_log(nominal_model, v_m_s=0.7, omega_rad_s=3.0), starts=2)
+    for name, value in TRUTH.items():
+        assert result.parameters[name].estimate == pytest.approx(value, rel=0.03), name
+        assert result.parameters[name].ci95[0] <= value <= result.parameters[name].ci95[1], name
+    v = result.validation
+    assert v["fit_v_percent"] > v["identified_delta_fit_v_percent"]
+    assert v["fit_omega_percent"] > v["identified_delta_fit_omega_percent"]
+
+
 def test_a_log_that_never_saturates_cannot_calibrate_the_battery(robot_bag, tmp_path):
-    """The battery only matters where a motor reaches its voltage; this log never does (at 13 V either)."""
+    """The battery only matters where a motor reaches its voltage; this log never does, at any voltage of the
+    pack's range (9.6 to 16.8 V)."""
     proc = run_cli("calibrate", str(robot_bag), "--params", "kDT,battery_V", "--out", str(tmp_path / "o"))
     assert_one_line_error(proc, "battery_V", "does not identify it", "never reach the battery")
     assert not (tmp_path / "o").exists()
@@ -157,3 +175,38 @@ def test_the_twin_refuses_a_d_gain_pair_it_cannot_build(tmp_path):
     robot.write_text(robot.read_text().replace('name="firmware_kDR_V_s2_per_rad" data="2.3"',
                                                'name="firmware_kDR_V_s2_per_rad" data="3.0"'))
     assert_one_line_error(run_cli("model", "--model", str(tmp_path / "scene.xml")), "kDR = 3", "must be d kDT")
+
+
+def test_parameters_that_move_delta_alike_are_found_before_any_rollout(nominal_model):
+    """From the analytic delta alone: k_DT moves delta1 and delta2, the mass delta1, the yaw inertia delta2, so any
+    two of them make the third (it is fixed: the later named); the default set and the P gains are separable."""
+    from twin.studies.calibration import _structurally_tangled
+
+    assert _structurally_tangled(["kDT", "mass_kg", "yaw_inertia_kg_m2"], nominal_model)[0] == "yaw_inertia_kg_m2"
+    for names in (["kDT", "viscous_friction_N_m_s"], ["kDT", "mass_kg"], ["kPT", "kPR", "viscous_friction_N_m_s"],
+                  ["kDT", "viscous_friction_N_m_s", "battery_V"]):
+        assert _structurally_tangled(names, nominal_model) is None, names
+
+
+@pytest.mark.parametrize("robot", [1, 2, 3])
+def test_real_robots(robot):
+    """Two minutes of each real iRobot Create (MRCLAM): the TurtleBot twin's D gain calibrated to it. Where the log
+    pins it (robots 1 and 3: k_DT 12.6 and 31.0 V s^2/m), the calibrated twin predicts the held-out yaw rate better
+    than the nominal twin (measured 49.3 against 46.0 %, 57.3 against 55.1 %) and within 1.5 points of the
+    log's own four-parameter delta (50.4, 58.7 %), which, unlike the twin, may give the two channels different
+    time constants and gains. On robot 2 the log leaves k_DT uncertain by a factor 1.78: refused, with the reason."""
+    from tests.test_logs import MRCLAM
+    from twin.errors import ConfigError
+    from twin.io.mrclam import read_mrclam
+
+    if not MRCLAM.is_dir():
+        pytest.skip("the MRCLAM logs are not beside the project (../shared/data/mrclam or shared/data/mrclam); "
+                    "set TWIN_MRCLAM_DIR to their folder")
+    log = read_mrclam(MRCLAM, robot, start_s=60.0, duration_s=120.0)
+    if robot == 2:
+        with pytest.raises(ConfigError, match="kDT: this log does not identify it"):
+            calibrate(None, log=log, params=("kDT",), starts=1)
+        return
+    v = calibrate(None, log=log, params=("kDT",), starts=1).validation
+    assert v["fit_omega_percent"] > v["nominal_fit_omega_percent"] + 1.0
+    assert v["fit_omega_percent"] > v["identified_delta_fit_omega_percent"] - 1.5

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize_scalar
 
-from twin.errors import ConfigError, ParameterError
+from twin.errors import ConfigError, ParameterError, PhysicsError
 from twin.io.atomic import write_text
 from twin.io.bags import read_log
 from twin.io.config import check_range
@@ -60,8 +60,8 @@ BURN_IN_S = 1.0
 """The twin starts at rest at the log's first measurement; this much of the start is left out of the cost."""
 FD_STEP = 0.01
 """Forward-difference step in log-parameter (1 %)."""
-MAX_EVALUATIONS = 30
-"""LM evaluations per start (each a rollout); the fits here converge in 4 to 8."""
+MAX_EVALUATIONS = 40
+"""LM evaluations per start (each a rollout); the fits here converge in 5 to 20."""
 MIN_LOG_S = 10.0
 
 
@@ -81,6 +81,9 @@ class LogDrive:
     physics_step_s: float
     ticks_per_period: int
     dead_time_s: float
+    hold_commands: bool = False
+    """The log's robot holds a command for ever (RobotLog.timeout_s None): the twin's own 0.6 s timeout must not
+    stop it between two of them, so the rollout repeats the command in force."""
 
     @classmethod
     def from_log(cls, log: RobotLog, dead_time_s: float, physics_step_s: float, ticks_per_period: int,
@@ -89,7 +92,8 @@ class LogDrive:
         t0 = float(m.t_s[0])
         steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)
         return cls(t0, np.maximum(steps, 0), c.v.copy(), c.omega.copy(), m.t_s - t0, m.v.copy(), m.omega.copy(),
-                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, ticks_per_period, dead_time_s)
+                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, ticks_per_period, dead_time_s,
+                   log.timeout_s is None)
 
     def window(self, part: str) -> np.ndarray:
         if part == "fit":
@@ -105,9 +109,8 @@ class LogDrive:
 def rollout(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(tick times [s], v [m/s], omega [rad/s]) of the twin's unquantised odometry over the log to until_s."""
     twin.reset()
-    n_steps = int(math.ceil(until_s / drive.physics_step_s)) + 1
     per = twin.steps_per_odometry
-    n_ticks = n_steps // per
+    n_ticks = int(math.ceil(until_s / (per * drive.physics_step_s))) + 1
     angles = np.empty((n_ticks + 1, 2))
     angles[0] = twin.wheel_angles()
     cmd = 0
@@ -115,9 +118,13 @@ def rollout(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np
     # commands already in force at the start
     while cmd < steps.size and steps[cmd] <= 0:
         cmd += 1
+    held = (0.0, 0.0)
     if cmd:
-        twin.command(float(drive.cmd_v[cmd - 1]), float(drive.cmd_w[cmd - 1]))
-    now = 0
+        held = (float(drive.cmd_v[cmd - 1]), float(drive.cmd_w[cmd - 1]))
+        twin.command(*held)
+    now = last_sent = 0
+    # repeat a held command well inside the twin's timeout
+    refresh = int(0.5 * twin.model.drive.cmd_vel_timeout_s / drive.physics_step_s)
     for k in range(1, n_ticks + 1):
         tick = k * per
         while cmd < steps.size and steps[cmd] < tick:
@@ -128,10 +135,15 @@ def rollout(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np
             # the last of several commands in one step wins
             while cmd + 1 < steps.size and steps[cmd + 1] == at:
                 cmd += 1
-            twin.command(float(drive.cmd_v[cmd]), float(drive.cmd_w[cmd]))
+            held = (float(drive.cmd_v[cmd]), float(drive.cmd_w[cmd]))
+            twin.command(*held)
+            last_sent = at
             cmd += 1
         twin.step(tick - now)
         now = tick
+        if drive.hold_commands and now - last_sent >= refresh:
+            twin.command(*held)
+            last_sent = now
         angles[k] = twin.wheel_angles()
     r = twin.model.firmware_radius_m
     d = twin.model.plant.half_track_m
@@ -190,8 +202,8 @@ def residuals(problem: Problem, x: np.ndarray) -> np.ndarray:
     try:
         twin = Twin(model_for(problem.model_path, problem.values(x)))
         v, w = predict(twin, problem.drive, problem.drive.fit_end_s)
-    except ConfigError:
-        # an edit the physics refuses (an unstable loop, a negative mass): as bad as no fit at all
+    except (ConfigError, PhysicsError):
+        # an edit the physics refuses (an unstable loop, a negative mass), or one that diverges: no fit at all
         fit = problem.drive.window("fit")
         return np.full(2 * int(fit.sum()), 1e3)
     d = problem.drive
@@ -302,9 +314,6 @@ def _model_keys() -> tuple[str, ...]:
 
 def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
     """Log-parameters whose analytic delta is closest to the log's identified delta (no MuJoCo)."""
-    plant_fields = {"viscous_friction_N_m_s", "mass_kg", "yaw_inertia_kg_m2"}
-    drive_fields = {"kPT": "kPT", "kDT": "kDT", "kPR": "kPR", "resistance_ohm": "motor_resistance_ohm",
-                    "battery_V": "battery_V"}
     nominal = read_values(nominal_model, names)
     target = identified.as_array()
     if not set(names) - {"battery_V"}:
@@ -312,13 +321,8 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
 
     def deltas(x):
         values = {n: nominal[n] * math.exp(float(xi)) for n, xi in zip(names, x, strict=True)}
-        plant = dataclasses.replace(nominal_model.plant, **{k: v for k, v in values.items() if k in plant_fields})
-        changes = {drive_fields[k]: v for k, v in values.items() if k in drive_fields}
-        if "kDT" in changes:
-            changes["kDR"] = nominal_model.plant.half_track_m * changes["kDT"]
-        drive = dataclasses.replace(nominal_model.drive, **changes)
         try:
-            d = analytic_delta(plant, drive, nominal_model.firmware_radius_m).as_array()
+            d = _analytic(nominal_model, values).as_array()
         except ConfigError:
             return np.full(4 + len(names), 1e3)
         # a faint pull to nominal for what delta cannot see
@@ -368,6 +372,17 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     nominal = read_values(nominal_model, params)
     fixed: list[dict] = []
     active = list(params)
+    # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the same
+    # directions cannot be told apart whatever the log, so one of them is fixed before any rollout.
+    while True:
+        tangled = _structurally_tangled(active, nominal_model)
+        if tangled is None:
+            break
+        drop, partner, cosine = tangled
+        fixed.append({"name": drop, "value": nominal[drop], "partner": partner, "correlation": cosine,
+                      "reason": f"not separable from {partner} by odometry: the others move delta1..delta4 exactly as "
+                                f"it does; fixed at its nominal value"})
+        active.remove(drop)
     rng = np.random.default_rng(seed)
     with process_pool(workers, preload=["twin.studies.calibration"]) if workers > 1 and len(params) > 1 \
             else _no_pool() as pool:
@@ -375,9 +390,11 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
             problem = Problem(str(model_path), tuple(active), tuple(nominal[n] for n in active),
                               {f["name"]: f["value"] for f in fixed}, drive)
             evaluator = _Evaluator(problem, pool)
-            if not fixed:
-                _check_sensitivity(evaluator, active)
             x_starts = _starts(active, nominal_model, found.result.delta if found else None, starts, rng)
+            if "battery_V" in active:
+                x_starts = _battery_scan(evaluator, active, x_starts, nominal["battery_V"])
+            if not fixed:
+                _check_sensitivity(evaluator, active, x_starts[0][1])
             low = np.array([math.log(TUNABLE[n].low / nominal[n]) if TUNABLE[n].low > 0 else -math.log(1e3)
                             for n in active])
             high = np.array([math.log(TUNABLE[n].high / nominal[n]) for n in active])
@@ -402,10 +419,10 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
                 active.remove(drop)
                 continue
             for i, name in enumerate(active):
-                if 1.96 * sigma[i] > math.log(UNIDENTIFIABLE_FACTOR):
+                if not 1.96 * sigma[i] <= math.log(UNIDENTIFIABLE_FACTOR):
+                    spread = math.exp(min(1.96 * sigma[i], 50.0)) if math.isfinite(sigma[i]) else math.inf
                     raise ConfigError(f"--params: {name}: this log does not identify it (its 95 % interval spans a "
-                                      f"factor {math.exp(1.96 * sigma[i]):.3g} either way); excite what it acts on, "
-                                      f"or leave it out")
+                                      f"factor {spread:.3g} either way); excite what it acts on, or leave it out")
             break
     values = problem.values(best.x)
     calibrated_model = model_for(str(model_path), values)
@@ -473,15 +490,100 @@ def _check_columns(J: np.ndarray, r: np.ndarray, names) -> None:
                               f"changes no prediction{_why_blind(name)}); leave it out")
 
 
-def _check_sensitivity(evaluator: _Evaluator, names) -> None:
-    """Before any fit: a parameter the log cannot see at the nominal robot (the battery of a log that never
+def _check_sensitivity(evaluator: _Evaluator, names, x0: np.ndarray) -> None:
+    """Before any fit: a parameter the log cannot see at the first start (the battery of a log that never
     saturates) is refused at the cost of one Jacobian, not after the fits."""
-    x0 = np.zeros(len(names))
     _check_columns(evaluator.jac(x0), evaluator.fun(x0), names)
+
+
+#: The battery scan's voltages [V]: the Kobuki pack's range, 9.6 to 16.8 V (turtlebot2-parameters.md).
+BATTERY_SCAN_V = (9.6, 10.8, 12.0, 13.2, 14.4, 15.6, 16.8)
+
+
+def _battery_scan(evaluator: _Evaluator, names, x_starts, nominal_V: float):
+    """The battery acts only where a motor saturates, so the cost is flat in it above the log's highest demand
+    and a start there never moves. Each start takes the scanned voltage of lowest cost (ties: the nominal one)."""
+    i = list(names).index("battery_V")
+    out = []
+    for label, x in x_starts:
+        costs = []
+        for volts in BATTERY_SCAN_V:
+            trial = np.array(x, dtype=float)
+            trial[i] = math.log(volts / nominal_V)
+            r = residuals(evaluator.problem, trial)
+            costs.append(float(r @ r))
+        if np.ptp(costs) == 0.0:  # never saturates over the pack's range: the sensitivity check refuses it
+            out.append((label, x))
+            continue
+        # The plateau starts at the lowest voltage that no longer saturates; the optimum lies below it, above the
+        # scanned voltage before it: a bounded 1-D search there, to 10 mV.
+        plateau = min(costs[-1], min(costs))
+        first_flat = next(k for k, c in enumerate(costs) if c <= plateau * (1 + 1e-9))
+        low = BATTERY_SCAN_V[max(first_flat - 1, 0)]
+        high = BATTERY_SCAN_V[first_flat]
+
+        def cost_at(volts, x=x):
+            trial = np.array(x, dtype=float)
+            trial[i] = math.log(volts / nominal_V)
+            r = residuals(evaluator.problem, trial)
+            return float(r @ r)
+
+        found = minimize_scalar(cost_at, bounds=(low, high), method="bounded", options={"xatol": 0.01})
+        scanned = np.array(x, dtype=float)
+        scanned[i] = math.log(float(found.x) / nominal_V)
+        out.append((label, scanned))
+    return out
 
 
 def _why_blind(name: str) -> str:
     return {"battery_V": ": the motors never reach the battery's voltage over the log"}.get(name, "")
+
+
+def _delta_columns(names, nominal_model) -> np.ndarray:
+    """d log(delta) / d log(parameter) at the nominal robot, from the analytic delta (4 x p); parameters that
+    act only through saturation (the battery) have a zero column."""
+    nominal = read_values(nominal_model, names)
+    base = np.log(_analytic(nominal_model, nominal).as_array())
+    columns = []
+    for name in names:
+        bumped = dict(nominal)
+        bumped[name] = nominal[name] * math.exp(FD_STEP)
+        columns.append((np.log(_analytic(nominal_model, bumped).as_array()) - base) / FD_STEP)
+    return np.column_stack(columns)
+
+
+def _analytic(nominal_model, values: dict[str, float]) -> Delta:
+    plant_fields = {"viscous_friction_N_m_s", "mass_kg", "yaw_inertia_kg_m2"}
+    drive_fields = {"kPT": "kPT", "kDT": "kDT", "kPR": "kPR", "resistance_ohm": "motor_resistance_ohm",
+                    "battery_V": "battery_V"}
+    plant = dataclasses.replace(nominal_model.plant, **{k: v for k, v in values.items() if k in plant_fields})
+    changes = {drive_fields[k]: v for k, v in values.items() if k in drive_fields}
+    if "kDT" in changes:
+        changes["kDR"] = nominal_model.plant.half_track_m * changes["kDT"]
+    drive = dataclasses.replace(nominal_model.drive, **changes)
+    return analytic_delta(plant, drive, nominal_model.firmware_radius_m)
+
+
+def _structurally_tangled(names, nominal_model):
+    """(name, partner, cosine) of a parameter whose delta direction the others reproduce (residual below 1 % of
+    its own after least squares on them), the later-named first; None when the set is separable in delta."""
+    J = _delta_columns(names, nominal_model)
+    norms = np.linalg.norm(J, axis=0)
+    candidates = []
+    for i in range(len(names)):
+        others = [j for j in range(len(names)) if j != i and norms[j] > 0]
+        if norms[i] == 0 or not others:
+            continue
+        A = J[:, others]
+        coef, *_ = np.linalg.lstsq(A, J[:, i], rcond=None)
+        if np.linalg.norm(J[:, i] - A @ coef) < 0.01 * norms[i]:
+            cosines = {j: float(J[:, i] @ J[:, j] / (norms[i] * norms[j])) for j in others}
+            partner = max(cosines, key=lambda j: abs(cosines[j]))
+            candidates.append((i, names[partner], cosines[partner]))
+    if not candidates:
+        return None
+    i, partner, cosine = max(candidates, key=lambda c: c[0])
+    return names[i], partner, cosine
 
 
 def _least_separable(corr: np.ndarray, names: list[str]):
