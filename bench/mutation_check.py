@@ -125,6 +125,24 @@ MUTATIONS = {
         "        self._send()\n\n    def _timeout",
         "forward commands to the firmware at once instead of on the next sensor packet",
     ),
+    "calibration-dead-time-sign": (
+        "twin/studies/calibration.py",
+        "steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)",
+        "steps = np.round((c.t_s - dead_time_s - t0) / physics_step_s).astype(np.int64)",
+        "shift the log's commands the wrong way by the dead time in the calibration's rollouts",
+    ),
+    "calibration-kdr-untied": (
+        "twin/robot/tunable.py",
+        "    _numeric(\"kDR\")(spec, nominal.plant.half_track_m * value, nominal)\n",
+        "",
+        "let a calibrated k_DT leave k_DR behind",
+    ),
+    "calibration-separability-off": (
+        "twin/studies/calibration.py",
+        "SEPARABLE_CORRELATION = 0.98",
+        "SEPARABLE_CORRELATION = 0.9999",
+        "report tangled parameter pairs as fitted",
+    ),
 }
 
 

@@ -23,3 +23,12 @@ drive:
   acceleration_limiter: false
   sensor_clock: true
   pid: {kp: 100, ki: 0.1, kd: 2, rate_Hz: 500}
+# What the run must show: the paper's controller does not settle on the real command path (docs/kobuki.md: the
+# PID's integral under eq. 11's velocity feedback; measured a 0.12 m mean position error and no regulation).
+# A change that made this twin track like the paper profile would be a change of its physics: look first.
+expect:
+  twin:
+    regulated: {equals: false}
+    mean_position_error_m: {min: 0.05, max: 0.5}
+  reduced:
+    regulated: {equals: true}

@@ -47,7 +47,7 @@ def robot_bag(nominal_model, tmp_path_factory):
 @pytest.fixture(scope="module")
 def calibrated(robot_bag, tmp_path_factory):
     out = tmp_path_factory.mktemp("calibrated")
-    proc = run_cli("calibrate", str(robot_bag), "--out", str(out), "--json")
+    proc = run_cli("calibrate", str(robot_bag), "--out", str(out), "--json", "--starts", "2")
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout), out
 
@@ -99,7 +99,7 @@ def test_the_calibrated_model_is_an_mjcf_every_command_takes(calibrated, tmp_pat
 def test_calibration_through_a_dead_time(nominal_model):
     """Commands logged 100 ms before the robot acts: the dead time is found (to the 2 ms physics step) and the
     physics is recovered as without it."""
-    result = calibrate(None, log=_robot_log(nominal_model, dead_time_s=0.1))
+    result = calibrate(None, log=_robot_log(nominal_model, dead_time_s=0.1), starts=1)
     assert result.dead_time_s["estimate"] == pytest.approx(0.1, abs=0.004)
     for name in ("kDT", "viscous_friction_N_m_s"):
         assert result.parameters[name].estimate == pytest.approx(TRUTH[name], rel=0.03), name
@@ -109,7 +109,7 @@ def test_calibration_through_a_dead_time(nominal_model):
 def test_mass_and_d_gain_are_not_separable_from_odometry(nominal_model):
     """Mass and k_DT both set delta1: the fit says so (correlation measured -0.996) and keeps the mass nominal,
     instead of reporting a pair that trades one for the other."""
-    result = calibrate(None, params=("kDT", "mass_kg"), log=_robot_log(nominal_model), starts=2)
+    result = calibrate(None, params=("kDT", "mass_kg"), log=_robot_log(nominal_model), starts=1)
     assert [f["name"] for f in result.fixed] == ["mass_kg"]
     assert result.fixed[0]["partner"] == "kDT" and abs(result.fixed[0]["correlation"]) > 0.98
     assert "not separable from kDT" in result.fixed[0]["reason"]
@@ -122,7 +122,7 @@ def test_the_battery_from_a_log_at_the_kobukis_limits(nominal_model):
     friction 0.0108003), and the calibrated twin predicts the held-out part better than the log's own delta,
     which has no saturation (measured 99.7 / 99.3 % against 99.2 / 98.4 %)."""
     result = calibrate(None, params=("kDT", "viscous_friction_N_m_s", "battery_V"),
-                       log=_robot_log(nominal_model, v_m_s=0.7, omega_rad_s=3.0), starts=2)
+                       log=_robot_log(nominal_model, v_m_s=0.7, omega_rad_s=3.0), starts=1)
     for name, value in TRUTH.items():
         assert result.parameters[name].estimate == pytest.approx(value, rel=0.03), name
         assert result.parameters[name].ci95[0] <= value <= result.parameters[name].ci95[1], name

@@ -38,6 +38,10 @@ _LAZY = {
     "run_tracking": "twin.studies.tracking",
     "identify_twin": "twin.studies.identification",
     "identify_data": "twin.studies.identification",
+    "calibrate": "twin.studies.calibration",
+    "KobukiTwin": "twin.robot.kobuki_twin",
+    "KobukiProfile": "twin.robot.kobuki",
+    "make_twin": "twin.robot.factory",
 }
 
 #: The flat module names of version 0.1, kept as aliases of where each module lives now, so that
