@@ -93,7 +93,10 @@ def test_the_calibrated_model_is_an_mjcf_every_command_takes(calibrated, tmp_pat
     assert ran.returncode in (0, 1), ran.stderr  # runs (a 2 s run may fail the scenario's expectations)
     assert json.loads(ran.stdout)["delta_analytic"]["delta1"] == pytest.approx(doc["delta_calibrated"]["delta1"],
                                                                                 rel=1e-5)
-    assert (out / "calibration.json").is_file() and (out / "calibration.rrd").is_file()
+    assert json.loads((out / "calibration.json").read_text())["parameters"] == doc["parameters"]
+    from twin.io.viewer import check_recording
+
+    assert check_recording(out / "calibration.rrd") == out / "calibration.rrd"
 
 
 def test_calibration_through_a_dead_time(nominal_model):
