@@ -36,7 +36,7 @@ from twin.errors import ConfigError, ParameterError, PhysicsError
 from twin.io.atomic import write_text
 from twin.io.bags import read_log
 from twin.io.config import check_range
-from twin.limits import MAX_SEED, MAX_STARTS
+from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
@@ -338,6 +338,9 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     """Fit ``params`` of the model at ``model_path`` to the log; write the calibrated model into ``out_dir``."""
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
+    check_range("workers", workers, 1, MAX_WORKERS)
+    if dead_time != "auto":
+        check_range("dead_time_s", float(dead_time), 0.0, 1.0)
     tic = time.perf_counter()
     if out_dir is not None:
         check_output_folder(out_dir)
@@ -470,7 +473,8 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
                 for label, _, sol in runs],
         costs=evaluator.costs, series=series,
         timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
-        source={"log": str(log_path), "model": str(model_path), "params": list(params)})
+        source={"log": str(log_path) if log_path is not None else log.source, "model": str(model_path),
+                "params": list(params)})
 
 
 def _starts(names, nominal_model, identified: Delta | None, n: int, rng) -> list[tuple[str, np.ndarray]]:
