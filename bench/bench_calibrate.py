@@ -22,8 +22,9 @@ from twin.reduced.excitation import ExcitationSpec
 from twin.robot.build import load_twin
 from twin.robot.sim import Twin
 from twin.robot.tunable import read_values, spec_edit
-from twin.studies.calibration import LogDrive, calibrate, model_for, predict
+from twin.studies.calibration import calibrate, model_for
 from twin.studies.excitation_run import run_excitation
+from twin.studies.log_replay import LogDrive, predict
 
 TRUTH = {"kDT": 26.0, "viscous_friction_N_m_s": 0.0108, "battery_V": 13.0}
 SETS = [("kDT",), ("viscous_friction_N_m_s",), ("kDT", "viscous_friction_N_m_s"),

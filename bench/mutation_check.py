@@ -126,7 +126,7 @@ MUTATIONS = {
         "forward commands to the firmware at once instead of on the next sensor packet",
     ),
     "calibration-dead-time-sign": (
-        "twin/studies/calibration.py",
+        "twin/studies/log_replay.py",
         "steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)",
         "steps = np.round((c.t_s - dead_time_s - t0) / physics_step_s).astype(np.int64)",
         "shift the log's commands the wrong way by the dead time in the calibration's rollouts",
@@ -138,7 +138,7 @@ MUTATIONS = {
         "let a calibrated k_DT leave k_DR behind",
     ),
     "calibration-separability-off": (
-        "twin/studies/calibration.py",
+        "twin/studies/separability.py",
         "SEPARABLE_CORRELATION = 0.98",
         "SEPARABLE_CORRELATION = 0.9999",
         "report tangled parameter pairs as fitted",

@@ -183,12 +183,12 @@ def test_the_twin_refuses_a_d_gain_pair_it_cannot_build(tmp_path):
 def test_parameters_that_move_delta_alike_are_found_before_any_rollout(nominal_model):
     """From the analytic delta alone: k_DT moves delta1 and delta2, the mass delta1, the yaw inertia delta2, so any
     two of them make the third (it is fixed: the later named); the default set and the P gains are separable."""
-    from twin.studies.calibration import _structurally_tangled
+    from twin.studies.separability import structurally_tangled
 
-    assert _structurally_tangled(["kDT", "mass_kg", "yaw_inertia_kg_m2"], nominal_model)[0] == "yaw_inertia_kg_m2"
+    assert structurally_tangled(["kDT", "mass_kg", "yaw_inertia_kg_m2"], nominal_model)[0] == "yaw_inertia_kg_m2"
     for names in (["kDT", "viscous_friction_N_m_s"], ["kDT", "mass_kg"], ["kPT", "kPR", "viscous_friction_N_m_s"],
                   ["kDT", "viscous_friction_N_m_s", "battery_V"]):
-        assert _structurally_tangled(names, nominal_model) is None, names
+        assert structurally_tangled(names, nominal_model) is None, names
 
 
 @pytest.mark.parametrize("robot", [1, 2, 3])

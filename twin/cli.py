@@ -409,7 +409,8 @@ def _outcome_dict(o) -> dict:
 
 def _cmd_calibrate(args) -> int:
     from twin.errors import ConfigError
-    from twin.studies.calibration import calibrate, format_report, parse_params
+    from twin.studies.calibration import calibrate, parse_params
+    from twin.studies.calibration_result import format_report
 
     params = parse_params(args.params)
     if Path(args.log).suffix.lower() == ".csv":

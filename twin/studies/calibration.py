@@ -22,11 +22,10 @@ and the expected value is what a model should predict; it also keeps the cost sm
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,129 +40,27 @@ from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
 from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
-from twin.reduced.model import DELTA_KEYS, Delta
+from twin.reduced.model import Delta
 from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
-from twin.robot.delta import analytic_delta
 from twin.robot.sim import Twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
+from twin.studies.calibration_result import CalibrationResult, ParameterEstimate
+from twin.studies.log_replay import LogDrive, predict
 from twin.studies.pool import process_pool
+from twin.studies.separability import analytic_for, least_separable, structurally_tangled
 
 #: What a command-plus-odometry log identifies (docs/calibration.md): k_DT (with k_DR = d k_DT) sets delta1 and
 #: delta2 together, the yaw inertia what delta2 needs beyond that, and the viscous friction delta3 and delta4;
 #: the mass and the P gains enter the same deltas and are not separable from these by odometry alone.
 DEFAULT_PARAMS = ("kDT", "viscous_friction_N_m_s")
-SEPARABLE_CORRELATION = 0.98
 UNIDENTIFIABLE_FACTOR = 1.5
 """A parameter whose 95 % interval spans more than this factor either way is not identified by the log."""
-BURN_IN_S = 1.0
-"""The twin starts at rest at the log's first measurement; this much of the start is left out of the cost."""
 FD_STEP = 0.01
 """Forward-difference step in log-parameter (1 %)."""
 MAX_EVALUATIONS = 40
 """LM evaluations per start (each a rollout); the fits here converge in 5 to 20."""
 MIN_LOG_S = 10.0
-
-
-@dataclass
-class LogDrive:
-    """A log prepared for rollouts: command steps on the physics grid, measurements, windows."""
-
-    t0_s: float
-    cmd_steps: np.ndarray
-    cmd_v: np.ndarray
-    cmd_w: np.ndarray
-    meas_t: np.ndarray
-    meas_v: np.ndarray
-    meas_w: np.ndarray
-    fit_end_s: float
-    end_s: float
-    physics_step_s: float
-    ticks_per_period: int
-    dead_time_s: float
-    hold_commands: bool = False
-    """The log's robot holds a command for ever (RobotLog.timeout_s None): the twin's own 0.6 s timeout must not
-    stop it between two of them, so the rollout repeats the command in force."""
-
-    @classmethod
-    def from_log(cls, log: RobotLog, dead_time_s: float, physics_step_s: float, ticks_per_period: int,
-                 fit_end_s: float) -> LogDrive:
-        m, c = log.measurements, log.commands
-        t0 = float(m.t_s[0])
-        steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)
-        return cls(t0, np.maximum(steps, 0), c.v.copy(), c.omega.copy(), m.t_s - t0, m.v.copy(), m.omega.copy(),
-                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, ticks_per_period, dead_time_s,
-                   log.timeout_s is None)
-
-    def window(self, part: str) -> np.ndarray:
-        if part == "fit":
-            return (self.meas_t >= BURN_IN_S) & (self.meas_t <= self.fit_end_s)
-        return self.meas_t > self.fit_end_s
-
-    @property
-    def scales(self) -> tuple[float, float]:
-        fit = self.window("fit")
-        return (max(float(np.std(self.meas_v[fit])), 1e-6), max(float(np.std(self.meas_w[fit])), 1e-6))
-
-
-def rollout(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(tick times [s], v [m/s], omega [rad/s]) of the twin's unquantised odometry over the log to until_s."""
-    twin.reset()
-    per = twin.steps_per_odometry
-    n_ticks = int(math.ceil(until_s / (per * drive.physics_step_s))) + 1
-    angles = np.empty((n_ticks + 1, 2))
-    angles[0] = twin.wheel_angles()
-    cmd = 0
-    steps = drive.cmd_steps
-    # commands already in force at the start
-    while cmd < steps.size and steps[cmd] <= 0:
-        cmd += 1
-    held = (0.0, 0.0)
-    if cmd:
-        held = (float(drive.cmd_v[cmd - 1]), float(drive.cmd_w[cmd - 1]))
-        twin.command(*held)
-    now = last_sent = 0
-    # repeat a held command well inside the twin's timeout
-    refresh = int(0.5 * twin.model.drive.cmd_vel_timeout_s / drive.physics_step_s)
-    for k in range(1, n_ticks + 1):
-        tick = k * per
-        while cmd < steps.size and steps[cmd] < tick:
-            at = int(steps[cmd])
-            if at > now:
-                twin.step(at - now)
-                now = at
-            # the last of several commands in one step wins
-            while cmd + 1 < steps.size and steps[cmd + 1] == at:
-                cmd += 1
-            held = (float(drive.cmd_v[cmd]), float(drive.cmd_w[cmd]))
-            twin.command(*held)
-            last_sent = at
-            cmd += 1
-        twin.step(tick - now)
-        now = tick
-        if drive.hold_commands and now - last_sent >= refresh:
-            twin.command(*held)
-            last_sent = now
-        angles[k] = twin.wheel_angles()
-    r = twin.model.firmware_radius_m
-    d = twin.model.plant.half_track_m
-    period = per * drive.physics_step_s
-    dq = np.diff(angles, axis=0)
-    v = r * (dq[:, 0] + dq[:, 1]) / (2.0 * period)
-    w = r * (dq[:, 1] - dq[:, 0]) / (2.0 * d * period)
-    t = np.arange(1, n_ticks + 1) * period
-    return t, v, w
-
-
-def predict(twin: Twin, drive: LogDrive, until_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The twin's v and omega at every measurement instant up to until_s (NaN after)."""
-    t, v, w = rollout(twin, drive, until_s)
-    keep = drive.meas_t <= t[-1]
-    v_at = np.full(drive.meas_t.size, np.nan)
-    w_at = np.full(drive.meas_t.size, np.nan)
-    v_at[keep] = np.interp(drive.meas_t[keep], t, v)
-    w_at[keep] = np.interp(drive.meas_t[keep], t, w)
-    return v_at, w_at
 
 
 # ------------------------------------------------------------------ one evaluation (also in worker processes)
@@ -244,47 +141,6 @@ class _Evaluator:
 
 
 # ------------------------------------------------------------------ results
-@dataclass
-class ParameterEstimate:
-    nominal: float
-    estimate: float
-    ci95: tuple[float, float]
-    unit: str
-
-    def as_dict(self) -> dict:
-        return {"nominal": self.nominal, "estimate": self.estimate, "ci95": list(self.ci95), "unit": self.unit}
-
-
-@dataclass
-class CalibrationResult:
-    """What ``twin calibrate`` found; ``as_dict`` is its JSON."""
-
-    parameters: dict[str, ParameterEstimate]
-    fixed: list[dict]
-    correlation: dict[str, dict[str, float]]
-    validation: dict[str, float]
-    dead_time_s: dict
-    model_path: Path | None
-    delta_calibrated: Delta
-    delta_identified: Delta | None
-    seconds: float
-    starts: list[dict]
-    costs: list[float]
-    series: dict = field(default_factory=dict)
-    timings_s: dict = field(default_factory=dict)
-    source: dict = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-
-    def as_dict(self) -> dict:
-        return {"parameters": {k: p.as_dict() for k, p in self.parameters.items()}, "fixed": self.fixed,
-                "correlation": self.correlation, "validation": self.validation, "dead_time_s": self.dead_time_s,
-                "model": None if self.model_path is None else str(self.model_path),
-                "delta_calibrated": self.delta_calibrated.as_dict(),
-                "delta_identified": None if self.delta_identified is None else self.delta_identified.as_dict(),
-                "seconds": self.seconds, "starts": self.starts, "timings_s": self.timings_s, "source": self.source,
-                "notes": self.notes}
-
-
 # ------------------------------------------------------------------ the job
 def parse_params(text: str | None) -> tuple[str, ...]:
     """``--params a,b``: names of twin model --json, each calibratable, none twice."""
@@ -322,7 +178,7 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
     def deltas(x):
         values = {n: nominal[n] * math.exp(float(xi)) for n, xi in zip(names, x, strict=True)}
         try:
-            d = _analytic(nominal_model, values).as_array()
+            d = analytic_for(nominal_model, values).as_array()
         except ConfigError:
             return np.full(4 + len(names), 1e3)
         # a faint pull to nominal for what delta cannot see
@@ -378,7 +234,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the same
     # directions cannot be told apart whatever the log, so one of them is fixed before any rollout.
     while True:
-        tangled = _structurally_tangled(active, nominal_model)
+        tangled = structurally_tangled(active, nominal_model)
         if tangled is None:
             break
         drop, partner, cosine = tangled
@@ -413,7 +269,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
             cov, _ = sandwich_covariance(J, best.fun)
             sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
             corr = cov / np.outer(np.where(sigma > 0, sigma, 1.0), np.where(sigma > 0, sigma, 1.0))
-            tangled = _least_separable(corr, active)
+            tangled = least_separable(corr, active)
             if tangled is not None:
                 drop, partner, rho, multiple = tangled
                 fixed.append({"name": drop, "value": nominal[drop], "partner": partner, "correlation": rho,
@@ -543,72 +399,6 @@ def _why_blind(name: str) -> str:
     return {"battery_V": ": the motors never reach the battery's voltage over the log"}.get(name, "")
 
 
-def _delta_columns(names, nominal_model) -> np.ndarray:
-    """d log(delta) / d log(parameter) at the nominal robot, from the analytic delta (4 x p); parameters that
-    act only through saturation (the battery) have a zero column."""
-    nominal = read_values(nominal_model, names)
-    base = np.log(_analytic(nominal_model, nominal).as_array())
-    columns = []
-    for name in names:
-        bumped = dict(nominal)
-        bumped[name] = nominal[name] * math.exp(FD_STEP)
-        columns.append((np.log(_analytic(nominal_model, bumped).as_array()) - base) / FD_STEP)
-    return np.column_stack(columns)
-
-
-def _analytic(nominal_model, values: dict[str, float]) -> Delta:
-    plant_fields = {"viscous_friction_N_m_s", "mass_kg", "yaw_inertia_kg_m2"}
-    drive_fields = {"kPT": "kPT", "kDT": "kDT", "kPR": "kPR", "resistance_ohm": "motor_resistance_ohm",
-                    "battery_V": "battery_V"}
-    plant = dataclasses.replace(nominal_model.plant, **{k: v for k, v in values.items() if k in plant_fields})
-    changes = {drive_fields[k]: v for k, v in values.items() if k in drive_fields}
-    if "kDT" in changes:
-        changes["kDR"] = nominal_model.plant.half_track_m * changes["kDT"]
-    drive = dataclasses.replace(nominal_model.drive, **changes)
-    return analytic_delta(plant, drive, nominal_model.firmware_radius_m)
-
-
-def _structurally_tangled(names, nominal_model):
-    """(name, partner, cosine) of a parameter whose delta direction the others reproduce (residual below 1 % of
-    its own after least squares on them), the later-named first; None when the set is separable in delta."""
-    J = _delta_columns(names, nominal_model)
-    norms = np.linalg.norm(J, axis=0)
-    candidates = []
-    for i in range(len(names)):
-        others = [j for j in range(len(names)) if j != i and norms[j] > 0]
-        if norms[i] == 0 or not others:
-            continue
-        A = J[:, others]
-        coef, *_ = np.linalg.lstsq(A, J[:, i], rcond=None)
-        if np.linalg.norm(J[:, i] - A @ coef) < 0.01 * norms[i]:
-            cosines = {j: float(J[:, i] @ J[:, j] / (norms[i] * norms[j])) for j in others}
-            partner = max(cosines, key=lambda j: abs(cosines[j]))
-            candidates.append((i, names[partner], cosines[partner]))
-    if not candidates:
-        return None
-    i, partner, cosine = max(candidates, key=lambda c: c[0])
-    return names[i], partner, cosine
-
-
-def _least_separable(corr: np.ndarray, names: list[str]):
-    """(name, its most correlated partner, their correlation, its multiple correlation) of the parameter that the
-    others explain best, if they explain it beyond SEPARABLE_CORRELATION; ties go to the later-named one. The
-    multiple correlation also catches three parameters tangled with no pair beyond the line."""
-    if len(names) < 2:
-        return None
-    try:
-        inverse = np.linalg.inv(corr)
-    except np.linalg.LinAlgError:
-        inverse = np.linalg.pinv(corr)
-    multiple = np.sqrt(np.clip(1.0 - 1.0 / np.maximum(np.diag(inverse), 1.0), 0.0, 1.0))
-    i = len(names) - 1 - int(np.argmax(multiple[::-1] - 1e-12 * np.arange(len(names))))
-    if multiple[i] <= SEPARABLE_CORRELATION:
-        return None
-    others = [j for j in range(len(names)) if j != i]
-    j = max(others, key=lambda k: abs(corr[i, k]))
-    return names[i], names[j], float(corr[i, j]), float(multiple[i])
-
-
 class _no_pool:
     def __enter__(self):
         return None
@@ -652,36 +442,3 @@ def check_output_folder(out_dir: str | Path) -> Path:
         raise ParameterError("--out", f"{out}: cannot be written ({exc.strerror or exc})") from None
     return out
 
-
-def format_report(result: CalibrationResult) -> str:
-    """The terminal report: each parameter's nominal and calibrated value with its interval, what was fixed and
-    why, the held-out fits beside the nominal twin's and the log's own delta's, and the two deltas."""
-    lines = [f"{'parameter':<26}{'nominal':>12}{'calibrated':>14}{'95 % interval':>28}  unit", "-" * 90]
-    for name, p in result.parameters.items():
-        lines.append(f"{name:<26}{p.nominal:>12.5g}{p.estimate:>14.6g}{f'[{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]':>28}"
-                     f"  {p.unit}")
-    for f in result.fixed:
-        lines.append(f"{f['name']:<26}{f['value']:>12.5g}{'(fixed)':>14}  {f['reason']}")
-    if len(result.parameters) > 1:
-        names = list(result.parameters)
-        pairs = ", ".join(f"{a}-{b} {result.correlation[a][b]:+.3f}"
-                          for i, a in enumerate(names) for b in names[i + 1:])
-        lines.append(f"correlation: {pairs}")
-    dt = result.dead_time_s
-    lines.append(f"dead time: {1000 * dt['estimate']:.0f} ms ({dt['source']})")
-    v = result.validation
-    lines += ["", "held-out fit (last 30 % of the log)        v [%]   omega [%]",
-              f"  calibrated twin                       {v['fit_v_percent']:>7.2f}   {v['fit_omega_percent']:>7.2f}",
-              f"  nominal twin                          {v['nominal_fit_v_percent']:>7.2f}   "
-              f"{v['nominal_fit_omega_percent']:>7.2f}",
-              f"  the log's own delta (twin identify)   {v['identified_delta_fit_v_percent']:>7.2f}   "
-              f"{v['identified_delta_fit_omega_percent']:>7.2f}", ""]
-    lines.append(f"{'delta':<40}" + "".join(f"{k:>10}" for k in DELTA_KEYS))
-    lines.append(f"{'implied by the calibrated physics':<40}"
-                 + "".join(f"{x:>10.4f}" for x in result.delta_calibrated.as_array()))
-    if result.delta_identified is not None:
-        lines.append(f"{'identified from the log (twin identify)':<40}"
-                     + "".join(f"{x:>10.4f}" for x in result.delta_identified.as_array()))
-    lines += [f"  {note}" for note in result.notes]
-    lines.append(f"\ncalibrated in {result.seconds:.1f} s ({len(result.costs)} rollouts in the fits' own evaluations)")
-    return "\n".join(lines)

@@ -1,0 +1,83 @@
+"""What `twin calibrate` found, as named data, and its terminal report."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from twin.reduced.model import DELTA_KEYS, Delta
+
+
+@dataclass
+class ParameterEstimate:
+    nominal: float
+    estimate: float
+    ci95: tuple[float, float]
+    unit: str
+
+    def as_dict(self) -> dict:
+        return {"nominal": self.nominal, "estimate": self.estimate, "ci95": list(self.ci95), "unit": self.unit}
+
+
+@dataclass
+class CalibrationResult:
+    """What ``twin calibrate`` found; ``as_dict`` is its JSON."""
+
+    parameters: dict[str, ParameterEstimate]
+    fixed: list[dict]
+    correlation: dict[str, dict[str, float]]
+    validation: dict[str, float]
+    dead_time_s: dict
+    model_path: Path | None
+    delta_calibrated: Delta
+    delta_identified: Delta | None
+    seconds: float
+    starts: list[dict]
+    costs: list[float]
+    series: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+    source: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"parameters": {k: p.as_dict() for k, p in self.parameters.items()}, "fixed": self.fixed,
+                "correlation": self.correlation, "validation": self.validation, "dead_time_s": self.dead_time_s,
+                "model": None if self.model_path is None else str(self.model_path),
+                "delta_calibrated": self.delta_calibrated.as_dict(),
+                "delta_identified": None if self.delta_identified is None else self.delta_identified.as_dict(),
+                "seconds": self.seconds, "starts": self.starts, "timings_s": self.timings_s, "source": self.source,
+                "notes": self.notes}
+
+
+def format_report(result: CalibrationResult) -> str:
+    """The terminal report: each parameter's nominal and calibrated value with its interval, what was fixed and
+    why, the held-out fits beside the nominal twin's and the log's own delta's, and the two deltas."""
+    lines = [f"{'parameter':<26}{'nominal':>12}{'calibrated':>14}{'95 % interval':>28}  unit", "-" * 90]
+    for name, p in result.parameters.items():
+        lines.append(f"{name:<26}{p.nominal:>12.5g}{p.estimate:>14.6g}{f'[{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]':>28}"
+                     f"  {p.unit}")
+    for f in result.fixed:
+        lines.append(f"{f['name']:<26}{f['value']:>12.5g}{'(fixed)':>14}  {f['reason']}")
+    if len(result.parameters) > 1:
+        names = list(result.parameters)
+        pairs = ", ".join(f"{a}-{b} {result.correlation[a][b]:+.3f}"
+                          for i, a in enumerate(names) for b in names[i + 1:])
+        lines.append(f"correlation: {pairs}")
+    dt = result.dead_time_s
+    lines.append(f"dead time: {1000 * dt['estimate']:.0f} ms ({dt['source']})")
+    v = result.validation
+    lines += ["", "held-out fit (last 30 % of the log)        v [%]   omega [%]",
+              f"  calibrated twin                       {v['fit_v_percent']:>7.2f}   {v['fit_omega_percent']:>7.2f}",
+              f"  nominal twin                          {v['nominal_fit_v_percent']:>7.2f}   "
+              f"{v['nominal_fit_omega_percent']:>7.2f}",
+              f"  the log's own delta (twin identify)   {v['identified_delta_fit_v_percent']:>7.2f}   "
+              f"{v['identified_delta_fit_omega_percent']:>7.2f}", ""]
+    lines.append(f"{'delta':<40}" + "".join(f"{k:>10}" for k in DELTA_KEYS))
+    lines.append(f"{'implied by the calibrated physics':<40}"
+                 + "".join(f"{x:>10.4f}" for x in result.delta_calibrated.as_array()))
+    if result.delta_identified is not None:
+        lines.append(f"{'identified from the log (twin identify)':<40}"
+                     + "".join(f"{x:>10.4f}" for x in result.delta_identified.as_array()))
+    lines += [f"  {note}" for note in result.notes]
+    lines.append(f"\ncalibrated in {result.seconds:.1f} s ({len(result.costs)} rollouts in the fits' own evaluations)")
+    return "\n".join(lines)
