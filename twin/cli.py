@@ -444,7 +444,7 @@ def _cmd_calibrate(args) -> int:
 
 def _cmd_run(args) -> int:
     from twin.control.metrics import format_metrics_table
-    from twin.io.expectations import evaluate, format_outcomes, write_junit
+    from twin.io.expectations import evaluate
     from twin.io.scenario import load_scenario
     from twin.studies.run import run_scenario
 
@@ -464,26 +464,14 @@ def _cmd_run(args) -> int:
                            model=args.model)
     r = outputs.result
     outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
-    if args.junit:
-        write_junit(args.junit, [(r.scenario.name, outcomes, None)])
-    if args.json:
-        doc = outputs.as_dict()
-        doc["expectations"] = [_outcome_dict(o) for o in outcomes]
-        print(json.dumps(doc, indent=2))
-    else:
-        print(f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
-              f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}")
-        print(format_metrics_table(r.results_dict()))
-        if outcomes:
-            print()
-            print(format_outcomes(outcomes))
-        for path in outputs.paths:
-            print(f"wrote {path}")
-    return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
+    text = [f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
+            f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}",
+            format_metrics_table(r.results_dict())]
+    return _report_checked_run(args, r.scenario.name, outcomes, outputs.as_dict, text, outputs.paths)
 
 
 def _cmd_sweep(args) -> int:
-    from twin.io.expectations import evaluate_sweep, format_outcomes, write_junit
+    from twin.io.expectations import evaluate_sweep
     from twin.studies.sweep import run_sweep
     from twin.studies.sweep_report import format_summary
     from twin.studies.sweep_spec import load_sweep
@@ -493,20 +481,28 @@ def _cmd_sweep(args) -> int:
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
     outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
+    text = [f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already "
+            f"done) in {outcome.wall_s:.1f} s", format_summary(spec, outcome.rows)]
+    return _report_checked_run(args, spec.name, outcomes, outcome.as_dict, text, outcome.outputs)
+
+
+def _report_checked_run(args, name: str, outcomes, as_dict, text: list[str], paths) -> int:
+    """The end of `twin run` and `twin sweep`: the JUnit report, then JSON (with the expectations) or the text
+    and the expectations' table, and the exit code the expectations give."""
+    from twin.io.expectations import format_outcomes, write_junit
+
     if args.junit:
-        write_junit(args.junit, [(spec.name, outcomes, None)])
+        write_junit(args.junit, [(name, outcomes, None)])
     if args.json:
-        doc = outcome.as_dict()
+        doc = as_dict()
         doc["expectations"] = [_outcome_dict(o) for o in outcomes]
         print(json.dumps(doc, indent=2))
     else:
-        print(f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already "
-              f"done) in {outcome.wall_s:.1f} s")
-        print(format_summary(spec, outcome.rows))
+        print("\n".join(text))
         if outcomes:
             print()
             print(format_outcomes(outcomes))
-        for path in outcome.outputs:
+        for path in paths:
             print(f"wrote {path}")
     return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
 
