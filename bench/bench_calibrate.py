@@ -44,7 +44,7 @@ def robot_log(nominal, *, v=0.3, w=1.5, seed=5) -> tuple[RobotLog, int]:
 
 def part_speed(nominal) -> None:
     log, _ = robot_log(nominal)
-    drive = LogDrive.from_log(log, 0.0, nominal.timestep_s, 10, 42.0)
+    drive = LogDrive.from_log(log, 0.0, nominal.timestep_s, 42.0)
     twin = Twin(nominal)
     times = []
     for _ in range(5):

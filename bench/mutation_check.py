@@ -133,7 +133,7 @@ MUTATIONS = {
     ),
     "calibration-kdr-untied": (
         "twin/robot/tunable.py",
-        "    _numeric(\"kDR\")(spec, nominal.plant.half_track_m * value, nominal)\n",
+        "    _numeric(\"kDR\")(spec, tied_kDR(nominal, value), nominal)\n",
         "",
         "let a calibrated k_DT leave k_DR behind",
     ),

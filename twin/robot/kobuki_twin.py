@@ -56,6 +56,9 @@ class KobukiTwin(Twin):
         p = self.profile
         dt = model.timestep_s
         self._pid_mode = p.wheel_controller == "pid"
+        # index lists for the per-step work, made once
+        self._wheel_dofs = list(model.wheel_dof)
+        self._voltage_acts = list(model.voltage_actuators)
         pid_steps = 1.0 / (p.pid.rate_Hz * dt)
         if abs(pid_steps - round(pid_steps)) > 1e-6:
             raise ConfigError(f"drive.pid.rate_Hz: its period must be a whole number of {dt:g} s physics steps, "
@@ -102,10 +105,9 @@ class KobukiTwin(Twin):
         self._v_pi = np.zeros(2)
         self._pid_phase = 0
         self._theta0 = theta
-        if hasattr(self, "_limiter"):
-            self._limiter.reset()
-            self._pid.reset()
-            self._gyro.reset()
+        self._limiter.reset()
+        self._pid.reset()
+        self._gyro.reset()
         super().reset(x, y, theta)
 
     # ------------------------------------------------------------ commands
@@ -179,7 +181,7 @@ class KobukiTwin(Twin):
                 self._gyro.sample(float(self.data.sensordata[self._gyro_adr]))
 
     def _pid_tick(self) -> None:
-        dofs = list(self.model.wheel_dof)
+        dofs = self._wheel_dofs
         measured = self.data.qvel[dofs] * self.model.firmware_radius_m
         self._v_pi = self._pid.update(self._wheel_target, measured, np.asarray(self._voltage),
                                       self.model.drive.battery_V)
@@ -190,11 +192,11 @@ class KobukiTwin(Twin):
         and loses its D armature."""
         m, d = self.mj, self.data
         limit = self.model.drive.battery_V
-        dofs = list(self.model.wheel_dof)
+        dofs = self._wheel_dofs
         saturated = np.zeros(2, dtype=bool)
         for _ in range(3):
             self._configure_pid(saturated)
-            d.ctrl[list(self.model.voltage_actuators)] = np.where(saturated, np.sign(self._v_pi) * limit, self._v_pi)
+            d.ctrl[self._voltage_acts] = np.where(saturated, np.sign(self._v_pi) * limit, self._v_pi)
             mujoco.mj_forward(m, d)
             volts = self._v_pi - self.pid_si.kd_V_s2_per_m * self.model.firmware_radius_m * d.qacc[dofs]
             newly = (~saturated) & (np.abs(volts) > limit)
@@ -209,8 +211,7 @@ class KobukiTwin(Twin):
         self.saturated_steps += int(self._saturated)
 
     def _configure_pid(self, saturated: np.ndarray) -> None:
-        m, model = self.mj, self.model
-        m.dof_armature[list(model.wheel_dof)] = self._rotor_armature + np.where(saturated, 0.0, self._d_armature)
+        self.mj.dof_armature[self._wheel_dofs] = self._rotor_armature + np.where(saturated, 0.0, self._d_armature)
 
     def _set_native(self) -> None:
         if not self._pid_mode:
@@ -222,8 +223,8 @@ class KobukiTwin(Twin):
             m.actuator_gainprm[act, 0] = 0.0
             m.actuator_biasprm[act, 2] = 0.0
         m.tendon_armature[list(model.tendons)] = 0.0
-        m.dof_armature[list(model.wheel_dof)] = self._rotor_armature + self._d_armature
-        self.data.ctrl[list(model.voltage_actuators)] = 0.0
+        m.dof_armature[self._wheel_dofs] = self._rotor_armature + self._d_armature
+        self.data.ctrl[self._voltage_acts] = 0.0
         self._native = False
 
     def imu(self) -> tuple[float, float]:

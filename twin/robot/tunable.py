@@ -7,6 +7,7 @@ derived quantity (the drive, delta) follows from it as for the nominal robot (tw
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -15,20 +16,25 @@ import numpy as np
 
 from twin.errors import ConfigError
 from twin.robot.build import BASE_BODY, WHEELS, TwinModel, read_plant
-from twin.robot.params import DRIVE_NUMERICS
+from twin.robot.params import DRIVE_NUMERICS, DriveParams, PlantParams
 
 
 @dataclass(frozen=True)
 class Tunable:
-    """One parameter: its unit, the physical range an estimate must stay in, a reader and an MjSpec edit."""
+    """One parameter: its unit, the physical range an estimate must stay in, where it lives in a compiled twin
+    (``("plant" | "drive", field)``) and its MjSpec edit."""
 
     name: str
     unit: str
     low: float
     high: float
-    read: Callable[[TwinModel], float]
+    where: tuple[str, str]
     edit: Callable[[mujoco.MjSpec, float, TwinModel], None]
     doc: str
+
+    def read(self, model: TwinModel) -> float:
+        group, name = self.where
+        return float(getattr(getattr(model, group), name))
 
 
 def _numeric(field: str) -> Callable[[mujoco.MjSpec, float, TwinModel], None]:
@@ -43,10 +49,15 @@ def _numeric(field: str) -> Callable[[mujoco.MjSpec, float, TwinModel], None]:
     return edit
 
 
+def tied_kDR(model: TwinModel, kDT: float) -> float:
+    """k_DR = d k_DT: the D part is one per wheel (twin/robot/build.py _check_per_wheel_d)."""
+    return model.plant.half_track_m * kDT
+
+
 def _per_wheel_d(spec: mujoco.MjSpec, value: float, nominal: TwinModel) -> None:
-    """k_DT and, with it, k_DR = d k_DT: the D part is one per wheel (twin/robot/build.py _check_per_wheel_d)."""
+    """k_DT and, with it, k_DR (tied_kDR)."""
     _numeric("kDT")(spec, value, nominal)
-    _numeric("kDR")(spec, nominal.plant.half_track_m * value, nominal)
+    _numeric("kDR")(spec, tied_kDR(nominal, value), nominal)
 
 
 def _viscous(spec: mujoco.MjSpec, value: float, nominal: TwinModel) -> None:
@@ -100,18 +111,18 @@ def _yaw_inertia(spec: mujoco.MjSpec, value: float, nominal: TwinModel) -> None:
 
 
 TUNABLE: dict[str, Tunable] = {t.name: t for t in (
-    Tunable("kPT", "V s/m", 1.0, 1e4, lambda m: m.drive.kPT, _numeric("kPT"), "firmware P gain on v"),
-    Tunable("kDT", "V s^2/m", 0.01, 1e3, lambda m: m.drive.kDT, _per_wheel_d,
+    Tunable("kPT", "V s/m", 1.0, 1e4, ("drive", "kPT"), _numeric("kPT"), "firmware P gain on v"),
+    Tunable("kDT", "V s^2/m", 0.01, 1e3, ("drive", "kDT"), _per_wheel_d,
             "firmware D gain on v, and with it k_DR = d k_DT (one D per wheel)"),
-    Tunable("kPR", "V s/rad", 0.1, 1e3, lambda m: m.drive.kPR, _numeric("kPR"), "firmware P gain on omega"),
-    Tunable("battery_V", "V", 6.0, 30.0, lambda m: m.drive.battery_V, _numeric("battery_V"),
+    Tunable("kPR", "V s/rad", 0.1, 1e3, ("drive", "kPR"), _numeric("kPR"), "firmware P gain on omega"),
+    Tunable("battery_V", "V", 6.0, 30.0, ("drive", "battery_V"), _numeric("battery_V"),
             "terminal voltage limit"),
-    Tunable("resistance_ohm", "ohm", 0.1, 20.0, lambda m: m.drive.motor_resistance_ohm,
+    Tunable("resistance_ohm", "ohm", 0.1, 20.0, ("drive", "motor_resistance_ohm"),
             _numeric("motor_resistance_ohm"), "armature resistance"),
-    Tunable("viscous_friction_N_m_s", "N m s/rad", 1e-5, 1.0, lambda m: m.plant.viscous_friction_N_m_s, _viscous,
+    Tunable("viscous_friction_N_m_s", "N m s/rad", 1e-5, 1.0, ("plant", "viscous_friction_N_m_s"), _viscous,
             "bearing and gear friction at each wheel"),
-    Tunable("mass_kg", "kg", 1.0, 20.0, lambda m: m.plant.mass_kg, _mass, "the whole robot's mass"),
-    Tunable("yaw_inertia_kg_m2", "kg m^2", 0.005, 2.0, lambda m: m.plant.yaw_inertia_kg_m2, _yaw_inertia,
+    Tunable("mass_kg", "kg", 1.0, 20.0, ("plant", "mass_kg"), _mass, "the whole robot's mass"),
+    Tunable("yaw_inertia_kg_m2", "kg m^2", 0.005, 2.0, ("plant", "yaw_inertia_kg_m2"), _yaw_inertia,
             "the whole robot's yaw inertia about the axle's vertical"),
 )}
 #: The order edits are applied in: a mass edit scales the base's inertia, so the yaw inertia comes after it.
@@ -139,4 +150,17 @@ def spec_edit(values: dict[str, float], nominal: TwinModel) -> Callable[[mujoco.
 
 
 def read_values(model: TwinModel, names: Sequence[str]) -> dict[str, float]:
-    return {name: float(TUNABLE[name].read(model)) for name in names}
+    return {name: TUNABLE[name].read(model) for name in names}
+
+
+def replaced_params(model: TwinModel, values: dict[str, float]) -> tuple[PlantParams, DriveParams]:
+    """The compiled twin's plant and drive with the named parameters set, as the MjSpec edits would set them
+    (k_DR tied to k_DT), without compiling: for the closed-form delta. The mass and yaw inertia are the whole
+    robot's, as read_plant reports them."""
+    changes: dict[str, dict[str, float]] = {"plant": {}, "drive": {}}
+    for name, value in values.items():
+        group, field = TUNABLE[name].where
+        changes[group][field] = float(value)
+    if "kDT" in values:
+        changes["drive"]["kDR"] = tied_kDR(model, float(values["kDT"]))
+    return (dataclasses.replace(model.plant, **changes["plant"]), dataclasses.replace(model.drive, **changes["drive"]))

@@ -226,8 +226,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
         m = log.measurements
         fit_end = float(m.t_s[0]) + (1.0 - HOLDOUT_FRACTION) * (float(m.t_s[-1]) - float(m.t_s[0]))
     delay = round(delay / nominal_model.timestep_s) * nominal_model.timestep_s
-    drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, Twin(nominal_model).steps_per_odometry,
-                              fit_end)
+    drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, fit_end)
     nominal = read_values(nominal_model, params)
     fixed: list[dict] = []
     active = list(params)

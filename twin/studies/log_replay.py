@@ -34,20 +34,18 @@ class LogDrive:
     fit_end_s: float
     end_s: float
     physics_step_s: float
-    ticks_per_period: int
     dead_time_s: float
     hold_commands: bool = False
     """The log's robot holds a command for ever (RobotLog.timeout_s None): the twin's own 0.6 s timeout must not
     stop it between two of them, so the rollout repeats the command in force."""
 
     @classmethod
-    def from_log(cls, log: RobotLog, dead_time_s: float, physics_step_s: float, ticks_per_period: int,
-                 fit_end_s: float) -> LogDrive:
+    def from_log(cls, log: RobotLog, dead_time_s: float, physics_step_s: float, fit_end_s: float) -> LogDrive:
         m, c = log.measurements, log.commands
         t0 = float(m.t_s[0])
         steps = np.round((c.t_s + dead_time_s - t0) / physics_step_s).astype(np.int64)
         return cls(t0, np.maximum(steps, 0), c.v.copy(), c.omega.copy(), m.t_s - t0, m.v.copy(), m.omega.copy(),
-                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, ticks_per_period, dead_time_s,
+                   fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, dead_time_s,
                    log.timeout_s is None)
 
     def window(self, part: str) -> np.ndarray:

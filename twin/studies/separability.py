@@ -8,14 +8,13 @@ correlation of SEPARABLE_CORRELATION is not separated by this log.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
 from twin.reduced.model import Delta
 from twin.robot.delta import analytic_delta
-from twin.robot.tunable import read_values
+from twin.robot.tunable import read_values, replaced_params
 
 SEPARABLE_CORRELATION = 0.98
 #: Step of the structural test's differences in log-parameter (1 %).
@@ -36,15 +35,8 @@ def delta_columns(names, nominal_model) -> np.ndarray:
 
 
 def analytic_for(nominal_model, values: dict[str, float]) -> Delta:
-    plant_fields = {"viscous_friction_N_m_s", "mass_kg", "yaw_inertia_kg_m2"}
-    drive_fields = {"kPT": "kPT", "kDT": "kDT", "kPR": "kPR", "resistance_ohm": "motor_resistance_ohm",
-                    "battery_V": "battery_V"}
-    plant = dataclasses.replace(nominal_model.plant, **{k: v for k, v in values.items() if k in plant_fields})
-    changes = {drive_fields[k]: v for k, v in values.items() if k in drive_fields}
-    if "kDT" in changes:
-        changes["kDR"] = nominal_model.plant.half_track_m * changes["kDT"]
-    drive = dataclasses.replace(nominal_model.drive, **changes)
-    return analytic_delta(plant, drive, nominal_model.firmware_radius_m)
+    """The closed-form delta of the nominal robot with the named parameters set."""
+    return analytic_delta(*replaced_params(nominal_model, values), nominal_model.firmware_radius_m)
 
 
 def structurally_tangled(names, nominal_model):
