@@ -105,34 +105,49 @@ class PlantTrace:
 
 
 class TraceLogger:
-    """Preallocated traces, filled tick by tick."""
+    """The traces, row by row: plain tuples appended per tick and turned into arrays once at the end
+    (a numpy row assignment per column and tick cost more than the controller's arithmetic)."""
+
+    _FIELDS = ("pose", "velocity", "measured_pose", "measured_velocity", "kinematic", "command")
 
     def __init__(self, n_ticks: int, names: Sequence[str], dynamic: bool):
-        self.traces = {name: PlantTrace(
-            pose=Signals.zeros(POSE, n_ticks), velocity=Signals.zeros(VELOCITY, n_ticks),
-            measured_pose=Signals.zeros(POSE, n_ticks), measured_velocity=Signals.zeros(VELOCITY, n_ticks),
-            kinematic=Signals.zeros(VELOCITY, n_ticks), command=Signals.zeros(VELOCITY, n_ticks),
-            delta_estimates=Signals.zeros(DELTA_KEYS, n_ticks) if dynamic else None) for name in names}
+        self.n_ticks, self.dynamic = n_ticks, dynamic
+        self._rows = {name: {field: [] for field in self._FIELDS + ("delta_estimates",)} for name in names}
 
     def record(self, name: str, k: int, obs: Observation, out: TickResult | None) -> None:
-        tr = self.traces[name]
+        rows = self._rows[name]
         m, g = obs.measured, obs.truth
-        tr.pose.array[k] = (g.x, g.y, g.theta)
-        tr.velocity.array[k] = (g.v, g.omega)
-        tr.measured_pose.array[k] = (m.x, m.y, m.theta)
-        tr.measured_velocity.array[k] = (m.v, m.omega)
-        rows = [tr.kinematic.array, tr.command.array]
-        if tr.delta_estimates is not None:
-            rows.append(tr.delta_estimates.array)
+        rows["pose"].append((g.x, g.y, g.theta))
+        rows["velocity"].append((g.v, g.omega))
+        rows["measured_pose"].append((m.x, m.y, m.theta))
+        rows["measured_velocity"].append((m.v, m.omega))
         if out is None:  # the last tick sends nothing: repeat the last command
-            for array in rows:
-                array[k] = array[k - 1]
+            for field in ("kinematic", "command", "delta_estimates"):
+                column = rows[field]
+                column.append(column[-1] if column else (0.0,) * (4 if field == "delta_estimates" else 2))
             return
-        tr.kinematic.array[k] = (out.kinematic.v, out.kinematic.omega)
-        tr.command.array[k] = out.command
-        if tr.delta_estimates is not None and out.delta is not None:
-            d = out.delta
-            tr.delta_estimates.array[k] = (d.delta1, d.delta2, d.delta3, d.delta4)
+        rows["kinematic"].append((out.kinematic.v, out.kinematic.omega))
+        rows["command"].append(out.command)
+        d = out.delta
+        rows["delta_estimates"].append((d.delta1, d.delta2, d.delta3, d.delta4) if d is not None else (0.0,) * 4)
+
+    @property
+    def traces(self) -> dict[str, PlantTrace]:
+        out = {}
+        for name, rows in self._rows.items():
+            def signals(names, field, rows=rows):
+                data = rows[field]
+                if len(data) != self.n_ticks:
+                    raise ValueError(f"trace {name}/{field}: {len(data)} rows for {self.n_ticks} ticks")
+                return Signals(names, np.array(data, dtype=float).reshape(self.n_ticks, len(names)))
+
+            out[name] = PlantTrace(
+                pose=signals(POSE, "pose"), velocity=signals(VELOCITY, "velocity"),
+                measured_pose=signals(POSE, "measured_pose"),
+                measured_velocity=signals(VELOCITY, "measured_velocity"),
+                kinematic=signals(VELOCITY, "kinematic"), command=signals(VELOCITY, "command"),
+                delta_estimates=signals(DELTA_KEYS, "delta_estimates") if self.dynamic else None)
+        return out
 
 
 def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, ControllerTick], references: Sequence[Reference],

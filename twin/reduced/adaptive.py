@@ -74,7 +74,10 @@ class ScheduledDelta(FixedDelta):
 
 class _StateVariableFilter:
     """F(s) = a^2/(s + a)^2 in state space, z1' = a (x - z1), z2' = a (z1 - z2), discretised
-    exactly for a held input (scipy's ZOH); returns (y_f, dy_f/dt) = (z2, a (z1 - z2))."""
+    exactly for a held input (scipy's ZOH); returns (y_f, dy_f/dt) = (z2, a (z1 - z2)).
+
+    The 2 x 2 update runs in scalars: it runs at every control tick, where numpy's per-call cost on
+    two-element arrays was most of the estimator's time."""
 
     def __init__(self, bandwidth_rad_s: float, period_s: float):
         from scipy.signal import cont2discrete
@@ -84,17 +87,20 @@ class _StateVariableFilter:
         B = np.array([[a], [0.0]])
         Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), period_s, method="zoh")
         self.a = a
-        self.Ad, self.Bd = Ad, Bd[:, 0]
-        self.z = np.zeros(2)
+        self._Ad = tuple(float(c) for c in Ad.ravel())
+        self._Bd = (float(Bd[0, 0]), float(Bd[1, 0]))
+        self.z1 = self.z2 = 0.0
 
     def reset(self, value: float) -> None:
-        self.z[:] = value
+        self.z1 = self.z2 = float(value)
 
     def step(self, x: float) -> tuple[float, float]:
-        z1, z2 = self.z
-        out = (float(z2), float(self.a * (z1 - z2)))
-        self.z = self.Ad @ self.z + self.Bd * x
-        return out
+        z1, z2 = self.z1, self.z2
+        a00, a01, a10, a11 = self._Ad
+        b0, b1 = self._Bd
+        self.z1 = a00 * z1 + a01 * z2 + b0 * x
+        self.z2 = a10 * z1 + a11 * z2 + b1 * x
+        return z2, self.a * (z1 - z2)
 
 
 @dataclass(frozen=True)
@@ -112,14 +118,22 @@ class RLSSettings:
 
 
 class _ChannelRLS:
+    """RLS on u_f = theta0 dy_f/dt + theta1 y_f, in scalars (see _StateVariableFilter for why)."""
+
     def __init__(self, theta0: tuple[float, float], settings: RLSSettings, period_s: float):
         self.s = settings
-        self.theta = np.array(theta0, dtype=float)
-        self.P = np.eye(2) * settings.initial_covariance
+        self.theta = (float(theta0[0]), float(theta0[1]))
+        c = float(settings.initial_covariance)
+        self._P = (c, 0.0, 0.0, c)
         self.fy = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
         self.fu = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
         self.updates = 0
         self.started = False
+
+    @property
+    def P(self) -> np.ndarray:
+        """The covariance, 2 x 2."""
+        return np.array(self._P).reshape(2, 2)
 
     def update(self, u_prev: float, y: float) -> None:
         if not self.started:
@@ -128,18 +142,26 @@ class _ChannelRLS:
             self.started = True
         yf, dyf = self.fy.step(y)
         uf, _ = self.fu.step(u_prev)
-        phi = np.array([dyf, yf])
-        if abs(dyf) + abs(yf) < self.s.excitation_floor:
+        s = self.s
+        if abs(dyf) + abs(yf) < s.excitation_floor:
             return
-        P, lam = self.P, self.s.forgetting
-        Pphi = P @ phi
-        gain = Pphi / (lam + phi @ Pphi)
-        self.theta = self.theta + gain * (uf - phi @ self.theta)
-        self.P = (P - np.outer(gain, Pphi)) / lam
-        trace = np.trace(self.P)
-        if trace > self.s.covariance_trace_max:
-            self.P *= self.s.covariance_trace_max / trace
-        self.theta = np.clip(self.theta, self.s.lower, self.s.upper)
+        lam = s.forgetting
+        p00, p01, p10, p11 = self._P
+        q0 = p00 * dyf + p01 * yf  # P phi, phi = (dy_f/dt, y_f)
+        q1 = p10 * dyf + p11 * yf
+        den = lam + (dyf * q0 + yf * q1)
+        g0, g1 = q0 / den, q1 / den
+        t0, t1 = self.theta
+        err = uf - (dyf * t0 + yf * t1)
+        t0, t1 = t0 + g0 * err, t1 + g1 * err
+        p00, p01, p10, p11 = (p00 - g0 * q0) / lam, (p01 - g0 * q1) / lam, (p10 - g1 * q0) / lam, (p11 - g1 * q1) / lam
+        trace = p00 + p11
+        if trace > s.covariance_trace_max:
+            c = s.covariance_trace_max / trace
+            p00, p01, p10, p11 = p00 * c, p01 * c, p10 * c, p11 * c
+        self._P = (p00, p01, p10, p11)
+        lo, hi = s.lower, s.upper
+        self.theta = (min(max(t0, lo), hi), min(max(t1, lo), hi))
         self.updates += 1
 
 
@@ -152,7 +174,7 @@ class RecursiveLeastSquares:
         self.w = _ChannelRLS((initial.delta2, initial.delta4), self.settings, period_s)
 
     def current(self) -> Delta:
-        return Delta(float(self.v.theta[0]), float(self.w.theta[0]), float(self.v.theta[1]), float(self.w.theta[1]))
+        return Delta(self.v.theta[0], self.w.theta[0], self.v.theta[1], self.w.theta[1])
 
     def observe(self, v: float, w: float, u_v_prev: float, u_w_prev: float) -> None:
         """One tick: the velocities measured now and the command sent one tick ago."""
@@ -179,16 +201,23 @@ class MartinsAdaptive:
     def __init__(self, initial: Delta, period_s: float, settings: MartinsSettings | None = None):
         self.s = settings or MartinsSettings()
         self.h = period_s
-        self.theta_v = np.array([initial.delta1, initial.delta3])
-        self.theta_w = np.array([initial.delta2, initial.delta4])
+        self.theta_v = (initial.delta1, initial.delta3)
+        self.theta_w = (initial.delta2, initial.delta4)
 
     def current(self) -> Delta:
-        return Delta(float(self.theta_v[0]), float(self.theta_w[0]), float(self.theta_v[1]), float(self.theta_w[1]))
+        return Delta(self.theta_v[0], self.theta_w[0], self.theta_v[1], self.theta_w[1])
 
     def update(self, tick: EstimatorTick) -> None:
-        g = np.asarray(self.s.gamma)
+        # Scalars, in numpy's elementwise order: this runs at every control tick.
+        g0, g1 = self.s.gamma
+        sigma, h, lo, hi = self.s.sigma, self.h, self.s.lower, self.s.upper
         (sigma_v, sigma_w), (e_v, e_w) = tick.regressor, tick.velocity_error
         v, w = tick.measured.v, tick.measured.omega
-        for theta, Y, e in ((self.theta_v, np.array([sigma_v, v]), e_v), (self.theta_w, np.array([sigma_w, w]), e_w)):
-            theta += self.h * (g * Y * e - self.s.sigma * theta)
-            np.clip(theta, self.s.lower, self.s.upper, out=theta)
+
+        def step(theta, y0, y1, e):
+            t0 = theta[0] + h * (g0 * y0 * e - sigma * theta[0])
+            t1 = theta[1] + h * (g1 * y1 * e - sigma * theta[1])
+            return min(max(t0, lo), hi), min(max(t1, lo), hi)
+
+        self.theta_v = step(self.theta_v, sigma_v, v, e_v)
+        self.theta_w = step(self.theta_w, sigma_w, w, e_w)

@@ -140,11 +140,21 @@ class ReducedPlant:
         n = max(1, int(round(duration_s / self.substep_s)))
         h = duration_s / n
         x, y, theta, v, w = self._x, self._y, self._theta, self._v, self._omega
+        # velocity_step and arc_step written out, with the decay factors computed once per call: the same
+        # arithmetic in the same order (bit-identical), without two calls and two exp per substep.
+        delta = self.delta
+        av = math.exp(-delta.delta3 * h / delta.delta1)
+        aw = math.exp(-delta.delta4 * h / delta.delta2)
+        d3, d4 = delta.delta3, delta.delta4
+        sin, cos = math.sin, math.cos
         for _ in range(n):
-            v1, w1 = velocity_step(v, w, v_d, w_d, h, self.delta)
+            v1 = av * v + (1.0 - av) * v_d / d3
+            w1 = aw * w + (1.0 - aw) * w_d / d4
             ds = 0.5 * (v + v1) * h
             dth = 0.5 * (w + w1) * h
-            x, y, theta = arc_step(x, y, theta, ds, dth)
+            chord = ds if abs(dth) < 1e-9 else ds * sin(0.5 * dth) / (0.5 * dth)
+            mid = theta + 0.5 * dth
+            x, y, theta = x + chord * cos(mid), y + chord * sin(mid), theta + dth
             v, w = v1, w1
         self._x, self._y, self._theta, self._v, self._omega = x, y, theta, v, w
         self.time_s += duration_s

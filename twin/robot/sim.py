@@ -91,6 +91,10 @@ class Twin:
         self.timeout_steps = int(round(drive.cmd_vel_timeout_s / dt))
 
         self._ka_over_R = drive.torque_per_volt_N_m_per_V
+        self._back_emf = drive.back_emf_V_s_per_rad
+        # The PD gains as plain floats: the per-chunk voltage check reads them on every chunk.
+        self._gains = (drive.kPT, drive.kDT, drive.kPR, drive.kDR)
+        self._battery_V = drive.battery_V
         self._kv = m.actuator_gainprm[list(model.loop_actuators), 0].copy()
         self._tendon_armature = m.tendon_armature[list(model.tendons)].copy()
         self._rotor_armature = m.dof_armature[list(model.wheel_dof)].copy()
@@ -110,6 +114,10 @@ class Twin:
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._native = False
         self._saved = np.empty(mujoco.mj_stateSize(m, self._state_spec))
+        # Views of mjData's buffers (valid for its lifetime: mj_resetData does not reallocate), taken once;
+        # each attribute access on MjData builds a new numpy view, which per chunk costs more than the reads.
+        self._qpos, self._qvel, self._qacc = self.data.qpos, self.data.qvel, self.data.qacc
+        self._warnings = self.data.warning.number
         self._settled = self._settle()
         nominal = (model.firmware_radius_m, model.firmware_radius_m)
         self.odometry_model = WheelOdometry(drive.rad_per_tick, nominal[0], nominal[1], model.plant.half_track_m)
@@ -213,8 +221,8 @@ class Twin:
         return self._wheel_angles()
 
     def _wheel_angles(self) -> tuple[float, float]:
-        q, (left, right) = self.data.qpos, self.model.wheel_qpos
-        return float(q[left]), float(q[right])
+        q, (left, right) = self._qpos, self.model.wheel_qpos
+        return q.item(left), q.item(right)
 
     # --------------------------------------------------------------- commands
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
@@ -246,6 +254,7 @@ class Twin:
 
     def step(self, n: int) -> None:
         per = self.steps_per_odometry
+        run_chunk, check, track_turns = self._run_chunk, self._check, self._track_turns
         while n > 0:
             chunk = min(n, per - self.step_count % per)
             if self._cmd_step is not None:
@@ -254,11 +263,11 @@ class Twin:
                     self._timeout()
                 else:
                     chunk = min(chunk, until_timeout)
-            self._run_chunk(chunk)
+            run_chunk(chunk)
             self.step_count += chunk
             n -= chunk
-            self._check()
-            self._track_turns()
+            check()
+            track_turns()
             if self.step_count % per == 0:
                 self._sensor_tick()
 
@@ -270,12 +279,12 @@ class Twin:
     def _sensor_tick(self) -> None:
         """A sensor packet: the odometry integrates the encoder ticks since the last one."""
         left, right = self.model.wheel_qpos
-        qpos = self.data.qpos
-        self.odometry_model.update(float(qpos[left]), float(qpos[right]), self.step_count * self._dt)
+        qpos = self._qpos
+        self.odometry_model.update(qpos.item(left), qpos.item(right), self.step_count * self._dt)
 
     def _run_chunk(self, k: int) -> None:
         m, d = self.mj, self.data
-        near = _NEAR_LIMIT * self.model.drive.battery_V
+        near = _NEAR_LIMIT * self._battery_V
         if not self._saturated:
             mujoco.mj_getState(m, d, self._saved, self._state_spec)
             # mj_forward + mj_implicit is exactly mj_step for the implicitfast
@@ -306,13 +315,13 @@ class Twin:
         """Terminal voltages (left, right) the PD law asks for at the current velocities and qacc."""
         # Scalar arithmetic: this runs once per chunk, where numpy's per-call cost dominates.
         dl, dr = self._dofs
-        qvel, qacc = self.data.qvel, self.data.qacc
-        ql, qr, al, ar = float(qvel[dl]), float(qvel[dr]), float(qacc[dl]), float(qacc[dr])
+        qvel, qacc = self._qvel, self._qacc
+        ql, qr, al, ar = qvel.item(dl), qvel.item(dr), qacc.item(dl), qacc.item(dr)
         avl, avr = self._a_v_scalars
         awl, awr = self._a_w_scalars
-        drive = self.model.drive
-        u_v = drive.kPT * (self._cmd[0] - (avl * ql + avr * qr)) - drive.kDT * (avl * al + avr * ar)
-        u_w = drive.kPR * (self._cmd[1] - (awl * ql + awr * qr)) - drive.kDR * (awl * al + awr * ar)
+        kPT, kDT, kPR, kDR = self._gains
+        u_v = kPT * (self._cmd[0] - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
+        u_w = kPR * (self._cmd[1] - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
         return u_v - u_w, u_v + u_w
 
     def _p_voltage(self, qdot: np.ndarray) -> np.ndarray:
@@ -385,21 +394,20 @@ class Twin:
             raise PhysicsError(f"physics diverged at t = {self.data.time:.3f} s (non-finite acceleration)")
 
     def _check(self) -> None:
-        d = self.data
-        counts = d.warning.number
-        if counts.any():
-            which = int(np.flatnonzero(counts)[0])
+        # Python's any() and sum() over .tolist(): on arrays this small numpy's reductions cost more.
+        if any(self._warnings.tolist()):
+            which = int(np.flatnonzero(self._warnings)[0])
             name = mujoco.mjtWarning(which).name
-            raise PhysicsError(f"MuJoCo warning {name} at t = {d.time:.3f} s: the run was stopped")
+            raise PhysicsError(f"MuJoCo warning {name} at t = {self.data.time:.3f} s: the run was stopped")
         # mj_step's own checks turn a NaN into a BADQPOS/BADQVEL/BADQACC warning, caught
         # above; a chunk of one step (mj_forward + mj_implicit only) has no mj_step, and a
-        # bad acceleration there ends up in qvel: one reduction finds it.
-        if not math.isfinite(d.qvel.sum()):
-            raise PhysicsError(f"physics diverged at t = {d.time:.3f} s (non-finite state)")
+        # bad acceleration there ends up in qvel: one sum finds it (inf - inf is nan).
+        if not math.isfinite(sum(self._qvel.tolist())):
+            raise PhysicsError(f"physics diverged at t = {self.data.time:.3f} s (non-finite state)")
 
     # ---------------------------------------------------------------- readout
     def _yaw_now(self) -> float:
-        qw, qx, qy, qz = self.data.qpos[self._qpos_adr + 3:self._qpos_adr + 7].tolist()
+        qw, qx, qy, qz = self._qpos[self._qpos_adr + 3:self._qpos_adr + 7].tolist()
         return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
     def _track_turns(self) -> None:
@@ -417,12 +425,12 @@ class Twin:
     def ground_truth(self) -> PlanarState:
         """MuJoCo's pose and body velocity now. theta is unwrapped continuously from reset
         (turns are counted inside the stepping loop), not wrapped to (-pi, pi]."""
-        d, adr = self.data, self._qpos_adr
-        qw, qx, qy, qz = d.qpos[adr + 3:adr + 7].tolist()
+        qpos, adr = self._qpos, self._qpos_adr
+        qw, qx, qy, qz = qpos[adr + 3:adr + 7].tolist()
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         theta = yaw + 2.0 * math.pi * self._yaw_turns
         dof = self._root_dof
-        vx, vy, _, wx, wy, wz = d.qvel[dof:dof + 6].tolist()
+        vx, vy, _, wx, wy, wz = self._qvel[dof:dof + 6].tolist()
         # Free joint: linear velocity in the world frame, angular in the body frame;
         # the yaw rate is the world-z component of the latter.
         v = vx * math.cos(yaw) + vy * math.sin(yaw)
@@ -430,7 +438,7 @@ class Twin:
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        x, y = d.qpos[adr:adr + 2].tolist()
+        x, y = qpos[adr:adr + 2].tolist()
         return PlanarState(x, y, theta, v, r20 * wx + r21 * wy + r22 * wz, self.step_count * self._dt)
 
     def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
@@ -451,9 +459,11 @@ class Twin:
         return g.theta, g.omega
 
     def drive_state(self) -> DriveState:
-        dofs = list(self.model.wheel_dof)
-        qdot = self.data.qvel[dofs]
-        volts = np.clip(np.asarray(self._voltage), -self.model.drive.battery_V, self.model.drive.battery_V)
-        torque = self._ka_over_R * (volts - self.model.drive.back_emf_V_s_per_rad * qdot)
-        return DriveState(float(volts[0]), float(volts[1]), float(torque[0]), float(torque[1]),
-                          float(qdot[0]), float(qdot[1]), self._saturated)
+        # Scalar arithmetic (the same operations numpy did elementwise): this is read at every tick.
+        dl, dr = self._dofs
+        ql, qr = self._qvel.item(dl), self._qvel.item(dr)
+        limit = self._battery_V
+        v0, v1 = self._voltage
+        vl, vr = min(max(float(v0), -limit), limit), min(max(float(v1), -limit), limit)
+        ka, kb = self._ka_over_R, self._back_emf
+        return DriveState(vl, vr, ka * (vl - kb * ql), ka * (vr - kb * qr), ql, qr, self._saturated)

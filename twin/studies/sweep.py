@@ -113,13 +113,15 @@ def run_variant(task: VariantTask) -> dict:
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
         bodies = task.recording_dir is not None
+        # The rows read only the twin's metrics; the reduced plant runs only for a recording, which shows it.
+        plants = ("twin", "reduced") if bodies else ("twin",)
         runs = {
             "a_stale": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
-                                    controller_delta=nominal),
+                                    controller_delta=nominal, plants=plants),
             "b_reidentified": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin,
-                                           record_bodies=bodies, controller_delta=report.result.delta),
+                                           record_bodies=bodies, controller_delta=report.result.delta, plants=plants),
             "c_online": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
-                                     controller_delta=nominal,
+                                     controller_delta=nominal, plants=plants,
                                      adapter=lambda name, d, period: estimator(d, period)),
         }
         if task.recording_dir is not None:

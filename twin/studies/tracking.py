@@ -169,17 +169,21 @@ def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
 
 
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
-                 record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None
-                 ) -> TrackingResult:
+                 record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None,
+                 plants: tuple[str, ...] = PLANTS) -> TrackingResult:
     """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model.
 
     ``adapter(plant_name, initial_delta, period_s)`` makes a per-plant delta estimator
     (twin.reduced.adaptive) that the dynamic law then uses tick by tick; by default delta is
     fixed. ``events`` are (time_s, callable(twin)) run once at the first tick at or
     after their time (a payload added mid-run, say). ``controller_delta`` overrides
-    the scenario's delta source (a sweep's stale or re-identified delta).
+    the scenario's delta source (a sweep's stale or re-identified delta). ``plants`` names the plants to run
+    (the twin always): a sweep, which reads only the twin's metrics, leaves the reduced plant out.
     """
     tic = time.perf_counter()
+    unknown = sorted(set(plants) - set(PLANTS))
+    if unknown or "twin" not in plants:
+        raise ValueError(f"run_tracking: plants must include twin, from {PLANTS}; got {plants!r}")
     spec = scenario.controller
     duration = scenario.duration_s if duration_s is None else duration_s
     check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
@@ -200,17 +204,18 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     twin.reset(x0, y0, th0)
     latency = scenario_latency(scenario, dt_phys)
     dead_time = scenario.resolve_dead_time() if controller_delta is None else {"v": 0.0, "omega": 0.0}
-    plants = {"twin": TwinPlant(twin, spec.pose_source, latency),
-              "reduced": ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),
-                                           dead_time)}
+    running = {"twin": TwinPlant(twin, spec.pose_source, latency)}
+    if "reduced" in plants:
+        running["reduced"] = ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),
+                                               dead_time)
     dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
     limits = CommandLimits(spec.limits.v_max_m_s, spec.limits.omega_max_rad_s)
     law = scenario.controller.law
     if law is not None and law.is_controller:  # the user's whole controller, one instance per plant
-        controllers = {name: law.make() for name in PLANTS}
+        controllers = {name: law.make() for name in running}
     else:
         controllers = {name: Controller(scenario.kinematic_law(), adapter(name, delta, period) if adapter is not None
-                                        else FixedDelta(delta), dynamic, limits) for name in PLANTS}
+                                        else FixedDelta(delta), dynamic, limits) for name in running}
     ref_rows = [scenario.trajectory.sample(float(tk)) for tk in t]
 
     pending = sorted(events, key=lambda e: e[0])
@@ -219,31 +224,30 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
         while pending and pending[0][0] <= t[k] + 1e-12:
             pending.pop(0)[1](twin)
 
-    drive = Signals.zeros(DRIVE, n + 1)
-    odometry = Signals.zeros(ODOMETRY, n + 1)
-    wheel_angles = Signals.zeros(WHEEL_ANGLES, n + 1)
+    # Rows as tuples per tick, arrays once at the end (cheaper than numpy row writes at every tick).
+    drive_rows, odometry_rows, wheel_rows = [], [], []
     body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)] if record_bodies else []
     bodies = {name: Signals.zeros(BODY_POSE, n + 1) for name, _ in body_ids}
 
     def log_twin(k: int, t_k: float) -> None:
         ds = twin.drive_state()
-        drive.array[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
-                          ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        drive_rows.append((ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
+                           ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s))
         odo = twin.odometry()
-        odometry.array[k] = (odo.x, odo.y, odo.theta, odo.v, odo.omega)
-        wheel_angles.array[k] = twin.wheel_angles()
+        odometry_rows.append((odo.x, odo.y, odo.theta, odo.v, odo.omega))
+        wheel_rows.append(twin.wheel_angles())
         if body_ids:
             xpos, xquat = twin.body_poses()
             for name, i in body_ids:
                 bodies[name].array[k, :3] = xpos[i]
                 bodies[name].array[k, 3:] = xquat[i]
 
-    traces = run_loop(plants, controllers, ref_rows, t, period, dynamic=dynamic is not None,
+    traces = run_loop(running, controllers, ref_rows, t, period, dynamic=dynamic is not None,
                       before_tick=[apply_events], after_tick=[log_twin])
     reference = stack_references(ref_rows)
-    traces["twin"].drive = drive
-    traces["twin"].odometry = odometry
-    traces["twin"].wheel_angles = wheel_angles
+    traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
+    traces["twin"].odometry = Signals(ODOMETRY, np.array(odometry_rows, dtype=float))
+    traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, np.array(wheel_rows, dtype=float))
     for trace in traces.values():
         trace.pose["theta"] = np.unwrap(trace.pose["theta"])
         trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))
