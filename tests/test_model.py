@@ -103,6 +103,21 @@ def _copy_models(tmp_path, old=None, new=None):
     return target / "scene.xml"
 
 
+def test_a_wheel_placed_through_a_frame_gets_the_same_drive(tmp_path, nominal_model):
+    """load_twin builds the drive from the spec's wheel positions before its one compile; a wheel placed
+    through a <frame> has a spec position that is not its compiled one, and the drive must follow the
+    compiled track: the same robot written two ways compiles to the same loop."""
+    robot_text = (DEFAULT_MODEL.parent / "turtlebot2.xml").read_text()
+    start = robot_text.index('<body name="wheel_left" pos="0 0.115 0.025">')
+    end = robot_text.index('<body name="wheel_right"')
+    block = robot_text[start:end].replace('pos="0 0.115 0.025"', 'pos="0 0.065 0.025"', 1)
+    scene = _copy_models(tmp_path, robot_text[start:end], f'<frame pos="0 0.05 0">{block}</frame>\n')
+    framed = load_twin(scene)
+    assert framed.plant == nominal_model.plant and framed.delta == nominal_model.delta
+    for field in ("wrap_prm", "tendon_armature", "actuator_gainprm", "actuator_biasprm", "dof_damping"):
+        np.testing.assert_array_equal(getattr(framed.mj, field), getattr(nominal_model.mj, field), err_msg=field)
+
+
 def test_missing_model_file(tmp_path):
     assert_one_line_error(run_cli("model", "--model", str(tmp_path / "nope.xml")), "nope.xml", "not found")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -635,6 +636,9 @@ def _message(exc) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    # No command renders through MuJoCo's OpenGL (snapshots use Rerun's viewer): without a GL backend,
+    # `import mujoco` skips loading glfw, a quarter of its import time. A user's own MUJOCO_GL wins.
+    os.environ.setdefault("MUJOCO_GL", "disable")
     from twin.errors import TwinError
 
     command = " ".join(filter(None, (args.command, getattr(args, "ros_command", None))))  # `twin ros base`

@@ -47,8 +47,10 @@ def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
         **(extra_meta or {}),
     }
     arrays["meta"] = np.array(json.dumps(meta))
+    # Uncompressed: float traces deflate by under a third (3.5 MB to 2.5 MB for 120 s), and zlib took
+    # 0.19 s of a 1.8 s `twin run` for it, against 4 ms to write them plain. np.load reads both.
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, **arrays)
+        np.savez(handle, **arrays)
     return Path(path)
 
 

@@ -202,14 +202,14 @@ def _spin_inertia(mj: mujoco.MjModel, wheel: str) -> float:
     return float(axis @ inertia @ axis + mj.dof_armature[mj.jnt_dofadr[joint.id]])
 
 
-def add_drive(spec: mujoco.MjSpec, plant: PlantParams, firmware_radius_m: float, drive: DriveParams) -> None:
+def add_drive(spec: mujoco.MjSpec, half_track_m: float, firmware_radius_m: float, drive: DriveParams) -> None:
     """Add tendons, loop actuators and voltage actuators; fold back-EMF into joint damping.
 
     The tendons measure v and w as the firmware does: from wheel angular speed
     times the radius it assumes (``firmware_radius_m``), not the true one, so a
     worn wheel really does travel less for the same encoder rate.
     """
-    d = plant.half_track_m
+    d = half_track_m
     ka_over_R = drive.torque_per_volt_N_m_per_V
     rl = rr = firmware_radius_m
     for name in WHEELS:
@@ -292,14 +292,37 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     drive.validate(str(path))
     viscous = float(np.mean([spec.joint(name).damping[0] for name in WHEELS]))
 
-    physical = _compile(spec, path)
-    plant, wheels = read_plant(physical, viscous)
-    plant.validate(str(path))
-    delta = analytic_delta(plant, drive, firmware_radius)
-    _check_per_wheel_d(drive, plant.half_track_m, path)
+    # One compile: the drive's tendons need only the half track, which the spec's wheel positions give
+    # before compiling, and the drive changes none of the mass properties read_plant reads (its tendon
+    # armature enters the wheels' diagonal only, which read_plant does not use). Should the compiled track
+    # differ (wheels placed through frames, say), the drive is rebuilt on the compiled value.
+    half_track = 0.5 * abs(float(spec.body(WHEELS[0]).pos[1]) - float(spec.body(WHEELS[1]).pos[1]))
+    damping = [float(spec.joint(name).damping[0]) for name in WHEELS]
 
-    add_drive(spec, plant, firmware_radius, drive)
-    mj = _compile(spec, path)
+    def strip_drive() -> None:
+        remove_drive(spec)
+        for name, value in zip(WHEELS, damping, strict=True):
+            spec.joint(name).damping[0] = value
+
+    add_drive(spec, half_track, firmware_radius, drive)
+    try:
+        mj = _compile(spec, path)
+    except ConfigError:
+        # A drive MuJoCo refuses (a negative D gain is a negative armature) is first an unstable loop:
+        # say that, from the robot's own physics, before MuJoCo's complaint.
+        strip_drive()
+        plant, _ = read_plant(_compile(spec, path), viscous)
+        plant.validate(str(path))
+        analytic_delta(plant, drive, firmware_radius)
+        raise
+    plant, wheels = read_plant(mj, viscous)
+    plant.validate(str(path))
+    if plant.half_track_m != half_track:
+        strip_drive()
+        add_drive(spec, plant.half_track_m, firmware_radius, drive)
+        mj = _compile(spec, path)
+    _check_per_wheel_d(drive, plant.half_track_m, path)
+    delta = analytic_delta(plant, drive, firmware_radius)
     return TwinModel(
         path=path, mj=mj, plant=plant, drive=drive, wheels=wheels, delta=delta, firmware_radius_m=firmware_radius,
         base_body=mj.body(BASE_BODY).id,
