@@ -44,7 +44,7 @@ def twin_run(twin: Twin, seconds: float, profile) -> float:
 
 def bare_run(twin: Twin, seconds: float, profile) -> float:
     m = twin.mj
-    d = mujoco.MjData(m)
+    d = twin.start_data()  # the settled robot the twin starts from: the same contacts, the same cost per step
     per = twin.steps_per_odometry
     n = int(round(seconds * 50))
     acts = twin.model.loop_actuators

@@ -27,7 +27,7 @@ from twin.control.laws import inverse_dynamics, regressors
 from twin.control.metrics import PlantMetrics
 from twin.control.trajectory import Reference
 from twin.errors import PhysicsError
-from twin.reduced.adaptive import EstimatorTick
+from twin.reduced.adaptive import EstimatorTick, FixedDelta
 from twin.reduced.model import DELTA_KEYS
 from twin.state import Signals
 
@@ -61,14 +61,17 @@ class Controller:
     def __init__(self, law: KinematicLaw, estimator: DeltaEstimator, dynamic: DynamicCompensation | None,
                  limits: CommandLimits):
         self.law, self.estimator, self.dynamic, self.limits = law, estimator, dynamic, limits
+        # A fixed delta learns nothing from a tick: building the tick's record for it is skipped.
+        self._observes = type(estimator).update is not FixedDelta.update
 
     def tick(self, t_s: float, ref: Reference, measured, previous_command: tuple[float, float]) -> TickResult:
         u = self.law(ref, measured)
         delta = None
         if self.dynamic is not None:
             sigma_v, sigma_w = regressors(u, measured, self.dynamic.k_v, self.dynamic.k_omega)
-            self.estimator.update(EstimatorTick(t_s, measured, previous_command, (sigma_v, sigma_w),
-                                                (u.v - measured.v, u.omega - measured.omega)))
+            if self._observes:
+                self.estimator.update(EstimatorTick(t_s, measured, previous_command, (sigma_v, sigma_w),
+                                                    (u.v - measured.v, u.omega - measured.omega)))
             delta = self.estimator.current()
             v_cmd, w_cmd = inverse_dynamics(delta, sigma_v, sigma_w, measured)
         else:
@@ -135,10 +138,10 @@ class TraceLogger:
     def traces(self) -> dict[str, PlantTrace]:
         out = {}
         for name, rows in self._rows.items():
-            def signals(names, field, rows=rows):
+            def signals(names, field, rows=rows, plant=name):
                 data = rows[field]
                 if len(data) != self.n_ticks:
-                    raise ValueError(f"trace {name}/{field}: {len(data)} rows for {self.n_ticks} ticks")
+                    raise ValueError(f"trace {plant}/{field}: {len(data)} rows for {self.n_ticks} ticks")
                 return Signals(names, np.array(data, dtype=float).reshape(self.n_ticks, len(names)))
 
             out[name] = PlantTrace(
@@ -156,21 +159,26 @@ def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, ControllerTi
     """Drive every plant with its controller over the ticks t[0..n]; returns each plant's trace."""
     logger = TraceLogger(t.size, list(plants), dynamic)
     last = t.size - 1
+    # Each plant's parts bound once: this loop runs at the control rate, where lookups add up.
+    lanes = [(name, plant.measure, plant.command, controllers[name].tick) for name, plant in plants.items()]
     previous = {name: (0.0, 0.0) for name in plants}
-    for k in range(t.size):
+    advances = [plant.advance for plant in plants.values()]
+    record = logger.record
+    for k, t_k in enumerate(t.tolist()):
         for hook in before_tick:
-            hook(k, float(t[k]))
-        for name, plant in plants.items():
-            obs = plant.measure()
-            out = None if k == last else controllers[name].tick(float(t[k]), references[k], obs.measured,
-                                                                 previous[name])
-            logger.record(name, k, obs, out)
-            if out is not None:
-                plant.command(*out.command)
-                previous[name] = out.command
+            hook(k, t_k)
+        for name, measure, command, tick in lanes:
+            obs = measure()
+            if k == last:
+                record(name, k, obs, None)
+                continue
+            out = tick(t_k, references[k], obs.measured, previous[name])
+            record(name, k, obs, out)
+            command(*out.command)
+            previous[name] = out.command
         for hook in after_tick:
-            hook(k, float(t[k]))
+            hook(k, t_k)
         if k < last:
-            for plant in plants.values():
-                plant.advance(period_s)
+            for advance in advances:
+                advance(period_s)
     return logger.traces

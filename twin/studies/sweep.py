@@ -113,16 +113,16 @@ def run_variant(task: VariantTask) -> dict:
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
         bodies = task.recording_dir is not None
-        # The rows read only the twin's metrics; the reduced plant runs only for a recording, which shows it.
+        # The rows read only the twin's metrics: the reduced plant and the twin's telemetry run only for a
+        # recording, which shows them.
         plants = ("twin", "reduced") if bodies else ("twin",)
+        common = {"duration_s": task.tracking_duration_s, "twin": twin, "record_bodies": bodies, "plants": plants,
+                  "telemetry": bodies}
         runs = {
-            "a_stale": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
-                                    controller_delta=nominal, plants=plants),
-            "b_reidentified": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin,
-                                           record_bodies=bodies, controller_delta=report.result.delta, plants=plants),
-            "c_online": run_tracking(scenario, duration_s=task.tracking_duration_s, twin=twin, record_bodies=bodies,
-                                     controller_delta=nominal, plants=plants,
-                                     adapter=lambda name, d, period: estimator(d, period)),
+            "a_stale": run_tracking(scenario, controller_delta=nominal, **common),
+            "b_reidentified": run_tracking(scenario, controller_delta=report.result.delta, **common),
+            "c_online": run_tracking(scenario, controller_delta=nominal,
+                                     adapter=lambda name, d, period: estimator(d, period), **common),
         }
         if task.recording_dir is not None:
             for study, result in runs.items():

@@ -170,7 +170,7 @@ def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
 
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
                  record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None,
-                 plants: tuple[str, ...] = PLANTS) -> TrackingResult:
+                 plants: tuple[str, ...] = PLANTS, telemetry: bool = True) -> TrackingResult:
     """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model.
 
     ``adapter(plant_name, initial_delta, period_s)`` makes a per-plant delta estimator
@@ -179,8 +179,12 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     after their time (a payload added mid-run, say). ``controller_delta`` overrides
     the scenario's delta source (a sweep's stale or re-identified delta). ``plants`` names the plants to run
     (the twin always): a sweep, which reads only the twin's metrics, leaves the reduced plant out.
+    ``telemetry=False`` leaves out the twin's drive, odometry and wheel-angle traces (None), which only the
+    files and recordings read; ``record_bodies`` needs them.
     """
     tic = time.perf_counter()
+    if record_bodies and not telemetry:
+        raise ValueError("run_tracking: record_bodies needs telemetry")
     unknown = sorted(set(plants) - set(PLANTS))
     if unknown or "twin" not in plants:
         raise ValueError(f"run_tracking: plants must include twin, from {PLANTS}; got {plants!r}")
@@ -225,9 +229,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
             pending.pop(0)[1](twin)
 
     # Rows as tuples per tick, arrays once at the end (cheaper than numpy row writes at every tick).
-    drive_rows, odometry_rows, wheel_rows = [], [], []
-    body_ids = [(twin.mj.body(i).name, i) for i in range(1, twin.mj.nbody)] if record_bodies else []
-    bodies = {name: Signals.zeros(BODY_POSE, n + 1) for name, _ in body_ids}
+    drive_rows, odometry_rows, wheel_rows, xpos_rows, xquat_rows = [], [], [], [], []
 
     def log_twin(k: int, t_k: float) -> None:
         ds = twin.drive_state()
@@ -236,18 +238,23 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
         odo = twin.odometry()
         odometry_rows.append((odo.x, odo.y, odo.theta, odo.v, odo.omega))
         wheel_rows.append(twin.wheel_angles())
-        if body_ids:
+        if record_bodies:
             xpos, xquat = twin.body_poses()
-            for name, i in body_ids:
-                bodies[name].array[k, :3] = xpos[i]
-                bodies[name].array[k, 3:] = xquat[i]
+            xpos_rows.append(xpos)
+            xquat_rows.append(xquat)
 
     traces = run_loop(running, controllers, ref_rows, t, period, dynamic=dynamic is not None,
-                      before_tick=[apply_events], after_tick=[log_twin])
+                      before_tick=[apply_events], after_tick=[log_twin] if telemetry else [])
     reference = stack_references(ref_rows)
-    traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
-    traces["twin"].odometry = Signals(ODOMETRY, np.array(odometry_rows, dtype=float))
-    traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, np.array(wheel_rows, dtype=float))
+    if telemetry:
+        traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
+        traces["twin"].odometry = Signals(ODOMETRY, np.array(odometry_rows, dtype=float))
+        traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, np.array(wheel_rows, dtype=float))
+    bodies = {}
+    if record_bodies:  # every body's (n, 3) positions and (n, 4) quaternions, split by body once
+        xpos, xquat = np.array(xpos_rows), np.array(xquat_rows)
+        bodies = {twin.mj.body(i).name: Signals(BODY_POSE, np.hstack([xpos[:, i], xquat[:, i]]))
+                  for i in range(1, twin.mj.nbody)}
     for trace in traces.values():
         trace.pose["theta"] = np.unwrap(trace.pose["theta"])
         trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))

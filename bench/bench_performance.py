@@ -1,0 +1,168 @@
+"""The ratios of issue #15, each measured in one run against bare mj_step on the same machine, interleaved.
+
+    python bench/bench_performance.py [--repeats 5] [--part variant|run|twin|process|model|all]
+
+- variant: the marginal cost of one more sweep variant (scenarios/sweeps/payload.yaml, 2 kg: 3 x 60 s of
+  tracking, 30 s + 30 s of identification, 240 s of twin time) over bare mj_step for 240 s on the same
+  perturbed, driven model;
+- run: one 120 s paper_circle run in process (run_tracking: twin, reduced plant, both controllers, no files)
+  over bare mj_step for 120 s;
+- twin: the twin alone (a command at 50 Hz, advance, ground truth; bench/bench_twin.py's circle) over bare
+  mj_step;
+- process: `twin run scenarios/paper_circle.yaml --no-record` as a process (files written) over a bare
+  process that imports MuJoCo, loads models/scene.xml and steps it 120 s; and the run's real-time factor;
+- model: `twin model` as a process, beside `python -c "import mujoco"`, the floor of any command that
+  compiles an MJCF.
+
+This machine's speed drifts by 20 % from minute to minute, so every figure is a median over pairs taken
+back to back (the twin, then its bare physics), and every ratio is the median of the per-pair ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).parent))
+BARE_PROCESS = """
+import sys, mujoco
+m = mujoco.MjModel.from_xml_path(sys.argv[1])
+d = mujoco.MjData(m)
+d.ctrl[:2] = (0.1, 0.1)
+for _ in range(int(round(float(sys.argv[2]) / m.opt.timestep)) // 10):
+    mujoco.mj_step(m, d, nstep=10)
+"""
+
+
+def bare(twin, simulated_s: float, ctrl: tuple[float, float] = (0.1, 0.1)) -> float:
+    """mj_step over simulated_s on the twin's model from the settled robot it starts from, ten steps per call,
+    the loop's ctrl held (the robot drives a circle, as in the runs)."""
+    mj, d = twin.mj, twin.start_data()
+    d.ctrl[list(twin.model.loop_actuators)] = ctrl
+    steps = int(round(simulated_s / mj.opt.timestep))
+    tic = time.perf_counter()
+    for _ in range(steps // 10):
+        mujoco.mj_step(mj, d, nstep=10)
+    return time.perf_counter() - tic
+
+
+def _collected(fn):
+    """fn, after a full garbage collection: one side's garbage must not be collected on the other's clock."""
+    gc.collect()
+    return fn()
+
+
+def paired(job, baseline, repeats: int) -> dict:
+    pairs = [(_collected(job), _collected(baseline)) for _ in range(repeats)]
+    ratios = sorted(a / b for a, b in pairs)
+    return {"wall_s_median": round(statistics.median(a for a, _ in pairs), 4),
+            "bare_s_median": round(statistics.median(b for _, b in pairs), 4),
+            "ratio_median": round(statistics.median(ratios), 3),
+            "ratio_range": [round(ratios[0], 3), round(ratios[-1], 3)]}
+
+
+def timed(fn) -> float:
+    tic = time.perf_counter()
+    fn()
+    return time.perf_counter() - tic
+
+
+def part_variant(repeats: int) -> dict:
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.studies.sweep import VariantTask, run_variant
+    from twin.studies.sweep_spec import load_sweep
+
+    spec = load_sweep(ROOT / "scenarios" / "sweeps" / "payload.yaml")
+    fields = {**spec.variants[0], "payload_kg": 2.0}
+    nominal = perturbed_twin_model(Perturbation()).delta
+    task = VariantTask("bench", fields, str(spec.scenario_path), spec.tracking_duration_s,
+                       spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), None)
+    from twin.robot.sim import Twin
+
+    twin = Twin(perturbed_twin_model(Perturbation.from_mapping(fields)))
+    simulated = 3 * spec.tracking_duration_s + 2 * spec.identification.duration_s
+    run_variant(task)  # imports, caches: the marginal cost is of one more variant
+    out = paired(lambda: timed(lambda: run_variant(task)), lambda: bare(twin, simulated), repeats)
+    return {"simulated_s": simulated, **out}
+
+
+def part_run(repeats: int) -> dict:
+    from twin.io.scenario import load_scenario
+    from twin.studies.tracking import run_tracking
+
+    scenario = load_scenario(ROOT / "scenarios" / "paper_circle.yaml")
+    run_tracking(scenario, duration_s=2.0, record_bodies=False)
+    from twin.robot.sim import Twin
+
+    twin = Twin.load()
+    return {"simulated_s": 120.0, **paired(lambda: timed(lambda: run_tracking(scenario, record_bodies=False)),
+                                           lambda: bare(twin, 120.0), repeats)}
+
+
+def part_twin(repeats: int) -> dict:
+    from bench_twin import PROFILES, bare_run, twin_run
+
+    from twin.robot.sim import Twin
+
+    twin = Twin.load()
+    return {"simulated_s": 120.0, **paired(lambda: twin_run(twin, 120.0, PROFILES["circle"]),
+                                           lambda: bare_run(twin, 120.0, PROFILES["circle"]), repeats)}
+
+
+def _process(*argv: str) -> float:
+    """Wall time of one process. MUJOCO_GL=disable for all, as `twin` sets it for itself: the baseline must
+    not pay for the glfw import that the twin skips."""
+    tic = time.perf_counter()
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"})
+    return time.perf_counter() - tic
+
+
+def part_process(repeats: int) -> dict:
+    twin_cli = str(Path(sys.executable).with_name("twin"))
+    with tempfile.TemporaryDirectory() as out:
+        job = lambda: _process(twin_cli, "run", str(ROOT / "scenarios" / "paper_circle.yaml"),  # noqa: E731
+                               "--no-record", "--out", out)
+        baseline = lambda: _process(sys.executable, "-c", BARE_PROCESS,  # noqa: E731
+                                    str(ROOT / "models" / "scene.xml"), "120")
+        job()
+        result = paired(job, baseline, repeats)
+    result["real_time_factor_median"] = round(120.0 / result["wall_s_median"], 1)
+    return {"simulated_s": 120.0, **result}
+
+
+def part_model(repeats: int) -> dict:
+    twin_cli = str(Path(sys.executable).with_name("twin"))
+    _process(twin_cli, "model")
+    pairs = [(_process(twin_cli, "model"), _process(sys.executable, "-c", "import mujoco")) for _ in range(repeats)]
+    return {"twin_model_s_median": round(statistics.median(a for a, _ in pairs), 3),
+            "import_mujoco_process_s_median": round(statistics.median(b for _, b in pairs), 3),
+            "twin_model_s_range": [round(min(a for a, _ in pairs), 3), round(max(a for a, _ in pairs), 3)]}
+
+
+PARTS = {"variant": part_variant, "run": part_run, "twin": part_twin, "process": part_process, "model": part_model}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--part", choices=(*PARTS, "all"), default="all")
+    args = parser.parse_args()
+    names = list(PARTS) if args.part == "all" else [args.part]
+    report = {name: PARTS[name](args.repeats) for name in names}
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
