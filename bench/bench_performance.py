@@ -1,6 +1,6 @@
 """The ratios of issue #15, each measured in one run against bare mj_step on the same machine, interleaved.
 
-    python bench/bench_performance.py [--repeats 5] [--part variant|run|twin|process|model|all]
+    python bench/bench_performance.py [--repeats 5] [--part variant run twin process model | all]
 
 - variant: the marginal cost of one more sweep variant (scenarios/sweeps/payload.yaml, 2 kg: 3 x 60 s of
   tracking, 30 s + 30 s of identification, 240 s of twin time) over bare mj_step for 240 s on the same
@@ -35,6 +35,8 @@ import mujoco
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).parent))
+from bench_twin import settled_data  # noqa: E402
+
 BARE_PROCESS = """
 import sys, mujoco
 m = mujoco.MjModel.from_xml_path(sys.argv[1])
@@ -48,7 +50,7 @@ for _ in range(int(round(float(sys.argv[2]) / m.opt.timestep)) // 10):
 def bare(twin, simulated_s: float, ctrl: tuple[float, float] = (0.1, 0.1)) -> float:
     """mj_step over simulated_s on the twin's model from the settled robot it starts from, ten steps per call,
     the loop's ctrl held (the robot drives a circle, as in the runs)."""
-    mj, d = twin.mj, twin.start_data()
+    mj, d = twin.mj, settled_data(twin)
     d.ctrl[list(twin.model.loop_actuators)] = ctrl
     steps = int(round(simulated_s / mj.opt.timestep))
     tic = time.perf_counter()
@@ -120,6 +122,10 @@ def part_twin(repeats: int) -> dict:
                                            lambda: bare_run(twin, 120.0, PROFILES["circle"]), repeats)}
 
 
+#: The command line, as `python -m` so that PYTHONPATH picks the checkout under test (bench/bench_history.py).
+TWIN = (sys.executable, "-m", "twin.cli")
+
+
 def _process(*argv: str) -> float:
     """Wall time of one process. MUJOCO_GL=disable for all, as `twin` sets it for itself: the baseline must
     not pay for the glfw import that the twin skips."""
@@ -130,9 +136,8 @@ def _process(*argv: str) -> float:
 
 
 def part_process(repeats: int) -> dict:
-    twin_cli = str(Path(sys.executable).with_name("twin"))
     with tempfile.TemporaryDirectory() as out:
-        job = lambda: _process(twin_cli, "run", str(ROOT / "scenarios" / "paper_circle.yaml"),  # noqa: E731
+        job = lambda: _process(*TWIN, "run", str(ROOT / "scenarios" / "paper_circle.yaml"),  # noqa: E731
                                "--no-record", "--out", out)
         baseline = lambda: _process(sys.executable, "-c", BARE_PROCESS,  # noqa: E731
                                     str(ROOT / "models" / "scene.xml"), "120")
@@ -143,9 +148,8 @@ def part_process(repeats: int) -> dict:
 
 
 def part_model(repeats: int) -> dict:
-    twin_cli = str(Path(sys.executable).with_name("twin"))
-    _process(twin_cli, "model")
-    pairs = [(_process(twin_cli, "model"), _process(sys.executable, "-c", "import mujoco")) for _ in range(repeats)]
+    _process(*TWIN, "model")
+    pairs = [(_process(*TWIN, "model"), _process(sys.executable, "-c", "import mujoco")) for _ in range(repeats)]
     return {"twin_model_s_median": round(statistics.median(a for a, _ in pairs), 3),
             "import_mujoco_process_s_median": round(statistics.median(b for _, b in pairs), 3),
             "twin_model_s_range": [round(min(a for a, _ in pairs), 3), round(max(a for a, _ in pairs), 3)]}
@@ -157,9 +161,9 @@ PARTS = {"variant": part_variant, "run": part_run, "twin": part_twin, "process":
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--part", choices=(*PARTS, "all"), default="all")
+    parser.add_argument("--part", choices=(*PARTS, "all"), nargs="+", default=["all"])
     args = parser.parse_args()
-    names = list(PARTS) if args.part == "all" else [args.part]
+    names = list(PARTS) if "all" in args.part else args.part
     report = {name: PARTS[name](args.repeats) for name in names}
     print(json.dumps(report, indent=2))
 

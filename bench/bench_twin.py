@@ -22,6 +22,7 @@ import math
 import time
 
 import mujoco
+import numpy as np
 
 from twin.robot.sim import Twin
 
@@ -42,9 +43,23 @@ def twin_run(twin: Twin, seconds: float, profile) -> float:
     return time.perf_counter() - start
 
 
+def settled_data(twin: Twin) -> mujoco.MjData:
+    """A fresh mjData holding the settled robot the twin starts from (reset: at the origin, at rest), so that
+    a bare loop has the twin's contacts and cost per step; from a bare qpos0 the robot first drops onto its
+    wheels, and the cost of a step then varied by 10 % from run to run (measured)."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    twin.reset()
+    state = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    mujoco.mj_getState(twin.mj, twin.data, state, spec)
+    data = mujoco.MjData(twin.mj)
+    mujoco.mj_setState(twin.mj, data, state, spec)
+    mujoco.mj_forward(twin.mj, data)
+    return data
+
+
 def bare_run(twin: Twin, seconds: float, profile) -> float:
     m = twin.mj
-    d = twin.start_data()  # the settled robot the twin starts from: the same contacts, the same cost per step
+    d = settled_data(twin)
     per = twin.steps_per_odometry
     n = int(round(seconds * 50))
     acts = twin.model.loop_actuators

@@ -212,14 +212,6 @@ class Twin:
         self._root_dof = int(m.jnt_dofadr[m.body_jntadr[self.model.base_body]])
         self.odometry_model.reset(*self._wheel_angles(), x, y, theta, 0.0)
 
-    def start_data(self) -> mujoco.MjData:
-        """A fresh mjData of the twin's model holding the settled robot that reset() starts from (at the
-        origin, at rest): for running the same physics outside the twin, as the benchmarks' bare loops do."""
-        data = mujoco.MjData(self.mj)
-        mujoco.mj_setState(self.mj, data, self._settled, self._state_spec)
-        mujoco.mj_forward(self.mj, data)
-        return data
-
     @property
     def time_s(self) -> float:
         return self.step_count * self._dt
