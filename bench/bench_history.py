@@ -1,6 +1,6 @@
 """What each change of issue #15 bought: bench/bench_performance.py run on each commit, in one sitting.
 
-    python bench/bench_history.py [--repeats 5] [--part variant run twin process] COMMIT [COMMIT ...]
+    python bench/bench_history.py COMMIT [COMMIT ...] [--repeats 5] [--part variant run twin process model]
 
 Each commit is checked out into a temporary git worktree and measured there with this checkout's
 bench/bench_performance.py and bench/bench_twin.py (copied in, so that every commit is measured the same

@@ -140,16 +140,17 @@ class ReducedPlant:
         n = max(1, int(round(duration_s / self.substep_s)))
         h = duration_s / n
         x, y, theta, v, w = self._x, self._y, self._theta, self._v, self._omega
-        # velocity_step and arc_step written out, with the decay factors computed once per call: the same
-        # arithmetic in the same order (bit-identical), without two calls and two exp per substep.
+        # velocity_step and arc_step written out, with the decay factors and the forced parts computed once per
+        # call: the same arithmetic in the same order (bit-identical), without two calls and two exp per substep.
         delta = self.delta
         av = math.exp(-delta.delta3 * h / delta.delta1)
         aw = math.exp(-delta.delta4 * h / delta.delta2)
-        d3, d4 = delta.delta3, delta.delta4
+        forced_v = (1.0 - av) * v_d / delta.delta3
+        forced_w = (1.0 - aw) * w_d / delta.delta4
         sin, cos = math.sin, math.cos
         for _ in range(n):
-            v1 = av * v + (1.0 - av) * v_d / d3
-            w1 = aw * w + (1.0 - aw) * w_d / d4
+            v1 = av * v + forced_v
+            w1 = aw * w + forced_w
             ds = 0.5 * (v + v1) * h
             dth = 0.5 * (w + w1) * h
             chord = ds if abs(dth) < 1e-9 else ds * sin(0.5 * dth) / (0.5 * dth)
