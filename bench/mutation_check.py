@@ -143,6 +143,36 @@ MUTATIONS = {
         "SEPARABLE_CORRELATION = 0.9999",
         "report tangled parameter pairs as fitted",
     ),
+    "one-compile-no-rebuild": (
+        "twin/robot/build.py",
+        "    if plant.half_track_m != half_track:\n",
+        "    if False:\n",
+        "keep a drive built on the spec's track when the compiled track differs (wheels placed through a frame)",
+    ),
+    "warnings-unchecked": (
+        "twin/robot/sim.py",
+        "        if any(self._warnings.tolist()):",
+        "        if False:",
+        "go on from the state MuJoCo reset after a warning",
+    ),
+    "rls-gain-swapped": (
+        "twin/reduced/adaptive.py",
+        "        q1 = p10 * dyf + p11 * yf",
+        "        q1 = p10 * yf + p11 * dyf",
+        "mix the regressor's two entries in the RLS's covariance product",
+    ),
+    "reduced-forced-w": (
+        "twin/reduced/model.py",
+        "        forced_w = (1.0 - aw) * w_d / delta.delta4",
+        "        forced_w = (1.0 - aw) * w_d / delta.delta3",
+        "drive the reduced plant's yaw channel with delta3 instead of delta4",
+    ),
+    "twin-lane-shares-commands": (
+        "twin/control/loop.py",
+        "            previous[name] = out.command",
+        "            previous = dict.fromkeys(previous, out.command)",
+        "hand every plant's estimator the last plant's previous command",
+    ),
 }
 
 

@@ -164,6 +164,23 @@ def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
     assert np.array_equal(a.plants["twin"].pose, b.plants["twin"].pose)
 
 
+def test_the_twin_alone_runs_as_in_the_full_run(calibrated_twin):
+    """A sweep leaves out the reduced plant and the twin's telemetry (twin.studies.sweep): the twin's lane is
+    independent of them, so its traces and metrics are those of the full run, bit for bit, and the left-out
+    parts are absent rather than zero."""
+    scenario = load_scenario(SCENARIOS / "paper_circle.yaml")
+    full = run_tracking(scenario, duration_s=10.0, twin=calibrated_twin, record_bodies=False)
+    alone = run_tracking(scenario, duration_s=10.0, twin=calibrated_twin, record_bodies=False, plants=("twin",),
+                         telemetry=False)
+    assert list(alone.plants) == ["twin"]
+    for field in ("pose", "velocity", "measured_pose", "measured_velocity", "kinematic", "command", "errors"):
+        assert np.array_equal(getattr(alone.plants["twin"], field).array, getattr(full.plants["twin"], field).array)
+    assert alone.results_dict()["twin"] == full.results_dict()["twin"]
+    assert alone.plants["twin"].drive is None and full.plants["twin"].drive is not None
+    with pytest.raises(ValueError, match="plants must include twin"):
+        run_tracking(scenario, duration_s=1.0, twin=calibrated_twin, plants=("reduced",))
+
+
 def test_every_scenario_parses():
     files = sorted(SCENARIOS.glob("*.yaml"))
     names = {f.stem for f in files}

@@ -250,6 +250,17 @@ def test_divergence_stops_the_run(twin, tmp_path, monkeypatch):
         twin.advance(0.02)
 
 
+def test_a_mujoco_warning_stops_the_run(twin, tmp_path, monkeypatch):
+    """The base lifted past MuJoCo's 1e10 limit (clear of the ground, so the wheels' voltages stay small and
+    the chunk runs natively): mj_step's own check warns (BADQPOS) and resets its data, from which it would go
+    on silently; the twin stops with the warning's name."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working folder
+    twin.command(0.2, 0.0)
+    twin.data.qpos[2] = 1e11
+    with pytest.raises(PhysicsError, match="MuJoCo warning mjWARN_BADQPOS at t = "):
+        twin.advance(0.02)
+
+
 def test_saturated_turn_drives_each_wheel_with_its_own_voltage(nominal_model):
     """A spin faster than the battery allows: the right wheel forward at +battery, the left backward at
     -battery. In the differential mode the motors' torques only overcome viscous friction at steady
