@@ -37,12 +37,13 @@ class WheelOdometry:
         self.state = PlanarState(x=x, y=y, theta=theta, time_s=time_s)
 
     def update(self, angle_left_rad: float, angle_right_rad: float, time_s: float) -> PlanarState:
-        ticks = self.ticks(angle_left_rad, angle_right_rad)
-        if self._ticks is None:
-            self._ticks = ticks
-        dl = (ticks[0] - self._ticks[0]) * self.rad_per_tick * self.radius_left_m
-        dr = (ticks[1] - self._ticks[1]) * self.rad_per_tick * self.radius_right_m
-        self._ticks = ticks
+        rad_per_tick = self.rad_per_tick
+        # ticks() written out: this runs at every sensor packet
+        left, right = math.floor(angle_left_rad / rad_per_tick), math.floor(angle_right_rad / rad_per_tick)
+        last_left, last_right = self._ticks if self._ticks is not None else (left, right)
+        dl = (left - last_left) * rad_per_tick * self.radius_left_m
+        dr = (right - last_right) * rad_per_tick * self.radius_right_m
+        self._ticks = (left, right)
         ds = 0.5 * (dl + dr)
         dtheta = (dr - dl) / (2.0 * self.half_track_m)
         s = self.state

@@ -42,30 +42,30 @@ def run_excitation(twin: Twin, spec: ExcitationSpec) -> ExcitationRun:
         raise ConfigError(f"excitation.rate_Hz: must equal the odometry rate ({rate} Hz) on the twin")
     twin.reset()
     period = 1.0 / rate
-    n = t.size
-    v = np.zeros(n)
-    w = np.zeros(n)
-    tv = np.zeros(n)
-    tw = np.zeros(n)
-    pose = Signals.zeros(POSE, n)
-    drive = Signals.zeros(DRIVE, n)
-    odo_pose = Signals.zeros(POSE, n)
-    wheels = Signals.zeros(WHEEL_ANGLES, n)
-    for k in range(n):
+    # Rows as tuples per tick, arrays once at the end (cheaper than numpy element writes at every tick).
+    measured, truth, pose, drive, odo_pose, wheels = [], [], [], [], [], []
+    for k in range(t.size):
         if k > 0:
             twin.advance(period)
             odo = twin.odometry()
-            v[k], w[k] = odo.v, odo.omega
+            measured.append((odo.v, odo.omega))
+        else:
+            measured.append((0.0, 0.0))
         g = twin.ground_truth()
-        tv[k], tw[k] = g.v, g.omega
-        pose.array[k] = (g.x, g.y, g.theta)
+        truth.append((g.v, g.omega))
+        pose.append((g.x, g.y, g.theta))
         ds = twin.drive_state()
-        drive.array[k] = (ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
-                          ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s)
+        drive.append((ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
+                      ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s))
         odo = twin.odometry()
-        odo_pose.array[k] = (odo.x, odo.y, odo.theta)
-        wheels.array[k] = twin.wheel_angles()
+        odo_pose.append((odo.x, odo.y, odo.theta))
+        wheels.append(twin.wheel_angles())
         twin.command(float(v_cmd[k]), float(w_cmd[k]))
+    v, w = np.array(measured, dtype=float).T.copy()
+    tv, tw = np.array(truth, dtype=float).T.copy()
+    pose, drive = Signals(POSE, np.array(pose, dtype=float)), Signals(DRIVE, np.array(drive, dtype=float))
+    odo_pose = Signals(POSE, np.array(odo_pose, dtype=float))
+    wheels = Signals(WHEEL_ANGLES, np.array(wheels, dtype=float))
     record = VelocityRecord(t, v_cmd, w_cmd, v, w, source=f"twin excitation ({spec.kind}, seed {spec.seed})",
                             meta={"model": str(twin.model.path), "excitation": spec.kind, "seed": spec.seed,
                                   "duration_s": spec.duration_s})

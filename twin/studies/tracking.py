@@ -82,6 +82,9 @@ class TwinPlant:
             self._pending.append((self._now + self.latency_s, v_m_s, omega_rad_s))
 
     def advance(self, duration_s: float) -> None:
+        if self.latency_s == 0.0:  # nothing is queued: the twin's own clock is the plant's
+            self.twin.advance(duration_s)
+            return
         end = self._now + duration_s
         step = self.twin.model.timestep_s
         while self._pending and self._pending[0][0] < end - 1e-9:
