@@ -66,10 +66,14 @@ def _collected(fn):
 
 
 def paired(job, baseline, repeats: int) -> dict:
+    """Both figures of ``repeats`` pairs: the ratio of the best times (interference here only ever slows a
+    run down, so the best of each is its cost without it, as timeit reasons) and the median of the per-pair
+    ratios with their range (which shows how much the machine drifted)."""
     pairs = [(_collected(job), _collected(baseline)) for _ in range(repeats)]
     ratios = sorted(a / b for a, b in pairs)
-    return {"wall_s_median": round(statistics.median(a for a, _ in pairs), 4),
-            "bare_s_median": round(statistics.median(b for _, b in pairs), 4),
+    best, bare_best = min(a for a, _ in pairs), min(b for _, b in pairs)
+    return {"wall_s_best": round(best, 4), "bare_s_best": round(bare_best, 4),
+            "ratio_of_best": round(best / bare_best, 3),
             "ratio_median": round(statistics.median(ratios), 3),
             "ratio_range": [round(ratios[0], 3), round(ratios[-1], 3)]}
 
@@ -136,6 +140,7 @@ def _process(*argv: str) -> float:
 
 
 def part_process(repeats: int) -> dict:
+    dont_write = _compile_bytecode()
     with tempfile.TemporaryDirectory() as out:
         job = lambda: _process(*TWIN, "run", str(ROOT / "scenarios" / "paper_circle.yaml"),  # noqa: E731
                                "--no-record", "--out", out)
@@ -143,16 +148,30 @@ def part_process(repeats: int) -> dict:
                                     str(ROOT / "models" / "scene.xml"), "120")
         job()
         result = paired(job, baseline, repeats)
-    result["real_time_factor_median"] = round(120.0 / result["wall_s_median"], 1)
-    return {"simulated_s": 120.0, **result}
+    result["real_time_factor_best"] = round(120.0 / result["wall_s_best"], 1)
+    return {"simulated_s": 120.0, "dont_write_bytecode_set": dont_write, **result}
+
+
+def _compile_bytecode() -> bool:
+    """Compile the package's bytecode (into its __pycache__, which git ignores) before timing processes, as
+    a non-editable pip install does: with PYTHONDONTWRITEBYTECODE set, as on this machine, an editable
+    checkout is otherwise compiled from source by every process. Returns whether it was set."""
+    import compileall
+
+    import twin
+
+    compileall.compile_dir(str(Path(twin.__file__).parent), quiet=1)
+    return bool(os.environ.get("PYTHONDONTWRITEBYTECODE"))
 
 
 def part_model(repeats: int) -> dict:
+    _compile_bytecode()
     _process(*TWIN, "model")
     pairs = [(_process(*TWIN, "model"), _process(sys.executable, "-c", "import mujoco")) for _ in range(repeats)]
-    return {"twin_model_s_median": round(statistics.median(a for a, _ in pairs), 3),
-            "import_mujoco_process_s_median": round(statistics.median(b for _, b in pairs), 3),
-            "twin_model_s_range": [round(min(a for a, _ in pairs), 3), round(max(a for a, _ in pairs), 3)]}
+    return {"twin_model_s_best": round(min(a for a, _ in pairs), 3),
+            "twin_model_s_median": round(statistics.median(a for a, _ in pairs), 3),
+            "import_mujoco_process_s_best": round(min(b for _, b in pairs), 3),
+            "import_mujoco_process_s_median": round(statistics.median(b for _, b in pairs), 3)}
 
 
 PARTS = {"variant": part_variant, "run": part_run, "twin": part_twin, "process": part_process, "model": part_model}

@@ -16,12 +16,14 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import sys
 import time
 from pathlib import Path
 
 import mujoco
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).parent))
 BUCKETS = (
     ("physics (mj_step, mj_forward, mj_implicit, state I/O)", ("mujoco._functions", "{built-in method mujoco.",
                                                              "<built-in method mujoco._functions")),
@@ -58,11 +60,13 @@ def profile(fn) -> tuple[float, dict[str, float]]:
 
 
 def bare_physics(simulated_s: float) -> float:
-    from twin.robot.build import load_twin
+    from bench_twin import settled_data
 
-    model = load_twin()
-    m, d = model.mj, mujoco.MjData(model.mj)
-    d.ctrl[list(model.loop_actuators)] = (0.1, 0.1)
+    from twin.robot.sim import Twin
+
+    twin = Twin.load()
+    m, d = twin.mj, settled_data(twin)
+    d.ctrl[list(twin.model.loop_actuators)] = (0.1, 0.1)
     steps = int(round(simulated_s / m.opt.timestep))
     tic = time.perf_counter()
     for _ in range(steps // 10):
