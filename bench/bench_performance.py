@@ -11,8 +11,10 @@
   mj_step;
 - process: `twin run scenarios/paper_circle.yaml --no-record` as a process (files written) over a bare
   process that imports MuJoCo, loads models/scene.xml and steps it 120 s; and the run's real-time factor;
-- model: `twin model` as a process, beside `python -c "import mujoco"`, the floor of any command that
-  compiles an MJCF.
+- model: `twin model` as a process, beside `python -c "import mujoco"` (the floor of any command that
+  compiles an MJCF), with and without MuJoCo's GL backend, `import numpy` and a bare Python; and the import
+  of the twin's own modules that `twin run` needs;
+- io: a 120 s run's results file written compressed (as before) and plain (as now).
 
 This machine's speed drifts by 20 % from minute to minute, so every figure is a median over pairs taken
 back to back (the twin, then its bare physics), and every ratio is the median of the per-pair ratios.
@@ -24,6 +26,7 @@ import argparse
 import gc
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -100,7 +103,9 @@ def part_variant(repeats: int) -> dict:
     simulated = 3 * spec.tracking_duration_s + 2 * spec.identification.duration_s
     run_variant(task)  # imports, caches: the marginal cost is of one more variant
     out = paired(lambda: timed(lambda: run_variant(task)), lambda: bare(twin, simulated), repeats)
-    return {"simulated_s": simulated, **out}
+    # what one sweep worker holds: the maximum resident set of this process, which has run variants
+    rss_GB = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+    return {"simulated_s": simulated, **out, "max_resident_GB": round(rss_GB, 3)}
 
 
 def part_run(repeats: int) -> dict:
@@ -130,12 +135,14 @@ def part_twin(repeats: int) -> dict:
 TWIN = (sys.executable, "-m", "twin.cli")
 
 
-def _process(*argv: str) -> float:
-    """Wall time of one process. MUJOCO_GL=disable for all, as `twin` sets it for itself: the baseline must
-    not pay for the glfw import that the twin skips."""
+def _process(*argv: str, gl: bool = False) -> float:
+    """Wall time of one process. MUJOCO_GL=disable unless ``gl``, as `twin` sets it for itself: the baseline
+    must not pay for the glfw import that the twin skips."""
+    env = {**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"}
+    if gl:
+        env.pop("MUJOCO_GL")
     tic = time.perf_counter()
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env={**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"})
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     return time.perf_counter() - tic
 
 
@@ -164,17 +171,62 @@ def _compile_bytecode() -> bool:
     return bool(os.environ.get("PYTHONDONTWRITEBYTECODE"))
 
 
+TWIN_RUN_IMPORTS = """
+import time, mujoco, numpy, yaml
+tic = time.perf_counter()
+import twin.cli, twin.studies.run, twin.io.expectations, twin.control.metrics, twin.io.scenario
+print(time.perf_counter() - tic)
+"""
+
+
 def part_model(repeats: int) -> dict:
+    """`twin model` as a process, beside the processes that only import what it must: numpy, MuJoCo (with and
+    without its GL backend); and the import of the twin's own modules that `twin run` needs, in process."""
     _compile_bytecode()
     _process(*TWIN, "model")
-    pairs = [(_process(*TWIN, "model"), _process(sys.executable, "-c", "import mujoco")) for _ in range(repeats)]
-    return {"twin_model_s_best": round(min(a for a, _ in pairs), 3),
-            "twin_model_s_median": round(statistics.median(a for a, _ in pairs), 3),
-            "import_mujoco_process_s_best": round(min(b for _, b in pairs), 3),
-            "import_mujoco_process_s_median": round(statistics.median(b for _, b in pairs), 3)}
+    rows = []
+    for _ in range(repeats):
+        rows.append((_process(*TWIN, "model"), _process(sys.executable, "-c", "import mujoco"),
+                     _process(sys.executable, "-c", "import mujoco", gl=True),
+                     _process(sys.executable, "-c", "import numpy"), _process(sys.executable, "-c", "pass"),
+                     float(subprocess.run([sys.executable, "-c", TWIN_RUN_IMPORTS], check=True, capture_output=True,
+                                          text=True, env={**os.environ, "MUJOCO_GL": "disable"}).stdout)))
+    names = ("twin_model", "import_mujoco_process", "import_mujoco_with_gl_process", "import_numpy_process",
+             "python_process", "twin_run_modules_import")
+    out = {}
+    for i, name in enumerate(names):
+        column = [row[i] for row in rows]
+        out[f"{name}_s_best"] = round(min(column), 3)
+        out[f"{name}_s_median"] = round(statistics.median(column), 3)
+    return out
 
 
-PARTS = {"variant": part_variant, "run": part_run, "twin": part_twin, "process": part_process, "model": part_model}
+def part_io(repeats: int) -> dict:
+    """Writing a 120 s run's results file compressed (np.savez_compressed, as before) and plain (np.savez)."""
+    import io
+
+    import numpy as np
+
+    from twin.io.results import save_npz
+    from twin.io.scenario import load_scenario
+    from twin.studies.tracking import run_tracking
+
+    result = run_tracking(load_scenario(ROOT / "scenarios" / "paper_circle.yaml"))
+    with tempfile.TemporaryDirectory() as tmp:
+        arrays = dict(np.load(save_npz(result, Path(tmp) / "run.npz")))
+    out = {}
+    for name, write in (("compressed", np.savez_compressed), ("plain", np.savez)):
+        times, size = [], 0
+        for _ in range(repeats):
+            buffer = io.BytesIO()
+            times.append(timed(lambda buffer=buffer, write=write: write(buffer, **arrays)))
+            size = buffer.tell()
+        out[name] = {"write_s_best": round(min(times), 4), "size_MB": round(size / 1e6, 2)}
+    return out
+
+
+PARTS = {"variant": part_variant, "run": part_run, "twin": part_twin, "process": part_process, "model": part_model,
+         "io": part_io}
 
 
 def main() -> None:

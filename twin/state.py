@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class PlanarState:
+class PlanarState(NamedTuple):
     """A planar robot's pose and body velocity at ``time_s`` [s]: x [m], y [m], theta [rad] (positive
     counter-clockwise), v [m/s] forward, omega [rad/s]. Ground truth, odometry, the reduced plant and
-    what the controller reads are all this record."""
+    what the controller reads are all this record.
+
+    A NamedTuple, immutable like the frozen dataclass it was: several are made at every control tick, and
+    a tuple is made in a third of a frozen dataclass's time (which sets each field through object.__setattr__)."""
 
     x: float = 0.0
     y: float = 0.0

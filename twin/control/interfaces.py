@@ -9,8 +9,7 @@ against :class:`KinematicLaw` when the scenario loads.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 from twin.control.trajectory import Reference
 from twin.reduced.adaptive import EstimatorTick
@@ -18,10 +17,10 @@ from twin.reduced.model import Delta
 from twin.state import PlanarState
 
 
-@dataclass(frozen=True)
-class KinematicOutput:
+class KinematicOutput(NamedTuple):
     """The kinematic law's velocity command (u_kv [m/s], u_kw [rad/s]) and its time derivative,
-    which the inverse-dynamics law needs."""
+    which the inverse-dynamics law needs. This and the two records below are NamedTuples (immutable, made in
+    a third of a frozen dataclass's time): the loop makes them for every plant at every tick."""
 
     v: float
     omega: float
@@ -29,16 +28,14 @@ class KinematicOutput:
     omega_dot: float
 
 
-@dataclass(frozen=True)
-class Observation:
+class Observation(NamedTuple):
     """One plant at one tick: what the controller reads, and the ground truth the errors use."""
 
     measured: PlanarState
     truth: PlanarState
 
 
-@dataclass(frozen=True)
-class TickResult:
+class TickResult(NamedTuple):
     """One controller tick's output."""
 
     kinematic: KinematicOutput

@@ -256,19 +256,23 @@ class Twin:
         per = self.steps_per_odometry
         run_chunk, check, track_turns = self._run_chunk, self._check, self._track_turns
         while n > 0:
-            chunk = min(n, per - self.step_count % per)
+            count = self.step_count
+            chunk = per - count % per
+            if chunk > n:
+                chunk = n
             if self._cmd_step is not None:
-                until_timeout = self._cmd_step + self.timeout_steps - self.step_count
+                until_timeout = self._cmd_step + self.timeout_steps - count
                 if until_timeout <= 0:
                     self._timeout()
-                else:
-                    chunk = min(chunk, until_timeout)
+                elif until_timeout < chunk:
+                    chunk = until_timeout
             run_chunk(chunk)
-            self.step_count += chunk
+            count += chunk
+            self.step_count = count
             n -= chunk
             check()
             track_turns()
-            if self.step_count % per == 0:
+            if count % per == 0:
                 self._sensor_tick()
 
     def _timeout(self) -> None:
