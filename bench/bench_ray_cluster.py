@@ -76,7 +76,8 @@ def main() -> None:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="twin-ray-"))
     sweep = tmp / "sweep.yaml"
-    grid = ", ".join(str(0.5 * k) for k in range(args.variants))
+    # payloads spread over the Kobuki's 0-5 kg, whatever the count
+    grid = ", ".join(f"{5.0 * k / max(1, args.variants - 1):.4g}" for k in range(args.variants))
     sweep.write_text(f"name: cluster\nscenario: {ROOT / 'scenarios' / 'sweep_circle.yaml'}\n"
                      f"tracking_duration_s: {args.seconds}\nidentification: {{duration_s: {args.seconds}, starts: 1}}\n"
                      f"grid: {{payload_kg: [{grid}]}}\n")
