@@ -84,20 +84,27 @@ def test_rostopic_pub_drives_the_twin_at_50_hz(master, nominal_model):
     (measured -1.1 %: the encoder's velocity comes in steps of one tick per 20 ms period, 2.1 % of 0.2 m/s),
     and `rostopic hz` reads 50 Hz within 2 % (measured 0.002 %)."""
     env, _ = master
-    base = _twin("ros", "base", "--duration", "12", env=env)
+    base = _twin("ros", "base", "--duration", "60", env=env)  # stopped below, once measured
     pub = subprocess.Popen(["rostopic", "pub", "-r", "10", "/mobile_base/commands/velocity", "geometry_msgs/Twist",
                             "{linear: {x: 0.2}}"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    expected = 0.2 / nominal_model.delta.delta3
     try:
-        time.sleep(4.0)
+        # Until the base is up and the robot moves (on a loaded machine the base's start took over 4 s and the
+        # samples were of a robot at rest), then 1.5 s more, eight time constants, before the samples.
+        _wait_for_topic(env, "/odom")
+        deadline = time.monotonic() + 60.0  # a hang guard, not a speed requirement
+        while np.max(_odom_v(env, count=5)) < 0.5 * expected:
+            assert time.monotonic() < deadline, "the robot never moved"
+        time.sleep(1.5)
         v = _odom_v(env)
         rate = _rate(env, "/odom")
     finally:
         pub.terminate()
         pub.wait()
+        base.send_signal(signal.SIGINT)
     out, err = base.communicate(timeout=30)
     assert base.returncode == 0, err
-    expected = 0.2 / nominal_model.delta.delta3
-    assert np.median(v) == pytest.approx(expected, rel=0.02)
+    assert np.median(v) == pytest.approx(expected, rel=0.02), v.tolist()
     assert rate == pytest.approx(50.0, rel=0.02)
     report = json.loads(out.splitlines()[-1])
     assert report["commands_received"] > 20
