@@ -20,8 +20,6 @@ import sys
 import time
 from pathlib import Path
 
-import mujoco
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).parent))
 BUCKETS = (
@@ -60,18 +58,11 @@ def profile(fn) -> tuple[float, dict[str, float]]:
 
 
 def bare_physics(simulated_s: float) -> float:
-    from bench_twin import settled_data
+    from bench_performance import bare
 
     from twin.robot.sim import Twin
 
-    twin = Twin.load()
-    m, d = twin.mj, settled_data(twin)
-    d.ctrl[list(twin.model.loop_actuators)] = (0.1, 0.1)
-    steps = int(round(simulated_s / m.opt.timestep))
-    tic = time.perf_counter()
-    for _ in range(steps // 10):
-        mujoco.mj_step(m, d, nstep=10)
-    return time.perf_counter() - tic
+    return bare(Twin.load(), simulated_s)
 
 
 def table(title: str, wall: float, buckets: dict[str, float], unprofiled: float, bare: float) -> None:

@@ -27,7 +27,7 @@ from twin.control.laws import inverse_dynamics, regressors
 from twin.control.metrics import PlantMetrics
 from twin.control.trajectory import Reference
 from twin.errors import PhysicsError
-from twin.reduced.adaptive import EstimatorTick, FixedDelta
+from twin.reduced.adaptive import EstimatorTick
 from twin.reduced.model import DELTA_KEYS
 from twin.state import Signals
 
@@ -61,17 +61,14 @@ class Controller:
     def __init__(self, law: KinematicLaw, estimator: DeltaEstimator, dynamic: DynamicCompensation | None,
                  limits: CommandLimits):
         self.law, self.estimator, self.dynamic, self.limits = law, estimator, dynamic, limits
-        # A fixed delta learns nothing from a tick: building the tick's record for it is skipped.
-        self._observes = type(estimator).update is not FixedDelta.update
 
     def tick(self, t_s: float, ref: Reference, measured, previous_command: tuple[float, float]) -> TickResult:
         u = self.law(ref, measured)
         delta = None
         if self.dynamic is not None:
             sigma_v, sigma_w = regressors(u, measured, self.dynamic.k_v, self.dynamic.k_omega)
-            if self._observes:
-                self.estimator.update(EstimatorTick(t_s, measured, previous_command, (sigma_v, sigma_w),
-                                                    (u.v - measured.v, u.omega - measured.omega)))
+            self.estimator.update(EstimatorTick(t_s, measured, previous_command, (sigma_v, sigma_w),
+                                                (u.v - measured.v, u.omega - measured.omega)))
             delta = self.estimator.current()
             v_cmd, w_cmd = inverse_dynamics(delta, sigma_v, sigma_w, measured)
         else:

@@ -28,6 +28,7 @@ inverse-dynamics law its current estimate:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,9 +36,9 @@ from twin.reduced.model import Delta
 from twin.state import PlanarState
 
 
-@dataclass(frozen=True)
-class EstimatorTick:
-    """What a delta estimator sees at one control tick."""
+class EstimatorTick(NamedTuple):
+    """What a delta estimator sees at one control tick (a NamedTuple, like the loop's other per-tick records:
+    twin/control/interfaces.py)."""
 
     t_s: float
     measured: PlanarState
