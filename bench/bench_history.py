@@ -16,28 +16,22 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
+
+from worktree import checked_out, label
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCHES = ("bench_performance.py", "bench_twin.py")
 
 
 def measure(commit: str, parts: list[str], repeats: int) -> dict:
-    with tempfile.TemporaryDirectory(prefix="twin-history-") as tmp:
-        tree = Path(tmp) / "tree"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit], check=True,
-                       capture_output=True)
-        try:
-            for name in BENCHES:
-                shutil.copy(ROOT / "bench" / name, tree / "bench" / name)
-            out = subprocess.run([sys.executable, str(tree / "bench" / "bench_performance.py"), "--repeats",
-                                  str(repeats), "--part", *parts], check=True, capture_output=True, text=True,
-                                 cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
-            return json.loads(out.stdout)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=True,
-                           capture_output=True)
+    with checked_out(commit) as tree:
+        for name in BENCHES:
+            shutil.copy(ROOT / "bench" / name, tree / "bench" / name)
+        out = subprocess.run([sys.executable, str(tree / "bench" / "bench_performance.py"), "--repeats",
+                              str(repeats), "--part", *parts], check=True, capture_output=True, text=True,
+                             cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
+        return json.loads(out.stdout)
 
 
 def main() -> None:
@@ -48,10 +42,9 @@ def main() -> None:
     args = parser.parse_args()
     report = {}
     for commit in args.commits:
-        label = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%h %s", commit], check=True,
-                               capture_output=True, text=True).stdout.strip()
-        report[label[:100]] = measure(commit, args.part, args.repeats)
-        print(f"measured {label[:60]}", file=sys.stderr)
+        name = label(commit)
+        report[name[:100]] = measure(commit, args.part, args.repeats)
+        print(f"measured {name[:60]}", file=sys.stderr)
     print(json.dumps(report, indent=2))
 
 

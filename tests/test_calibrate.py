@@ -104,19 +104,99 @@ def test_calibration_through_a_dead_time(nominal_model):
     physics is recovered as without it."""
     result = calibrate(None, log=_robot_log(nominal_model, dead_time_s=0.1), starts=1)
     assert result.dead_time_s["estimate"] == pytest.approx(0.1, abs=0.004)
+    # the dead time's own interval is propagated into the parameters' (widening them, never narrowing)
+    assert result.dead_time_s["propagated"] is not None
+    for p in result.parameters.values():
+        assert p.ci95[0] <= p.ci95_statistical[0] and p.ci95[1] >= p.ci95_statistical[1]
     for name in ("kDT", "viscous_friction_N_m_s"):
         assert result.parameters[name].estimate == pytest.approx(TRUTH[name], rel=0.03), name
     assert min(result.validation["fit_v_percent"], result.validation["fit_omega_percent"]) >= 98.0
 
 
-def test_mass_and_d_gain_are_not_separable_from_odometry(nominal_model):
-    """Mass and k_DT both set delta1: the fit says so (correlation measured -0.996) and keeps the mass nominal,
-    instead of reporting a pair that trades one for the other."""
-    result = calibrate(None, params=("kDT", "mass_kg"), log=_robot_log(nominal_model), starts=1)
+def test_mass_and_d_gain_are_not_separable_from_odometry_and_the_data_decide_which_is_fixed(nominal_model):
+    """Mass and k_DT both set delta1: the fit says so (correlation measured -0.996). Which one is fixed does not
+    depend on the order they are named in: each is fixed in turn and the rest refitted, and fixing the mass fits
+    this log (k_DT 26, mass nominal) far better (cost measured 0.374 against 6.94); named mass first, k_DT used to
+    be the one fixed, and the mass went to its bound."""
+    result = calibrate(None, params=("mass_kg", "kDT"), log=_robot_log(nominal_model), starts=1)
     assert [f["name"] for f in result.fixed] == ["mass_kg"]
     assert result.fixed[0]["partner"] == "kDT" and abs(result.fixed[0]["correlation"]) > 0.98
-    assert "not separable from kDT" in result.fixed[0]["reason"]
+    assert "not separable" in result.fixed[0]["reason"] and "fits the log best" in result.fixed[0]["reason"]
     assert result.parameters["kDT"].estimate == pytest.approx(TRUTH["kDT"], rel=0.03)
+    assert result.passed
+
+
+def test_the_tangled_choice_takes_the_lower_cost_and_then_the_prior(nominal_model):
+    """The rule itself, on made-up fits: the lowest cost wins whatever the order; within TIE_COST the fit whose
+    other estimates stay nearest nominal wins, and the reason says which rule decided."""
+    from types import SimpleNamespace
+
+    from twin.studies.calibration import TIE_COST, _fix_one
+
+    nominal = {"a": 1.0, "b": 2.0}
+
+    def fake(costs, xs):
+        def fit(active, fixed):
+            name = fixed[-1]["name"]
+            return SimpleNamespace(cost=costs[name], best=SimpleNamespace(x=xs[name]))
+        return fit
+
+    for order in (["a", "b"], ["b", "a"]):
+        candidates = [(n, next(m for m in order if m != n), 0.99) for n in order]
+        _, fixed = _fix_one(fake({"a": 5.0, "b": 1.0}, {"a": [0.0], "b": [0.3]}), order, [], candidates, nominal,
+                            "tangled")
+        assert fixed[-1]["name"] == "b" and "fits the log best" in fixed[-1]["reason"], order
+        _, fixed = _fix_one(fake({"a": 1.0, "b": 1.0 + TIE_COST / 2}, {"a": [0.5], "b": [0.1]}), order, [],
+                            candidates, nominal, "tangled")
+        assert fixed[-1]["name"] == "b" and "closest to nominal" in fixed[-1]["reason"], order
+
+
+def test_a_calibration_that_fails_its_own_checks_exits_1_and_writes_no_model(robot_bag, tmp_path):
+    """k_PT alone cannot give this robot's delta (its k_DT is 26): the fit settles at k_PT 82 with delta2 23 % off
+    the log's own and held-out fits 2.1 and 5.4 points below the log's delta (measured). That is no result: exit
+    1, the failed check named on stderr, the report written with passed false, and no calibrated model."""
+    out = tmp_path / "o"
+    proc = run_cli("calibrate", str(robot_bag), "--params", "kPT", "--out", str(out), "--starts", "1")
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "fails 3 of its own checks" in proc.stderr and "delta agrees with the log's" in proc.stderr
+    assert "FAILED held-out omega fit" in proc.stdout
+    doc = json.loads((out / "calibration.json").read_text())
+    assert doc["passed"] is False and doc["model"] is None
+    assert [c["name"] for c in doc["checks"] if not c["passed"]] == ["delta agrees with the log's",
+                                                                      "held-out v fit", "held-out omega fit"]
+    assert not (out / "calibrated_model.xml").exists()
+
+
+def test_the_checks_catch_an_estimate_at_its_bound_and_an_interval_past_the_range():
+    """The issue's case, as numbers: a mass of 19.99999998 kg (its range ends at 20) with the interval [13.4, 29.9]."""
+    from twin.robot.tunable import TUNABLE
+    from twin.studies.calibration import calibration_checks
+    from twin.studies.calibration_result import ParameterEstimate
+
+    high = TUNABLE["mass_kg"].high
+    estimate = ParameterEstimate(4.9, high * (1 - 1e-9), (13.4, high * 1.5), "kg")
+    checks = {c.name: c for c in calibration_checks({"mass_kg": estimate}, None, None, {})}
+    assert not checks["mass_kg inside its range"].passed and "upper end" in checks["mass_kg inside its range"].detail
+    assert not checks["mass_kg interval inside its range"].passed
+    inside = ParameterEstimate(4.9, 5.0, (4.8, 5.2), "kg")
+    assert all(c.passed for c in calibration_checks({"mass_kg": inside}, None, None, {}))
+
+
+def test_the_calibration_goes_on_when_the_reduced_model_cannot_be_identified(nominal_model, monkeypatch):
+    """docs/calibration.md: without the reduced model (no start converged, not only a configuration error) the
+    calibration goes on, without the dead-time search and the delta start, and says so."""
+    import twin.studies.calibration as calibration
+    from twin.errors import IdentificationError
+
+    def refuse(*args, **kwargs):
+        raise IdentificationError("no start of the v channel converged")
+
+    monkeypatch.setattr(calibration, "identify_log", refuse)
+    result = calibrate(None, params=("kDT",), log=_robot_log(nominal_model), starts=1)
+    assert result.parameters["kDT"].estimate == pytest.approx(TRUTH["kDT"], rel=0.03)
+    assert result.delta_identified is None and "no start of the v channel converged" in result.notes[0]
+    assert result.dead_time_s["source"] == "none (see notes)" and result.passed
 
 
 def test_the_battery_from_a_log_at_the_kobukis_limits(nominal_model):
@@ -182,13 +262,15 @@ def test_the_twin_refuses_a_d_gain_pair_it_cannot_build(tmp_path):
 
 def test_parameters_that_move_delta_alike_are_found_before_any_rollout(nominal_model):
     """From the analytic delta alone: k_DT moves delta1 and delta2, the mass delta1, the yaw inertia delta2, so any
-    two of them make the third (it is fixed: the later named); the default set and the P gains are separable."""
+    two of them make the third (each is a candidate; the fit decides which to fix); the default set and the P gains
+    are separable."""
     from twin.studies.separability import structurally_tangled
 
-    assert structurally_tangled(["kDT", "mass_kg", "yaw_inertia_kg_m2"], nominal_model)[0] == "yaw_inertia_kg_m2"
+    assert {c[0] for c in structurally_tangled(["kDT", "mass_kg", "yaw_inertia_kg_m2"], nominal_model)} == {
+        "kDT", "mass_kg", "yaw_inertia_kg_m2"}
     for names in (["kDT", "viscous_friction_N_m_s"], ["kDT", "mass_kg"], ["kPT", "kPR", "viscous_friction_N_m_s"],
                   ["kDT", "viscous_friction_N_m_s", "battery_V"]):
-        assert structurally_tangled(names, nominal_model) is None, names
+        assert structurally_tangled(names, nominal_model) == [], names
 
 
 @pytest.mark.parametrize("robot", [1, 2, 3])
@@ -210,6 +292,11 @@ def test_real_robots(robot):
         with pytest.raises(ConfigError, match="kDT: this log does not identify it"):
             calibrate(None, log=log, params=("kDT",), starts=1)
         return
-    v = calibrate(None, log=log, params=("kDT",), starts=1).validation
+    result = calibrate(None, log=log, params=("kDT",), starts=1)
+    v = result.validation
+    # A Create's delta has delta1 != delta2 and its own delta3, delta4, which one D gain per wheel cannot give:
+    # a warning, not a failure, because the twin predicts the held-out part as well as that delta does.
+    assert result.passed
+    assert [(c.name, c.fatal) for c in result.checks if not c.passed] == [("delta agrees with the log's", False)]
     assert v["fit_omega_percent"] > v["nominal_fit_omega_percent"] + 1.0
     assert v["fit_omega_percent"] > v["identified_delta_fit_omega_percent"] - 1.5

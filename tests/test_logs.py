@@ -129,21 +129,42 @@ def test_the_twins_bag_gives_back_its_delta(tmp_path, nominal_model):
     assert back.source["measurement"] == "mean"  # Kobuki odometry: child frame base_footprint
 
 
-def _delayed_log(seed=1, dead=(0.15, 0.12), duration=120.0, noise=(0.003, 0.01)):
+def _robot_input(t_cmd, u_cmd, timeout_s, delay_s):
+    """What the robot acts on, written out one command at a time (independently of twin.reduced.events):
+    each command from its arrival plus the dead time, until the next one or, sent that dead time after the
+    firmware zeroed it, its timeout."""
+    breaks, values = [], []
+    for k, (t, u) in enumerate(zip(t_cmd, u_cmd, strict=True)):
+        breaks.append(t + delay_s)
+        values.append(u)
+        expires = t + timeout_s if timeout_s is not None else np.inf
+        if (k + 1 == len(t_cmd) or expires < t_cmd[k + 1]) and np.isfinite(expires):
+            breaks.append(expires + delay_s)
+            values.append(0.0)
+    return np.array(breaks), np.array(values)
+
+
+def _delayed_log(seed=1, dead=(0.15, 0.12), duration=120.0, noise=(0.003, 0.01), timeout_s=0.6, sparse=False):
+    """A robot with PIONEER's delta and the given dead times. Its commands change each second, sent every 10 to 30
+    ms, or (``sparse``) once a second, each then held until the robot's ``timeout_s`` (None: for ever)."""
     rng = np.random.default_rng(seed)
     tc = np.cumsum(rng.uniform(0.01, 0.03, int(duration / 0.02)))
     tc = tc[tc < duration]
     hold = np.searchsorted(np.arange(0, duration + 2, 1.0), tc, side="right")
     u = {"v": rng.uniform(-0.4, 0.4, hold.max() + 1)[hold], "omega": rng.uniform(-1.5, 1.5, hold.max() + 1)[hold]}
+    if sparse:
+        first = np.r_[True, np.diff(hold) > 0]
+        tc, u = tc[first], {k: v[first] for k, v in u.items()}
     tm = np.sort(np.arange(0.5, duration, 0.02) + rng.normal(0, 0.001, np.arange(0.5, duration, 0.02).size))
     y = {}
     for (name, keys), T, sd in zip((("v", ("delta1", "delta3")), ("omega", ("delta2", "delta4"))), dead, noise,
                                    strict=True):
-        b, values = held_input(tc, u[name], 0.6, T)
+        b, values = (_robot_input(tc, u[name], timeout_s, T) if sparse else held_input(tc, u[name], timeout_s, T))
         d_in, d_gain = getattr(PIONEER, keys[0]), getattr(PIONEER, keys[1])
         y[name] = np.r_[0.0, simulate_events(event_grid(tm, b, values), d_in / d_gain, 1 / d_gain, 0.0, "mean")]
         y[name] += rng.normal(0, sd, tm.size)
-    return RobotLog(Stream(tc, u["v"], u["omega"]), Stream(tm, y["v"], y["omega"]), source="synthetic")
+    return RobotLog(Stream(tc, u["v"], u["omega"]), Stream(tm, y["v"], y["omega"]), source="synthetic",
+                    timeout_s=timeout_s)
 
 
 def test_dead_time_and_delta_from_a_log_on_two_clocks():
@@ -160,6 +181,101 @@ def test_dead_time_and_delta_from_a_log_on_two_clocks():
     for key in ("fit_v_percent", "fit_omega_percent"):
         assert found.validation[key] > found.validation_without_dead_time[key] + 5.0
     assert found.measurement_evidence["mean"] < found.measurement_evidence["instant"]  # the data say "mean"
+
+
+def test_a_held_command_times_out_after_the_dead_time_too():
+    """One command a second, each zeroed by the 0.6 s timeout: the zero reaches the robot a dead time after the
+    timeout, as the command did (the robot's input written out independently, _robot_input). Recovered: dead
+    times within 0.5 ms, delta within 0.8 % (measured); with the timeout not shifted by the dead time, 180 ms and
+    up to 33 % off."""
+    found = identify_log(_delayed_log(sparse=True))
+    assert found.dead_time_s["v"] == pytest.approx(0.15, abs=1.5e-3)
+    assert found.dead_time_s["omega"] == pytest.approx(0.12, abs=1.5e-3)
+    np.testing.assert_allclose(found.result.delta.as_array(), PIONEER.as_array(), rtol=0.02)
+
+
+def test_a_dead_time_just_below_a_grid_point_is_found():
+    """136 ms lies 14 ms below the 150 ms grid point that scores best: the golden-section refinement searches the
+    bracket on both sides of it (measured error 0.0 ms)."""
+    found = identify_log(_delayed_log(dead=(0.136, 0.136), duration=60.0))
+    for name in ("v", "omega"):
+        assert found.dead_time_s[name] == pytest.approx(0.136, abs=1e-3), name
+
+
+def test_a_dead_time_beyond_the_first_search_span_widens_it_and_a_clock_offset_is_refused():
+    """0.7 s lies past the first 0.5 s of the grid: the grid widens and finds it (measured error 0.0 ms). A 2.5 s
+    "dead time" is past any robot's command path: refused as the clock offset it is."""
+    found = identify_log(_delayed_log(dead=(0.7, 0.7), duration=60.0))
+    for name in ("v", "omega"):
+        assert found.dead_time_s[name] == pytest.approx(0.7, abs=1e-3), name
+    from twin.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="dead time would be beyond 2 s.*offset"):
+        identify_log(_delayed_log(dead=(2.5, 2.5), duration=60.0))
+
+
+def test_a_robot_that_holds_its_commands_for_ever(tmp_path):
+    """A robot without the Kobuki's timeout (as the MRCLAM Creates), commanded once a second: read with the
+    Kobuki's 0.6 s the last 0.4 s of every second get a zero command that the robot never saw, and the fit suffers
+    (measured held-out v fit 56 %); --command-timeout none gives delta back (within 0.5 %; 99 %)."""
+    log = _delayed_log(sparse=True, timeout_s=None, duration=60.0)
+    path = bags.write_log_bag(log, tmp_path / "held.mcap")
+    kobuki = identify_data(path, starts=2, command_timeout_s=0.6)
+    held = identify_data(path, starts=2, command_timeout_s=None)
+    np.testing.assert_allclose(held.result.delta.as_array(), PIONEER.as_array(), rtol=5e-3)
+    assert held.validation.fit_v_percent > kobuki.validation.fit_v_percent + 10.0
+    assert held.as_dict()["data"]["command_timeout_s"] is None and "--command-timeout none" in held.tables()
+    proc = run_cli("identify", "--data", str(path), "--command-timeout", "none", "--starts", "1", "--json",
+                   "--save", str(tmp_path / "d.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["data"]["command_timeout_s"] is None
+
+
+def test_bad_values_and_stamps_are_named_for_what_they_are(tmp_path):
+    """Non-finite velocities, a repeated odometry stamp, all-zero header stamps and two clocks apart each get a
+    line that names the topic, the field or the stamps, and what to do; none of them the fit's own complaints."""
+    store = bags._typestore(False)
+    t = np.arange(400) * 0.02
+
+    def bag(name, edit):
+        topics = _cmd_and_odom(store, False, t)
+        edit(topics)
+        return str(_bag(tmp_path, topics, name))
+
+    def nan_odom(topics):
+        topics[1].columns["twist.twist.linear.x"] = np.where(np.arange(t.size) == 50, np.nan, np.sin(t))
+
+    assert_one_line_error(run_cli("identify", "--data", bag("nan.mcap", nan_odom)), "/odom",
+                          "twist.twist.linear.x is nan at message 51", "1.000000 s")
+
+    def inf_cmd(topics):
+        topics[0].columns["angular.z"] = np.where(np.arange(t.size) >= 10, np.inf, np.cos(t))
+
+    assert_one_line_error(run_cli("calibrate", bag("inf.mcap", inf_cmd), "--out", str(tmp_path / "o")),
+                          "/cmd_vel", "angular.z is inf at message 11", "390 non-finite")
+    assert not (tmp_path / "o").exists()
+
+    def repeated(topics):
+        stamps = t.copy()
+        stamps[60] = stamps[59]
+        topics[1].columns.update(bags._stamp_columns(stamps))
+
+    assert_one_line_error(run_cli("identify", "--data", bag("repeat.mcap", repeated)), "/odom",
+                          "header stamp 1.180000 s repeats at message 61", "own instant")
+
+    def zero(topics):
+        topics[1].columns.update(bags._stamp_columns(np.zeros(t.size)))
+
+    assert_one_line_error(run_cli("identify", "--data", bag("zero.mcap", zero)), "/odom",
+                          "every header stamp is zero", "--time receive")
+
+    def apart(topics):
+        topics[1].columns.update(bags._stamp_columns(t + 1.7e9))
+
+    assert_one_line_error(run_cli("identify", "--data", bag("apart.mcap", apart)),
+                          "do not overlap", "different clocks", "--time receive")
+    assert_one_line_error(run_cli("identify", "--data", bag("apart.mcap", apart), "--command-timeout", "0"),
+                          "--command-timeout", "must be in (0, 3600]")
 
 
 def test_the_delayed_reduced_plant_is_the_logs_model():

@@ -57,6 +57,13 @@ def _number(low: float, high: float, *, integer: bool = False, low_open: bool = 
     return parse
 
 
+def _timeout(text: str) -> float | None:
+    """An argparse type: a command timeout in seconds, or ``none`` (held until the next command)."""
+    if text.strip().lower() == "none":
+        return None
+    return _number(0.0, 3600.0, low_open=True)(text)
+
+
 def _existing_file(text: str) -> str:
     path = Path(text)
     if path.is_dir():
@@ -157,6 +164,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
                    help="with --data: header stamps or the bag's receive times "
                         "(default: header where a message has one)")
+    p.add_argument("--command-timeout", type=_timeout, default=0.6, metavar="SECONDS|none",
+                   help="with --data: how long the robot holds a command without a new one (default 0.6, the "
+                        "Kobuki's; none: until the next, as a robot without a timeout)")
     p.add_argument("--start", type=_number(0.0, 1e6), metavar="SECONDS", help="with --data: start of the window")
     p.add_argument("--end", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
                    help="with --data: end of the window (seconds into the log)")
@@ -215,6 +225,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-topic", metavar="TOPIC", help="the nav_msgs/Odometry topic (as twin identify --data)")
     p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
                    help="header stamps or the bag's receive times (default: header where a message has one)")
+    p.add_argument("--command-timeout", type=_timeout, default=0.6, metavar="SECONDS|none",
+                   help="how long the robot holds a command without a new one (default 0.6, the Kobuki's; none: "
+                        "until the next)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_calibrate)
@@ -349,7 +362,8 @@ def _cmd_identify(args) -> int:
 
     data_only = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
                                           ("--start", args.start), ("--end", args.end),
-                                          ("--time", None if args.time_source == "auto" else args.time_source))
+                                          ("--time", None if args.time_source == "auto" else args.time_source),
+                                          ("--command-timeout", None if args.command_timeout == 0.6 else "given"))
                  if value is not None]
     if data_only and not args.data:
         raise ConfigError(f"{data_only[0]}: only with --data")
@@ -361,7 +375,7 @@ def _cmd_identify(args) -> int:
         report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement,
                                dead_time=args.dead_time or "auto", cmd_topic=args.cmd_topic,
                                odom_topic=args.odom_topic, time_source=args.time_source, start_s=args.start,
-                               end_s=args.end)
+                               end_s=args.end, command_timeout_s=args.command_timeout)
     else:
         if args.dead_time not in (None, 0.0):
             raise ConfigError("--dead-time: the twin has no transport delay; only with --data")
@@ -423,7 +437,8 @@ def _cmd_calibrate(args) -> int:
     out = Path(args.out or "recordings/calibration")
     result = calibrate(args.log, params=params, model_path=args.model, out_dir=out, starts=args.starts,
                        seed=args.seed, dead_time=args.dead_time or "auto", workers=args.workers,
-                       cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, time_source=args.time_source)
+                       cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, time_source=args.time_source,
+                       command_timeout_s=args.command_timeout)
     outputs = [result.model_path]
     if not args.no_record:
         from twin.io.recording import write_calibration_recording
@@ -439,7 +454,13 @@ def _cmd_calibrate(args) -> int:
     else:
         print(format_report(result))
         for path in outputs:
-            print(f"wrote {path}")
+            if path is not None:
+                print(f"wrote {path}")
+    if not result.passed:
+        failed = [c for c in result.checks if not c.passed]
+        print(f"twin calibrate: the calibration fails {len(failed)} of its own checks, so no model was written: "
+              f"{failed[0].name}: {failed[0].detail}", file=sys.stderr)
+        return 1
     return 0
 
 

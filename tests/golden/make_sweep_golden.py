@@ -20,6 +20,12 @@ SWEEP = ROOT / "scenarios" / "sweeps" / "payload.yaml"
 TRACKING_S = 20.0
 #: (payload_kg, adaptation): both on-line estimators, one heavy variant.
 VARIANTS = ((3.0, "rls"), (1.0, "martins"))
+#: Columns that no tolerance can hold: the Martins variant's on-line run. Its adaptation drives delta2 to
+#: the estimator's upper bound (100) within seconds and the angular command then chatters between +pi and
+#: -pi rad/s on 98 % of the ticks; in that limit cycle a last-bit difference grows by e every 0.2 s (1e-17 m
+#: at 1 s, 5e-10 m at 4 s, millimetres at 8 s), and glibc's libm without FMA moves its max position error
+#: by 23 % (bench/golden_spread.py). They stay in the file, unheld, until the estimator is fixed.
+UNHELD = {"1kg-martins": "c_online_"}
 
 
 def variant_rows() -> dict:
@@ -40,6 +46,12 @@ def variant_rows() -> dict:
             raise RuntimeError(row["error"])
         rows[task.key] = {k: v for k, v in row.items() if isinstance(v, float) and k != "seconds"}
     return rows
+
+
+def held(rows: dict) -> dict:
+    """``rows`` without the :data:`UNHELD` columns."""
+    return {key: {c: v for c, v in row.items() if not (key in UNHELD and c.startswith(UNHELD[key]))}
+            for key, row in rows.items()}
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ rosbags (pure Python, no ROS install) does the reading and writing.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import shutil
@@ -31,7 +32,7 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from twin.errors import ConfigError
+from twin.errors import ConfigError, ParameterError
 from twin.io.atomic import atomic_path
 from twin.io.datafiles import read_velocity_csv
 from twin.io.rosmsg import _get, check_round_trip, learn_layout, read_many, serialize_many
@@ -43,6 +44,8 @@ TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
 TIME_SOURCES = ("auto", "header", "receive")
+#: The Kobuki's firmware zeroes a command not renewed within 0.6 s (kobuki-command-path.md).
+KOBUKI_COMMAND_TIMEOUT_S = 0.6
 FORMATS = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
 #: The Kobuki driver's frames and joints (kobuki_node defaults).
 ODOM_FRAME, BASE_FRAME, TRUTH_FRAME = "odom", "base_footprint", "base_footprint_ground_truth"
@@ -141,6 +144,9 @@ def _times(messages: _Messages, source: str, topic: str, path: Path) -> tuple[np
         raise ConfigError(f"{path}: {topic} has no header stamps (a {TWIST}); use --time receive or auto")
     use = "header" if (source == "header" or (source == "auto" and messages.header_s is not None)) else "receive"
     t = messages.header_s if use == "header" else messages.receive_s
+    if use == "header" and t.size > 1 and not np.any(t):
+        raise ConfigError(f"{path}: {topic}: every header stamp is zero (the publisher never set them); use "
+                          f"--time receive")
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = int(back[0]) + 1
@@ -149,13 +155,30 @@ def _times(messages: _Messages, source: str, topic: str, path: Path) -> tuple[np
     return t, use
 
 
+def _check_clocks(path: Path, *streams: tuple[str, np.ndarray, str]) -> None:
+    """Commands and odometry on one clock: their spans must overlap. Apart by hours or years (a header stamped
+    with sim time beside one with wall time, a robot's clock against the recorder's), no dead time explains it."""
+    (a, ta, sa), (b, tb, sb) = streams
+    gap = max(float(ta[0]) - float(tb[-1]), float(tb[0]) - float(ta[-1]))
+    if gap > 0:
+        raise ConfigError(f"{path}: {a} ({sa} stamps {ta[0]:.3f}..{ta[-1]:.3f} s) and {b} ({sb} stamps "
+                          f"{tb[0]:.3f}..{tb[-1]:.3f} s) do not overlap ({gap:.4g} s apart): the two streams are on "
+                          f"different clocks; try --time receive, or fix the stamps")
+
+
 def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str | None = None,
-             time_source: str = "auto", start_s: float | None = None, end_s: float | None = None) -> RobotLog:
+             time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
+             command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> RobotLog:
     """A robot's commands and odometry from a CSV or a bag, each stream on its own clock.
 
     Times are seconds from the first message of either stream. ``start_s``/``end_s`` select a window in
-    those seconds. ``meta`` records the format, topics, time source, counts and the odometry's frames."""
+    those seconds. ``command_timeout_s`` is how long the robot holds a command without a new one (the Kobuki's
+    0.6 s; None: for ever, as the MRCLAM Creates). ``meta`` records the format, topics, time source, counts,
+    the command timeout and the odometry's frames."""
     path = Path(path)
+    if command_timeout_s is not None and not (math.isfinite(command_timeout_s) and 0.0 < command_timeout_s <= 3600.0):
+        raise ParameterError("command_timeout_s", f"must be above 0 and at most 3600 s, or None, got "
+                                                  f"{command_timeout_s!r}")
     if time_source not in TIME_SOURCES:
         raise ConfigError(f"time_source: must be one of {', '.join(TIME_SOURCES)}, got {time_source!r}")
     if not path.exists():
@@ -175,7 +198,8 @@ def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str 
                               f"(the log spans 0..{log.duration_s:g} s)")
         windowed.meta.update(window_s=[lo, None if hi == math.inf else hi])
         log = windowed
-    return log
+    log.meta["command_timeout_s"] = command_timeout_s
+    return dataclasses.replace(log, timeout_s=command_timeout_s)
 
 
 def _log_from_csv(path: Path) -> RobotLog:
@@ -208,6 +232,21 @@ def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source) -> RobotLog:
         raise ConfigError(f"{path}: not a readable {fmt} bag ({text})") from None
     t_cmd, cmd_source = _times(commands, time_source, cmd, path)
     t_odom, odom_source = _times(odometry, time_source, odom, path)
+    for topic, msgs, t, fields in ((cmd, commands, t_cmd, (f"{prefix}linear.x", f"{prefix}angular.z")),
+                                   (odom, odometry, t_odom, ("twist.twist.linear.x", "twist.twist.angular.z"))):
+        for name, values in zip(fields, (msgs.v, msgs.omega), strict=True):
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                k = int(bad[0])
+                raise ConfigError(f"{path}: {topic}: {name} is {values[k]} at message {k + 1} ({t[k]:.6f} s; "
+                                  f"{bad.size} non-finite values in all): a log must hold finite velocities")
+    repeated = np.flatnonzero(np.diff(t_odom) == 0)
+    if repeated.size:
+        k = int(repeated[0]) + 1
+        raise ConfigError(f"{path}: {odom}: {odom_source} stamp {t_odom[k]:.6f} s repeats at message {k + 1} "
+                          f"({repeated.size} repeats in all): each odometry message needs its own instant (the "
+                          f"interval-mean measurement divides by the time between them)")
+    _check_clocks(path, (cmd, t_cmd, cmd_source), (odom, t_odom, odom_source))
     t0 = min(t_cmd[0], t_odom[0])
     child = getattr(odometry.first, "child_frame_id", "")
     meta = {"path": str(path), "format": fmt, "cmd_topic": cmd, "odom_topic": odom,

@@ -8,8 +8,10 @@ is fitted, the rest held out.
 Dead time. The channel's cost is not differentiable in the delay on a sample
 grid, but with the exact fractional-delay solution it is a smooth-enough
 function of T between breakpoints, so T is searched rather than put into LM:
-a grid from 0 to ``MAX_DEAD_TIME_S`` in 50 ms steps, each point an LM fit of
-delta warm-started from its neighbour, then a golden-section search on the
+a grid from 0 to ``MAX_DEAD_TIME_S`` in 50 ms steps (widened while its best
+point sits on its end, up to ``DEAD_TIME_CAP_S``, past which the log is refused
+as a clock offset), each point an LM fit of delta warm-started from its
+neighbour, then a golden-section search on the
 best bracket down to 1 ms. At the best T the paper's protocol runs from its
 random starts (statuses, consensus). The interval of T comes from the same
 sandwich covariance as delta's, with the residuals' derivative in T taken by
@@ -38,7 +40,10 @@ from twin.reduced.identify import (
 from twin.reduced.model import Delta
 
 MAX_DEAD_TIME_S = 0.5
-"""Upper end of the dead-time search [s]: above the 50-250 ms that users report for real drive chains."""
+"""The dead-time grid's first span [s]: above the 50-250 ms that users report for real drive chains. It widens
+by as much again while its best point sits on its upper end."""
+DEAD_TIME_CAP_S = 2.0
+"""Past this no search goes: a longer "dead time" is a clock offset, refused with that reason."""
 DEAD_TIME_GRID_S = 0.05
 DEAD_TIME_TOLERANCE_S = 0.001
 GAP_LIMIT_S = 1.0
@@ -171,16 +176,26 @@ def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]
     start = _WARM_START
     best = (math.inf, 0.0)
     fits = {}
-    for delay in np.arange(0.0, MAX_DEAD_TIME_S + 1e-9, DEAD_TIME_GRID_S):
-        fit = data.fit(float(delay), start, tolerance=SEARCH_TOLERANCE)
-        cost = fit.cost if fit.status == "converged" else math.inf
-        profile.append((float(delay), float(cost)))
-        fits[float(delay)] = fit
-        if fit.status == "converged":
-            start = fit.estimate
-        best = min(best, (cost, float(delay)))
+    top, first = MAX_DEAD_TIME_S, 0.0
+    while True:
+        # The grid widens while its best point sits on its upper end: a delay there may lie beyond it.
+        for delay in np.arange(first, top + 1e-9, DEAD_TIME_GRID_S):
+            fit = data.fit(float(delay), start, tolerance=SEARCH_TOLERANCE)
+            cost = fit.cost if fit.status == "converged" else math.inf
+            profile.append((float(delay), float(cost)))
+            fits[float(delay)] = fit
+            if fit.status == "converged":
+                start = fit.estimate
+            best = min(best, (cost, float(delay)))
+        if best[1] < top - 0.5 * DEAD_TIME_GRID_S:
+            break
+        if top >= DEAD_TIME_CAP_S - 1e-9:
+            raise ConfigError(f"{data.log.source}: the {data.channel} channel's dead time would be beyond "
+                              f"{DEAD_TIME_CAP_S:g} s, the search's end: no robot's command path is that slow; the "
+                              f"command and odometry stamps are likely offset (give --dead-time, or fix the stamps)")
+        first, top = top + DEAD_TIME_GRID_S, min(top + MAX_DEAD_TIME_S, DEAD_TIME_CAP_S)
     _, center = best
-    lo, hi = max(center - DEAD_TIME_GRID_S, 0.0), min(center + DEAD_TIME_GRID_S, MAX_DEAD_TIME_S)
+    lo, hi = max(center - DEAD_TIME_GRID_S, 0.0), min(center + DEAD_TIME_GRID_S, top)
     warm = fits[center].estimate if fits[center].status == "converged" else _WARM_START
 
     def cost_at(delay):
@@ -233,13 +248,19 @@ def _check_identifiable(log: RobotLog, fit_end_s: float) -> None:
 
 
 def _check_signs(log: RobotLog, fit_end_s: float) -> None:
-    """A measured velocity that goes against its command fits no positive delta: say so, naming the channel."""
+    """A measured velocity that goes against its command, at every delay the search may try, fits no positive
+    delta: say so, naming the channel. (At zero delay alone a long dead time would pass for a sign error.)"""
     c, m = log.commands, log.measurements
     keep = m.t_s <= fit_end_s
-    which = np.searchsorted(c.t_s, m.t_s[keep], side="right") - 1
     for name, _, _, keys in CHANNELS:
-        u = np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
-        if float(u @ m.channel(name)[keep]) <= 0.0:
+        follows = False
+        for delay in np.arange(0.0, DEAD_TIME_CAP_S + 1e-9, DEAD_TIME_GRID_S):
+            which = np.searchsorted(c.t_s, m.t_s[keep] - delay, side="right") - 1
+            u = np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
+            if float(u @ m.channel(name)[keep]) > 0.0:
+                follows = True
+                break
+        if not follows:
             raise ConfigError(f"{log.source}: {keys[1]} would come out non-positive: the measured {name} does not "
                               f"follow its command with a positive gain (check the columns' or topics' signs)")
 

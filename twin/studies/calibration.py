@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
-from twin.errors import ConfigError, ParameterError, PhysicsError
+from twin.errors import ConfigError, IdentificationError, ParameterError, PhysicsError
 from twin.io.atomic import write_text
-from twin.io.bags import read_log
+from twin.io.bags import KOBUKI_COMMAND_TIMEOUT_S, read_log
 from twin.io.config import check_range
 from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
@@ -45,7 +45,7 @@ from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
 from twin.robot.sim import Twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
-from twin.studies.calibration_result import CalibrationResult, ParameterEstimate
+from twin.studies.calibration_result import CalibrationResult, Check, ParameterEstimate
 from twin.studies.log_replay import LogDrive, predict
 from twin.studies.pool import process_pool
 from twin.studies.separability import analytic_for, least_separable, structurally_tangled
@@ -190,7 +190,8 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
 def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS, model_path: str | Path | None = None,
               out_dir: str | Path | None = None, starts: int = 3, seed: int = 0, dead_time: str | float = "auto",
               workers: int = 2, cmd_topic: str | None = None, odom_topic: str | None = None,
-              time_source: str = "auto", log: RobotLog | None = None) -> CalibrationResult:
+              time_source: str = "auto", log: RobotLog | None = None,
+              command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> CalibrationResult:
     """Fit ``params`` of the model at ``model_path`` to the log; write the calibrated model into ``out_dir``."""
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
@@ -203,7 +204,8 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     nominal_model = _nominal_model(str(model_path))
     if log is None:
-        log = read_log(log_path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source)
+        log = read_log(log_path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source,
+                       command_timeout_s=command_timeout_s)
     if log.duration_s < MIN_LOG_S:
         raise ConfigError(f"{log.source}: {log.duration_s:.3g} s of odometry is too short to calibrate (at least "
                           f"{MIN_LOG_S:g} s; 60 s or more to pin the friction)")
@@ -212,7 +214,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     try:
         found = identify_log(log, starts=2, seed=seed, measurement="mean", dead_time=dead_time,
                              holdout_fraction=HOLDOUT_FRACTION)
-    except ConfigError as exc:
+    except (ConfigError, IdentificationError) as exc:
         # A log the first-order model cannot fit (a robot driven into saturation, say) can still be calibrated:
         # without the dead-time search and without the start from its delta.
         reduced_note = f"the reduced model was not identified on this log ({exc}); no delta start"
@@ -228,68 +230,49 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     delay = round(delay / nominal_model.timestep_s) * nominal_model.timestep_s
     drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, fit_end)
     nominal = read_values(nominal_model, params)
-    fixed: list[dict] = []
-    active = list(params)
-    # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the same
-    # directions cannot be told apart whatever the log, so one of them is fixed before any rollout.
-    while True:
-        tangled = structurally_tangled(active, nominal_model)
-        if tangled is None:
-            break
-        drop, partner, cosine = tangled
-        fixed.append({"name": drop, "value": nominal[drop], "partner": partner, "correlation": cosine,
-                      "reason": f"not separable from {partner} by odometry: the others move delta1..delta4 exactly as "
-                                f"it does; fixed at its nominal value"})
-        active.remove(drop)
     rng = np.random.default_rng(seed)
+    identified = found.result.delta if found else None
     with process_pool(workers, preload=["twin.studies.calibration"]) if workers > 1 and len(params) > 1 \
             else _no_pool() as pool:
-        while True:
-            problem = Problem(str(model_path), tuple(active), tuple(nominal[n] for n in active),
-                              {f["name"]: f["value"] for f in fixed}, drive)
-            evaluator = _Evaluator(problem, pool)
-            x_starts = _starts(active, nominal_model, found.result.delta if found else None, starts, rng)
-            if "battery_V" in active:
-                x_starts = _battery_scan(evaluator, active, x_starts, nominal["battery_V"])
-            if not fixed:
-                _check_sensitivity(evaluator, active, x_starts[0][1])
-            low = np.array([math.log(TUNABLE[n].low / nominal[n]) if TUNABLE[n].low > 0 else -math.log(1e3)
-                            for n in active])
-            high = np.array([math.log(TUNABLE[n].high / nominal[n]) for n in active])
-            runs = []
-            for label, x0 in x_starts:
-                x0 = np.clip(x0, low + 1e-9, high - 1e-9)
-                sol = least_squares(evaluator.fun, x0, jac=evaluator.jac, bounds=(low, high), method="trf",
-                                    x_scale=1.0, max_nfev=MAX_EVALUATIONS, xtol=1e-6, ftol=1e-9)
-                runs.append((label, x0, sol))
-            best = min(runs, key=lambda r: r[2].cost)[2]
-            J = evaluator.jac(best.x)
-            _check_columns(J, best.fun, active)
-            cov, _ = sandwich_covariance(J, best.fun)
-            sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
-            corr = cov / np.outer(np.where(sigma > 0, sigma, 1.0), np.where(sigma > 0, sigma, 1.0))
-            tangled = least_separable(corr, active)
-            if tangled is not None:
-                drop, partner, rho, multiple = tangled
-                fixed.append({"name": drop, "value": nominal[drop], "partner": partner, "correlation": rho,
-                              "reason": f"not separable from {partner} by this log (correlation {rho:+.3f}, "
-                                        f"multiple correlation {multiple:.3f}); fixed at its nominal value"})
-                active.remove(drop)
-                continue
-            for i, name in enumerate(active):
-                if not 1.96 * sigma[i] <= math.log(UNIDENTIFIABLE_FACTOR):
-                    spread = math.exp(min(1.96 * sigma[i], 50.0)) if math.isfinite(sigma[i]) else math.inf
-                    raise ConfigError(f"--params: {name}: this log does not identify it (its 95 % interval spans a "
-                                      f"factor {spread:.3g} either way); excite what it acts on, or leave it out")
-            break
+        def fit(active: list[str], fixed: list[dict]) -> _Fit:
+            return _fit(model_path, nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng)
+
+        fixed: list[dict] = []
+        active = list(params)
+        # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the
+        # same directions cannot be told apart whatever the log, so one of them is fixed at its nominal value.
+        while (candidates := structurally_tangled(active, nominal_model)):
+            outcome, fixed = _fix_one(fit, active, fixed, candidates, nominal,
+                                      "not separable by odometry: the others move delta1..delta4 exactly as it "
+                                      "does")
+            active = [n for n in active if n != fixed[-1]["name"]]
+        outcome = fit(active, fixed)
+        while (tangled := least_separable(outcome.corr, active)) is not None:
+            drop, partner, rho, multiple = tangled
+            outcome, fixed = _fix_one(fit, active, fixed, [(drop, partner, rho), (partner, drop, rho)], nominal,
+                                      f"not separable by this log (correlation {rho:+.3f}, multiple correlation "
+                                      f"{multiple:.3f})")
+            active = [n for n in active if n != fixed[-1]["name"]]
+        best, runs, sigma, corr, evaluator, problem = (outcome.best, outcome.runs, outcome.sigma, outcome.corr,
+                                                       outcome.evaluator, outcome.problem)
+        for i, name in enumerate(active):
+            if not 1.96 * sigma[i] <= math.log(UNIDENTIFIABLE_FACTOR):
+                spread = math.exp(min(1.96 * sigma[i], 50.0)) if math.isfinite(sigma[i]) else math.inf
+                raise ConfigError(f"--params: {name}: this log does not identify it (its 95 % interval spans a "
+                                  f"factor {spread:.3g} either way); excite what it acts on, or leave it out")
+        dead_time_shift = _dead_time_shift(log, found, delay, fit_end, nominal_model.timestep_s, problem, best.x,
+                                           pool)
     values = problem.values(best.x)
     calibrated_model = model_for(str(model_path), values)
     estimates = {}
     for i, name in enumerate(active):
-        half = 1.96 * sigma[i]
-        estimates[name] = ParameterEstimate(nominal[name], values[name],
-                                            (values[name] * math.exp(-half), values[name] * math.exp(half)),
-                                            TUNABLE[name].unit)
+        statistical = 1.96 * sigma[i]
+        shift = dead_time_shift["half_spread_log"][name] if dead_time_shift else 0.0
+        half = math.hypot(statistical, shift)
+        value = values[name]
+        estimates[name] = ParameterEstimate(nominal[name], value, (value * math.exp(-half), value * math.exp(half)),
+                                            TUNABLE[name].unit,
+                                            (value * math.exp(-statistical), value * math.exp(statistical)))
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(active)} for i, a in enumerate(active)}
     t_fit = time.perf_counter() - tic - t_identify
     # held-out: the calibrated and the nominal twin over the whole log, and the log's own delta
@@ -305,8 +288,9 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
         "identified_delta_fit_omega_percent": (found.validation.get("fit_omega_percent", math.nan) if found
                                                else math.nan),
     }
+    checks = calibration_checks(estimates, calibrated_model.delta, found, validation)
     model_file = None
-    if out_dir is not None:
+    if out_dir is not None and all(c.passed for c in checks):
         model_file = write_calibrated_model(model_path, values, nominal_model, Path(out_dir) / "calibrated_model.xml",
                                             comment=_provenance(log, values))
     t = drive.meas_t + drive.t0_s
@@ -319,7 +303,11 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
                      "ci95": ({k: (list(v) if v else None) for k, v in found.dead_time_ci95.items()} if found
                               else None),
                      "source": ("given" if dead_time != "auto" else
-                                "the reduced model's search on the same log" if found else "none (see notes)")},
+                                "the reduced model's search on the same log" if found else "none (see notes)"),
+                     "propagated": (None if dead_time_shift is None else
+                                    {"ends_s": dead_time_shift["ends_s"],
+                                     "factor": {n: math.exp(h) for n, h in
+                                                dead_time_shift["half_spread_log"].items()}})},
         model_path=model_file, delta_calibrated=calibrated_model.delta,
         delta_identified=found.result.delta if found else None, notes=[reduced_note] if reduced_note else [],
         seconds=time.perf_counter() - tic,
@@ -329,7 +317,175 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
         costs=evaluator.costs, series=series,
         timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
         source={"log": str(log_path) if log_path is not None else log.source, "model": str(model_path),
-                "params": list(params)})
+                "params": list(params), "command_timeout_s": log.timeout_s}, checks=checks)
+
+
+#: An estimate within this factor of an end of its range is "at the bound": the fit wanted to go further.
+NEAR_BOUND = 1.01
+#: The calibrated physics' delta must lie within this of the log's own identified delta, or inside that
+#: delta's 95 % interval where the interval is wider (docs/calibration.md: 0.06 % on a twin-made log).
+DELTA_AGREEMENT = 0.01
+#: The calibrated twin may predict the held-out part worse than the log's own delta by at most this many
+#: points of fit (the twin ties delta1 to delta2 through one D gain per wheel; the reduced model does not).
+HOLDOUT_MARGIN_POINTS = 2.0
+
+
+def calibration_checks(estimates: dict[str, ParameterEstimate], delta_calibrated: Delta,
+                       found: LogIdentification | None, validation: dict[str, float]) -> list[Check]:
+    """The checks a calibration must pass to be a result (docs/calibration.md, "Checks")."""
+    checks = []
+    for name, p in estimates.items():
+        spec = TUNABLE[name]
+        at_low = spec.low > 0 and p.estimate <= spec.low * NEAR_BOUND
+        at_high = p.estimate >= spec.high / NEAR_BOUND
+        checks.append(Check(f"{name} inside its range", not (at_low or at_high),
+                            f"{p.estimate:.6g} {p.unit} is at the {'lower' if at_low else 'upper'} end of its range "
+                            f"[{spec.low:g}, {spec.high:g}]: the fit pushed it there, so the log wants what this "
+                            f"parameter set cannot give (a fixed partner, a missing parameter)"
+                            if at_low or at_high else f"{p.estimate:.6g} in [{spec.low:g}, {spec.high:g}]"))
+        inside = spec.low <= p.ci95[0] and p.ci95[1] <= spec.high
+        checks.append(Check(f"{name} interval inside its range", inside,
+                            f"95 % interval [{p.ci95[0]:.5g}, {p.ci95[1]:.5g}] {p.unit}"
+                            + ("" if inside else f" leaves the physical range [{spec.low:g}, {spec.high:g}]")))
+    if found is not None:
+        worst_key, worst, allowed = "", 0.0, DELTA_AGREEMENT
+        for key, want in found.result.delta.as_dict().items():
+            got = getattr(delta_calibrated, key)
+            lo, hi = found.result.ci95[key]
+            tolerance = max(DELTA_AGREEMENT, (hi - lo) / (2.0 * abs(want)))
+            off = abs(got / want - 1.0)
+            if off / tolerance >= worst / allowed:
+                worst_key, worst, allowed = key, off, tolerance
+        delta_detail = (f"the calibrated physics implies {worst_key} {100 * worst:.2f} % from the log's own "
+                        f"(allowed {100 * allowed:.2f} %: 1 % or its 95 % interval)")
+        holdout = []
+        for channel in ("v", "omega"):
+            got, own = validation[f"fit_{channel}_percent"], validation[f"identified_delta_fit_{channel}_percent"]
+            if math.isfinite(own):
+                holdout.append(Check(f"held-out {channel} fit", got >= own - HOLDOUT_MARGIN_POINTS,
+                                     f"{got:.2f} % against {own:.2f} % for the log's own delta (at most "
+                                     f"{HOLDOUT_MARGIN_POINTS:g} points worse)"))
+        agrees = worst <= allowed
+        if not agrees and holdout and all(c.passed for c in holdout):
+            # The twin's structure (delta1 tied to delta2 by one D gain per wheel, the rest nominal) cannot take
+            # this robot's delta, yet predicts the held-out part as well as that delta does: the best twin of this
+            # structure, and said so (the MRCLAM Creates: docs/calibration.md).
+            checks.append(Check("delta agrees with the log's", False, delta_detail + "; the twin's structure cannot "
+                                "take this robot's delta, but predicts the held-out part as well as it does",
+                                fatal=False))
+        else:
+            checks.append(Check("delta agrees with the log's", agrees, delta_detail))
+        checks += holdout
+    return checks
+
+
+@dataclass
+class _Fit:
+    """One LM fit of the active parameters, from several starts, and its covariance at the best."""
+
+    best: object
+    runs: list
+    sigma: np.ndarray
+    corr: np.ndarray
+    evaluator: _Evaluator
+    problem: Problem
+
+    @property
+    def cost(self) -> float:
+        return float(self.best.cost)
+
+
+def _bounds(active, nominal) -> tuple[np.ndarray, np.ndarray]:
+    low = np.array([math.log(TUNABLE[n].low / nominal[n]) if TUNABLE[n].low > 0 else -math.log(1e3) for n in active])
+    high = np.array([math.log(TUNABLE[n].high / nominal[n]) for n in active])
+    return low, high
+
+
+def _fit(model_path, nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng) -> _Fit:
+    problem = Problem(str(model_path), tuple(active), tuple(nominal[n] for n in active),
+                      {f["name"]: f["value"] for f in fixed}, drive)
+    evaluator = _Evaluator(problem, pool)
+    x_starts = _starts(active, nominal_model, identified, starts, rng)
+    if "battery_V" in active:
+        x_starts = _battery_scan(evaluator, active, x_starts, nominal["battery_V"])
+    _check_sensitivity(evaluator, active, x_starts[0][1])
+    low, high = _bounds(active, nominal)
+    runs = []
+    for label, x0 in x_starts:
+        x0 = np.clip(x0, low + 1e-9, high - 1e-9)
+        sol = least_squares(evaluator.fun, x0, jac=evaluator.jac, bounds=(low, high), method="trf",
+                            x_scale=1.0, max_nfev=MAX_EVALUATIONS, xtol=1e-6, ftol=1e-9)
+        runs.append((label, x0, sol))
+    best = min(runs, key=lambda r: r[2].cost)[2]
+    J = evaluator.jac(best.x)
+    _check_columns(J, best.fun, active)
+    cov, _ = sandwich_covariance(J, best.fun)
+    sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    corr = cov / np.outer(np.where(sigma > 0, sigma, 1.0), np.where(sigma > 0, sigma, 1.0))
+    return _Fit(best, runs, sigma, corr, evaluator, problem)
+
+
+#: Two ways of fixing one of a tangled set whose costs differ by less than this (relative) fit the log equally
+#: well; the prior then decides.
+TIE_COST = 1e-3
+
+
+def _fix_one(fit, active, fixed, candidates, nominal, why: str) -> tuple[_Fit, list[dict]]:
+    """Fix one of a tangled set at its nominal value: each candidate in turn, the rest refitted; the one whose
+    nominal value the log contradicts least wins: the lowest cost, and among costs within TIE_COST, the fit
+    whose other estimates stay closest to their nominal values. Never the order the parameters were named in."""
+    trials = []
+    for name, partner, corr in candidates:
+        entry = {"name": name, "value": nominal[name], "partner": partner, "correlation": corr}
+        try:
+            outcome = fit([n for n in active if n != name], [*fixed, entry])
+        except ConfigError:
+            continue  # fixing this one leaves a set the log cannot identify: not a way out
+        prior = float(np.sum(np.asarray(outcome.best.x) ** 2))
+        trials.append((outcome.cost, prior, name, entry, outcome))
+    if not trials:
+        raise ConfigError(f"--params: {', '.join(c[0] for c in candidates)}: {why}, and fixing any one of them "
+                          f"leaves a set this log does not identify; leave them out")
+    lowest = min(t[0] for t in trials)
+    tied = [t for t in trials if t[0] <= lowest * (1 + TIE_COST)]
+    cost, prior, name, entry, outcome = min(tied, key=lambda t: (t[1], t[2]))
+    others = [t for t in trials if t[2] != name]
+    if len(tied) > 1:
+        choice = ("fixing it fits the log as well as fixing " + " or ".join(t[2] for t in tied if t[2] != name)
+                  + f" and keeps the fitted values closest to nominal (sum of squared log-deviations {prior:.3g})")
+    elif others:
+        choice = ("fixing it fits the log best (cost " + f"{cost:.4g} against "
+                  + ", ".join(f"{t[0]:.4g} fixing {t[2]}" for t in others) + ")")
+    else:
+        choice = "fixing any other leaves a set this log does not identify"
+    entry["reason"] = f"{why} with {entry['partner']}; fixed at its nominal value: {choice}"
+    return outcome, [*fixed, entry]
+
+
+def _dead_time_shift(log, found, delay, fit_end, step_s, problem, x_best, pool) -> dict | None:
+    """How far the estimates move when the held dead time moves to the ends of its 95 % interval (the mean of
+    the two channels' intervals, to whole physics steps): {name: half the spread in log-parameter}, or None
+    when the dead time was given or its interval is unknown."""
+    if found is None:
+        return None
+    intervals = [ci for ci in found.dead_time_ci95.values() if ci]
+    if len(intervals) != len(found.dead_time_ci95) or not intervals:
+        return None
+    ends = [round(float(np.mean([ci[k] for ci in intervals])) / step_s) * step_s for k in (0, 1)]
+    low, high = _bounds(problem.names, dict(zip(problem.names, problem.nominal, strict=True)))
+    moved = []
+    for end in ends:
+        if abs(end - delay) < 0.5 * step_s:
+            moved.append(np.asarray(x_best, dtype=float))
+            continue
+        shifted = Problem(problem.model_path, problem.names, problem.nominal, problem.fixed,
+                          LogDrive.from_log(log, max(end, 0.0), step_s, fit_end))
+        ev = _Evaluator(shifted, pool)
+        sol = least_squares(ev.fun, np.clip(x_best, low + 1e-9, high - 1e-9), jac=ev.jac, bounds=(low, high),
+                            method="trf", max_nfev=MAX_EVALUATIONS // 2, xtol=1e-6, ftol=1e-9)
+        moved.append(np.asarray(sol.x))
+    half = np.abs(moved[1] - moved[0]) / 2.0
+    return {"ends_s": ends, "half_spread_log": dict(zip(problem.names, map(float, half), strict=True))}
 
 
 def _starts(names, nominal_model, identified: Delta | None, n: int, rng) -> list[tuple[str, np.ndarray]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 from twin.reduced.model import DELTA_KEYS, Delta
 
@@ -13,10 +14,24 @@ class ParameterEstimate:
     nominal: float
     estimate: float
     ci95: tuple[float, float]
+    """The 95 % interval with the held dead time's uncertainty propagated (when it is known)."""
     unit: str
+    ci95_statistical: tuple[float, float] | None = None
+    """The sandwich interval alone, the dead time taken as exact."""
 
     def as_dict(self) -> dict:
-        return {"nominal": self.nominal, "estimate": self.estimate, "ci95": list(self.ci95), "unit": self.unit}
+        return {"nominal": self.nominal, "estimate": self.estimate, "ci95": list(self.ci95), "unit": self.unit,
+                "ci95_statistical": None if self.ci95_statistical is None else list(self.ci95_statistical)}
+
+
+class Check(NamedTuple):
+    """One of the checks a calibration must pass to be a result."""
+
+    name: str
+    passed: bool
+    detail: str
+    fatal: bool = True
+    """A failed fatal check makes the calibration no result; a failed non-fatal one is a warning."""
 
 
 @dataclass
@@ -38,6 +53,11 @@ class CalibrationResult:
     timings_s: dict = field(default_factory=dict)
     source: dict = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed or not c.fatal for c in self.checks)
 
     def as_dict(self) -> dict:
         return {"parameters": {k: p.as_dict() for k, p in self.parameters.items()}, "fixed": self.fixed,
@@ -46,7 +66,9 @@ class CalibrationResult:
                 "delta_calibrated": self.delta_calibrated.as_dict(),
                 "delta_identified": None if self.delta_identified is None else self.delta_identified.as_dict(),
                 "seconds": self.seconds, "starts": self.starts, "timings_s": self.timings_s, "source": self.source,
-                "notes": self.notes}
+                "notes": self.notes, "passed": self.passed,
+                "checks": [{"name": c.name, "passed": c.passed, "fatal": c.fatal, "detail": c.detail}
+                           for c in self.checks]}
 
 
 def format_report(result: CalibrationResult) -> str:
@@ -65,6 +87,10 @@ def format_report(result: CalibrationResult) -> str:
         lines.append(f"correlation: {pairs}")
     dt = result.dead_time_s
     lines.append(f"dead time: {1000 * dt['estimate']:.0f} ms ({dt['source']})")
+    if "command_timeout_s" in result.source:
+        timeout = result.source["command_timeout_s"]
+        lines.append("commands held " + (f"until a {timeout:g} s timeout (the Kobuki's; --command-timeout to change)"
+                                         if timeout is not None else "until the next one (--command-timeout none)"))
     v = result.validation
     lines += ["", "held-out fit (last 30 % of the log)        v [%]   omega [%]",
               f"  calibrated twin                       {v['fit_v_percent']:>7.2f}   {v['fit_omega_percent']:>7.2f}",
@@ -79,5 +105,11 @@ def format_report(result: CalibrationResult) -> str:
         lines.append(f"{'identified from the log (twin identify)':<40}"
                      + "".join(f"{x:>10.4f}" for x in result.delta_identified.as_array()))
     lines += [f"  {note}" for note in result.notes]
+    if result.dead_time_s.get("propagated"):
+        factors = ", ".join(f"{k} x{v:.3f}" for k, v in result.dead_time_s["propagated"]["factor"].items())
+        lines.append(f"the dead time's 95 % interval moves the estimates by {factors} (in the intervals above)")
+    lines.append("")
+    lines += [f"{'ok    ' if c.passed else 'FAILED' if c.fatal else 'warn  '} {c.name}: {c.detail}"
+              for c in result.checks]
     lines.append(f"\ncalibrated in {result.seconds:.1f} s ({len(result.costs)} rollouts in the fits' own evaluations)")
     return "\n".join(lines)

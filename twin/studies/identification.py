@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ParameterError
-from twin.io.bags import read_log
+from twin.io.bags import KOBUKI_COMMAND_TIMEOUT_S, read_log
 from twin.io.config import check_range
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
 from twin.reduced.events import RobotLog
@@ -155,7 +155,7 @@ class LogIdentifyReport(IdentifyReport):
             "validation_without_dead_time": f.validation_without_dead_time,
             "measurement_evidence": f.measurement_evidence,
             "data": {**{k: self.log.meta.get(k) for k in ("path", "format", "cmd_topic", "odom_topic", "time_source",
-                                                          "n_cmd", "n_odom")},
+                                                          "n_cmd", "n_odom", "command_timeout_s")},
                      "duration_s": self.log.duration_s,
                      "segments": [{"start_s": s.start_s, "end_s": s.end_s, "samples": s.n} for s in f.segments],
                      "gaps": [{"stream": g[0], "at_s": g[1], "length_s": g[2]} for g in f.gaps],
@@ -170,6 +170,9 @@ class LogIdentifyReport(IdentifyReport):
         lines.append(f"log: {meta.get('path')} ({meta.get('format')}), commands {meta.get('cmd_topic')} "
                      f"({meta.get('n_cmd')}), odometry {meta.get('odom_topic')} ({meta.get('n_odom')}), "
                      f"time from {meta.get('time_source')}")
+        timeout = self.log.timeout_s
+        lines.append("commands held " + (f"until a {timeout:g} s timeout (the Kobuki's; --command-timeout to change)"
+                                         if timeout is not None else "until the next one (--command-timeout none)"))
         lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
                      f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
         for name, value in f.dead_time_s.items():
@@ -216,8 +219,8 @@ def default_measurement(log: RobotLog) -> str:
 
 def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str | None = None,
                   dead_time: str | float = "auto", cmd_topic: str | None = None, odom_topic: str | None = None,
-                  time_source: str = "auto", start_s: float | None = None, end_s: float | None = None
-                  ) -> LogIdentifyReport:
+                  time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
+                  command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> LogIdentifyReport:
     """Identify delta and the dead time from a robot's log (CSV or bag); the last 30 % is held out."""
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
@@ -225,7 +228,7 @@ def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measureme
         check_range("dead_time_s", float(dead_time), 0.0, MAX_FIXED_DEAD_TIME_S)
     tic = time.perf_counter()
     log = read_log(path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source, start_s=start_s,
-                   end_s=end_s)
+                   end_s=end_s, command_timeout_s=command_timeout_s)
     t_read = time.perf_counter() - tic
     chosen = measurement or default_measurement(log)
     found = identify_log(log, starts=starts, seed=seed, measurement=chosen, dead_time=dead_time,

@@ -39,9 +39,10 @@ def analytic_for(nominal_model, values: dict[str, float]) -> Delta:
     return analytic_delta(*replaced_params(nominal_model, values), nominal_model.firmware_radius_m)
 
 
-def structurally_tangled(names, nominal_model):
-    """(name, partner, cosine) of a parameter whose delta direction the others reproduce (residual below 1 % of
-    its own after least squares on them), the later-named first; None when the set is separable in delta."""
+def structurally_tangled(names, nominal_model) -> list[tuple[str, str, float]]:
+    """[(name, partner, cosine)] of every parameter whose delta direction the others reproduce (residual below 1 %
+    of its own after least squares on them): fixing any one of them may untangle the set, and the caller
+    decides which from the data. Empty when the set is separable in delta."""
     J = delta_columns(names, nominal_model)
     norms = np.linalg.norm(J, axis=0)
     candidates = []
@@ -54,17 +55,15 @@ def structurally_tangled(names, nominal_model):
         if np.linalg.norm(J[:, i] - A @ coef) < 0.01 * norms[i]:
             cosines = {j: float(J[:, i] @ J[:, j] / (norms[i] * norms[j])) for j in others}
             partner = max(cosines, key=lambda j: abs(cosines[j]))
-            candidates.append((i, names[partner], cosines[partner]))
-    if not candidates:
-        return None
-    i, partner, cosine = max(candidates, key=lambda c: c[0])
-    return names[i], partner, cosine
+            candidates.append((names[i], names[partner], cosines[partner]))
+    return candidates
 
 
 def least_separable(corr: np.ndarray, names: list[str]):
     """(name, its most correlated partner, their correlation, its multiple correlation) of the parameter that the
-    others explain best, if they explain it beyond SEPARABLE_CORRELATION; ties go to the later-named one. The
-    multiple correlation also catches three parameters tangled with no pair beyond the line."""
+    others explain best, if they explain it beyond SEPARABLE_CORRELATION. The multiple correlation also catches
+    three parameters tangled with no pair beyond the line. Which of the pair to fix is the caller's to decide
+    from the data (twin/studies/calibration.py tries both)."""
     if len(names) < 2:
         return None
     try:
