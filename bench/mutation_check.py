@@ -5,9 +5,15 @@
 Each mutation replaces one piece of text in a copy of the project (twin/,
 tests/, models/, scenarios/) and runs the test suite on the copy, stopping at
 the first failure (``--keep-going`` runs the whole suite and lists every test
-that fails). A mutation that no test catches is a hole in the tests; the
-script exits 1 if there is one. Each mutation's text must occur exactly once,
-so the script also fails loudly when the code it mutates has moved.
+that fails). The test files that import the mutated module run first, on
+their own; the rest of the suite only when they catch nothing, so a run of
+every mutation takes minutes. A failed test and a test's error (a fixture
+that breaks, a module that no longer imports) both count as caught. A
+mutation that no test catches is a hole in the tests; the script exits 1 if
+there is one. Every mutation's text must occur exactly once: all are checked
+before any test runs, and the script stops there, naming each one whose code
+has moved. The real-data tests find the MRCLAM logs through TWIN_MRCLAM_DIR,
+which the script sets for the copies.
 """
 
 from __future__ import annotations
@@ -23,6 +29,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+MRCLAM = next((p for p in (Path(os.environ.get("TWIN_MRCLAM_DIR", "/nonexistent")),
+                           ROOT / "shared" / "data" / "mrclam", ROOT.parent / "shared" / "data" / "mrclam")
+               if p.is_dir()), ROOT.parent / "shared" / "data" / "mrclam")
 COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml")
 #: One suite run; the whole suite takes about 2 minutes here.
 TIMEOUT_S = 600.0
@@ -91,8 +100,8 @@ MUTATIONS = {
     ),
     "heading-read-unwrap": (
         "twin/robot/sim.py",
-        "            self._track_turns()\n",
-        "",
+        "            check()\n            track_turns()\n",
+        "            check()\n",
         "count yaw turns only when ground truth is read",
     ),
     "d-gain-mapping": (
@@ -167,6 +176,24 @@ MUTATIONS = {
         "        forced_w = (1.0 - aw) * w_d / delta.delta3",
         "drive the reduced plant's yaw channel with delta3 instead of delta4",
     ),
+    "held-timeout-unshifted": (
+        "twin/reduced/events.py",
+        "    ends = t_cmd + timeout_s + delay_s",
+        "    ends = t_cmd + timeout_s",
+        "let a held command's timeout reach the robot without the dead time",
+    ),
+    "calibration-weights-swapped": (
+        "twin/studies/calibration.py",
+        "    sv, sw = d.scales",
+        "    sw, sv = d.scales",
+        "weigh the calibration's v residuals by omega's spread and omega's by v's",
+    ),
+    "dead-time-refine-above-only": (
+        "twin/reduced/logfit.py",
+        "lo, hi = max(center - DEAD_TIME_GRID_S, 0.0), min(center + DEAD_TIME_GRID_S, top)",
+        "lo, hi = center, min(center + DEAD_TIME_GRID_S, top)",
+        "refine the dead time only above the best grid point",
+    ),
     "twin-lane-shares-commands": (
         "twin/control/loop.py",
         "            previous[name] = out.command",
@@ -185,35 +212,62 @@ def make_copy(dest: Path) -> None:
             shutil.copy2(src, dest / name)
 
 
+def check_texts(names: list[str]) -> None:
+    """Every mutation's text occurs exactly once where it says: checked for all before any test runs."""
+    moved = []
+    for name in names:
+        file, old, _, _ = MUTATIONS[name]
+        count = (ROOT / file).read_text().count(old)
+        if count != 1:
+            moved.append(f"{name} ({file}: its text occurs {count} times, expected once)")
+    if moved:
+        raise SystemExit("mutations whose code has moved (update their text): " + "; ".join(moved))
+
+
 def mutate(root: Path, file: str, old: str, new: str) -> None:
     path = root / file
-    text = path.read_text()
-    count = text.count(old)
-    if count != 1:
-        raise SystemExit(f"mutation text occurs {count} times in {file} (expected once): {old!r}")
-    path.write_text(text.replace(old, new))
+    path.write_text(path.read_text().replace(old, new))
 
 
-def run_tests(root: Path, keep_going: bool) -> tuple[int, list[str], float]:
-    env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
-    # The golden test catches any change of the paper profile's results at all; it is left out so that
-    # the table shows which physics test catches each error.
-    # The physics and numerics tests run first, so that the table names the test that guards the quantity
-    # (the scenario checks of test_check.py catch most errors too, as a side effect).
-    first = ["tests/test_delta.py", "tests/test_model.py", "tests/test_twin_physics.py", "tests/test_identify.py",
-             "tests/test_identify_twin.py", "tests/test_perturb_sweep.py", "tests/test_tracking.py"]
+#: The golden test catches any change of the paper profile's results at all; it is left out so that the table
+#: shows which physics test catches each error.
+SKIPPED = ("test_golden.py",)
+
+
+def covering(root: Path, file: str) -> list[str]:
+    """The test files that import the mutated module (by its dotted name)."""
+    module = file.removesuffix(".py").replace("/", ".")
+    return sorted(str(p.relative_to(root)) for p in (root / "tests").glob("test_*.py")
+                  if p.name not in SKIPPED and module in p.read_text())
+
+
+def _pytest(root: Path, files: list[str], keep_going: bool) -> tuple[int, list[str]]:
+    env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1", TWIN_MRCLAM_DIR=str(MRCLAM))
+    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rfE", *([] if keep_going else ["-x"]),
+            *files]
+    proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    # A failed test and an erroring one (a fixture, a collection) are both the code's fault.
+    caught = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, flags=re.M)
+    if proc.returncode == 2 and not caught:  # interrupted during collection: an import that broke
+        caught = [f"(collection: {line})" for line in proc.stdout.splitlines() if "Error" in line][:1] or [
+            "(collection error)"]
+    return proc.returncode, caught
+
+
+def run_tests(root: Path, file: str, keep_going: bool) -> tuple[int, list[str], float]:
+    first = covering(root, file)
     rest = sorted(str(p.relative_to(root)) for p in (root / "tests").glob("test_*.py")
-                  if str(p.relative_to(root)) not in first and p.name != "test_golden.py")
-    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", *first, *rest]
-    if not keep_going:
-        args.insert(4, "-x")
+                  if str(p.relative_to(root)) not in first and p.name not in SKIPPED)
     tic = time.perf_counter()
+    code, caught = 0, []
     try:
-        proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        for files in (first, rest):
+            if files and (keep_going or not caught):
+                c, got = _pytest(root, files, keep_going)
+                code, caught = max(code, c), caught + got
     except subprocess.TimeoutExpired:
         return -1, [f"(the suite ran past {TIMEOUT_S:g} s: a hang, not a caught error)"], time.perf_counter() - tic
-    failed = re.findall(r"^FAILED (\S+)", proc.stdout, flags=re.M)
-    return proc.returncode, failed, time.perf_counter() - tic
+    return code, caught, time.perf_counter() - tic
 
 
 def main() -> None:
@@ -222,6 +276,9 @@ def main() -> None:
     parser.add_argument("--keep-going", action="store_true", help="run the whole suite per mutation")
     args = parser.parse_args()
     names = args.only or list(MUTATIONS)
+    check_texts(names)
+    if not MRCLAM.is_dir():
+        print(f"note: the MRCLAM logs are not at {MRCLAM}: the real-data tests skip", file=sys.stderr)
     rows, survivors = [], []
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "pristine"
@@ -235,7 +292,7 @@ def main() -> None:
             work = Path(tmp) / name
             shutil.copytree(base, work)
             mutate(work, file, old, new)
-            code, failed, seconds = run_tests(work, args.keep_going)
+            code, failed, seconds = run_tests(work, file, args.keep_going)
             caught = code > 0 and bool(failed)
             if not caught:
                 survivors.append(name)

@@ -113,6 +113,29 @@ def test_calibration_through_a_dead_time(nominal_model):
     assert min(result.validation["fit_v_percent"], result.validation["fit_omega_percent"]) >= 98.0
 
 
+def test_each_channel_is_weighed_by_its_own_spread(nominal_model):
+    """The residuals are each channel's output error over that channel's spread in the fitted window, so that
+    v [m/s] and omega [rad/s] weigh alike: the norm of each half, over the square root of its count, is then
+    1 - fit/100 of the nominal twin's prediction of that channel (MATLAB's NRMSE fit, fit_percent)."""
+    import numpy as np
+
+    from twin.reduced.identify import fit_percent
+    from twin.robot.tunable import read_values
+    from twin.studies.calibration import Problem, residuals
+    from twin.studies.log_replay import LogDrive, predict
+
+    drive = LogDrive.from_log(_robot_log(nominal_model), 0.0, nominal_model.timestep_s, 40.0)
+    nominal = read_values(nominal_model, ("kDT",))
+    r = residuals(Problem(str(nominal_model.path), ("kDT",), (nominal["kDT"],), {}, drive), np.zeros(1))
+    fit = drive.window("fit")
+    v, w = predict(Twin(nominal_model), drive, drive.fit_end_s)
+    n = int(fit.sum())
+    for half, measured, predicted in ((r[:n], drive.meas_v[fit], v[fit]), (r[n:], drive.meas_w[fit], w[fit])):
+        assert np.linalg.norm(half) / np.sqrt(n) == pytest.approx(1 - fit_percent(measured, predicted) / 100,
+                                                                   rel=1e-9)
+    assert np.std(drive.meas_v[fit]) < 0.5 * np.std(drive.meas_w[fit])  # unequal spreads: a swap would show
+
+
 def test_mass_and_d_gain_are_not_separable_from_odometry_and_the_data_decide_which_is_fixed(nominal_model):
     """Mass and k_DT both set delta1: the fit says so (correlation measured -0.996). Which one is fixed does not
     depend on the order they are named in: each is fixed in turn and the rest refitted, and fixing the mass fits

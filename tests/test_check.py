@@ -57,11 +57,30 @@ def test_a_failing_expectation_exits_1_and_reports_its_value(tmp_path):
     ("  twin: {regulation_time_s: {approx: 2}}\n", ("expect.twin.regulation_time_s.approx", "needs a tolerance")),
     ("  twin: {regulated: {max: 1}}\n", ("expect.twin.regulated", "takes {equals: true}")),
     ("  twin: {regulation_time_s: {below: 3}}\n", ("expect.twin.regulation_time_s.below", "unknown bound")),
+    # expectations that check nothing would report "passed"
+    ("  {}\n", ("expect: names no plant", "checks nothing")),
+    ("  twin: {}\n", ("expect.twin: names no metric", "checks nothing")),
+    ("  twin: {settled: {}}\n", ("expect.twin.settled: names no metric",)),
+    ("  twin: {max_position_error_m: {equals: .nan}}\n", ("expect.twin.max_position_error_m.equals",
+                                                          "must be a finite number")),
+    # a later line would loosen the bound above it
+    ("  twin:\n    max_position_error_m: {max: 0.001}\n    max_position_error_m: {max: 10}\n",
+     ("s.yaml", "max_position_error_m: given twice (lines 7 and 8)")),
 ])
 def test_bad_expectations_exit_2(tmp_path, expect, fragments):
     path = _scenario(tmp_path, expect)
     assert_one_line_error(run_cli("run", str(path), "--out", str(tmp_path), "--no-record"), *fragments)
     assert not list(tmp_path.glob("*.npz"))
+
+
+def test_sweep_expectations_that_check_nothing_are_refused():
+    from twin.errors import ConfigError
+    from twin.io.expectations import parse_sweep_expectations
+
+    with pytest.raises(ConfigError, match="expect: names no check"):
+        parse_sweep_expectations({}, ["variant", "fit_v_percent"], ["payload_kg"])
+    with pytest.raises(ConfigError, match="expect.every_variant: must be a mapping"):
+        parse_sweep_expectations({"every_variant": {}}, ["variant", "fit_v_percent"], ["payload_kg"])
 
 
 def test_junit_into_a_missing_folder(tmp_path):

@@ -323,17 +323,19 @@ def mrclam_bags(tmp_path_factory):
 
 @pytest.mark.parametrize("robot", [1, 2, 3])
 def test_real_robots_dead_time_and_held_out_fit(mrclam_bags, robot):
-    """Seven minutes of each real iRobot Create, through a ROS 1 bag and the CLI: the yaw channel's dead time
-    lies near 100 ms on every robot (measured 96-100 ms; the data set's own cross-correlation, 150-250 ms,
-    also counts the 0.1 s lag of the time constant), and with it the held-out yaw fit beats the delay-free
-    one (measured 34.5-52.5 % against 32.2-51.1 %). The slow, noisy v channel barely constrains its delay
-    (found 0-76 ms); its held-out fit is never worse than the delay-free one (15.9/12.8/38.0 against
-    15.0/12.8/38.0 %)."""
+    """Seven minutes of each real iRobot Create, through a ROS 1 bag and the CLI, with --command-timeout none (a
+    Create holds its last command): the yaw channel's dead time lies near 100 ms on every robot (measured
+    96-100 ms; the data set's own cross-correlation, 150-250 ms, also counts the 0.1 s lag of the time
+    constant), and with it the held-out yaw fit beats the delay-free one (measured 34.5-52.5 % against
+    32.2-51.1 %). The slow, noisy v channel barely constrains its delay (found 0-76 ms); its held-out fit is
+    never worse than the delay-free one (15.86/12.80/37.95 against 14.97/12.80/37.95 %;
+    bench/bench_mrclam_identify.py gives these and the 0.6 s timeout's)."""
     proc = run_cli("identify", "--data", str(mrclam_bags[robot]), "--json", "--no-record", "--save",
-                   str(mrclam_bags[robot].with_suffix(".yaml")))
+                   str(mrclam_bags[robot].with_suffix(".yaml")), "--command-timeout", "none")
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert doc["data"]["format"] == "ros1" and doc["data"]["measurement"] == "instant"
+    assert doc["data"]["command_timeout_s"] is None
     assert 0.07 <= doc["dead_time_s"]["omega"] <= 0.13
     assert doc["validation"]["fit_omega_percent"] > doc["validation_without_dead_time"]["fit_omega_percent"]
     assert doc["validation"]["fit_v_percent"] >= doc["validation_without_dead_time"]["fit_v_percent"] - 1e-6

@@ -33,6 +33,26 @@ _Loader.yaml_implicit_resolvers = {k: sorted(v, key=lambda r: r[0] != "tag:yaml.
                                    for k, v in _Loader.yaml_implicit_resolvers.items()}
 
 
+def _mapping_without_duplicates(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    """A YAML mapping whose keys are unique: PyYAML keeps the last of two equal keys, so a later line could
+    loosen a strict bound above it without a word. Refused, naming the key and both lines."""
+    loader.flatten_mapping(node)
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            first = seen.setdefault(key, key_node.start_mark.line + 1)
+        except TypeError:  # an unhashable key: the constructor below says so
+            continue
+        if first != key_node.start_mark.line + 1:
+            raise ConfigError(f"{key}: given twice (lines {first} and {key_node.start_mark.line + 1}); a key may "
+                              f"appear once in a mapping")
+    return loader.construct_mapping(node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates)
+
+
 def parse_yaml_text(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)
 
@@ -51,6 +71,8 @@ def read_yaml(path: str | Path, what: str) -> Any:
         raise ConfigError(f"{path}: not a UTF-8 text file (a {what} file is YAML)") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    except ConfigError as exc:  # a duplicated key
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 class Section:

@@ -92,8 +92,9 @@ def parse_bound(data: Any, key: str, kind: str = "number") -> Bound:
         value = data["equals"]
         if kind == "bool" and not isinstance(value, bool):
             raise ConfigError(f"{key}.equals: must be true or false, got {value!r}")
-        if kind == "number" and (isinstance(value, bool) or not isinstance(value, (int, float))):
-            raise ConfigError(f"{key}.equals: must be a number, got {value!r}")
+        if kind == "number" and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                 or not math.isfinite(value)):
+            raise ConfigError(f"{key}.equals: must be a finite number, got {value!r}")
         return Bound(equals=value)
     if kind == "bool":
         raise ConfigError(f"{key}: a true/false metric takes {{equals: true}} or {{equals: false}}")
@@ -141,7 +142,14 @@ def parse_scenario_expectations(data: Any, key: str = "expect") -> list[Expectat
     for plant, metrics in data.items():
         if plant not in PLANT_NAMES:
             raise ConfigError(f"{key}.{plant}: unknown plant (expected one of: {', '.join(PLANT_NAMES)})")
-        out += _walk(metrics, METRICS, (plant,), f"{key}.{plant}")
+        found = _walk(metrics, METRICS, (plant,), f"{key}.{plant}")
+        if not found:
+            raise ConfigError(f"{key}.{plant}: names no metric, so it checks nothing (leave it out, or bound a "
+                              f"metric such as max_position_error_m: {{max: 0.01}})")
+        out += found
+    if not out:
+        raise ConfigError(f"{key}: names no plant, so it checks nothing (leave it out, or give e.g. "
+                          f"{key}: {{twin: {{max_position_error_m: {{max: 0.01}}}}}})")
     return out
 
 
@@ -154,7 +162,10 @@ def _walk(data, tree, path, key) -> list[Expectation]:
             raise ConfigError(f"{key}.{name}: unknown metric (expected one of: {', '.join(tree)})")
         sub = tree[name]
         if isinstance(sub, dict):
-            out += _walk(value, sub, path + (name,), f"{key}.{name}")
+            inner = _walk(value, sub, path + (name,), f"{key}.{name}")
+            if not inner:
+                raise ConfigError(f"{key}.{name}: names no metric, so it checks nothing (expected: {', '.join(sub)})")
+            out += inner
         else:
             out.append(Expectation(path + (name,), parse_bound(value, f"{key}.{name}", sub)))
     return out
@@ -272,6 +283,9 @@ def parse_sweep_expectations(data: Any, columns: list[str], swept: list[str], ke
                 if spec not in numeric:
                     raise ConfigError(f"{where}: {spec!r} is not a results column")
                 out.append(Expectation((kind, column, spec), Bound(equals=True)))
+    if not out:
+        raise ConfigError(f"{key}: names no check, so it checks nothing (leave it out, or give one of "
+                          f"{', '.join(SWEEP_KINDS)})")
     return out
 
 
