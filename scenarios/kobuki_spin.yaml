@@ -1,6 +1,7 @@
-# The creep of the Kobuki's wheel PID (kobuki issues 395 and 397: "a 1 rad/s spin command reaches about
-# 0.7 rad/s quickly, then creeps up to 1.0 over several seconds"): an open-loop 1 rad/s spin command on the
-# kobuki profile. The reference (a 1 mm circle at 1 rad/s) only serves to measure e_omega against; the
+# The creep of the kobuki profile's wheel PID: one hypothesis for the one user report (kobuki issue 397,
+# turtlebot issue 277: the angular velocity "increases particularly slowly ... It takes about several
+# seconds", no numbers; the maintainer blamed the velocity smoother). An open-loop 1 rad/s spin command on
+# the kobuki profile. The reference (a 1 mm circle at 1 rad/s) only serves to measure e_omega against; the
 # reduced plant, the paper's first-order model with the twin's analytic delta, settles at 1/delta4 = 0.86
 # rad/s instead. Open the recording's velocity plot to see the jump and the creep (docs/kobuki.md).
 name: kobuki_spin

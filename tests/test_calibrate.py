@@ -141,7 +141,10 @@ def test_mass_and_d_gain_are_not_separable_from_odometry_and_the_data_decide_whi
     depend on the order they are named in: each is fixed in turn and the rest refitted, and fixing the mass fits
     this log (k_DT 26, mass nominal) far better (cost measured 0.374 against 6.94); named mass first, k_DT used to
     be the one fixed, and the mass went to its bound."""
-    result = calibrate(None, params=("mass_kg", "kDT"), log=_robot_log(nominal_model), starts=1)
+    log = _robot_log(nominal_model)
+    result = calibrate(None, params=("mass_kg", "kDT"), log=log, starts=1)
+    other = calibrate(None, params=("kDT", "mass_kg"), log=log, starts=1)
+    assert other.starts == result.starts and other.fixed == result.fixed  # the same fits
     assert [f["name"] for f in result.fixed] == ["mass_kg"]
     assert result.fixed[0]["partner"] == "kDT" and abs(result.fixed[0]["correlation"]) > 0.98
     assert "not separable" in result.fixed[0]["reason"] and "fits the log best" in result.fixed[0]["reason"]
@@ -179,6 +182,8 @@ def test_a_calibration_that_fails_its_own_checks_exits_1_and_writes_no_model(rob
     the log's own and held-out fits 2.1 and 5.4 points below the log's delta (measured). That is no result: exit
     1, the failed check named on stderr, the report written with passed false, and no calibrated model."""
     out = tmp_path / "o"
+    out.mkdir()
+    (out / "calibrated_model.xml").write_text("<mujoco/>")  # an earlier run's model must not stay beside it
     proc = run_cli("calibrate", str(robot_bag), "--params", "kPT", "--out", str(out), "--starts", "1")
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
@@ -297,7 +302,7 @@ def test_parameters_that_move_delta_alike_are_found_before_any_rollout(nominal_m
 
 
 @pytest.mark.parametrize("robot", [1, 2, 3])
-def test_real_robots(robot):
+def test_real_robots(robot, tmp_path):
     """Two minutes of each real iRobot Create (MRCLAM): the TurtleBot twin's D gain calibrated to it. Where the log
     pins it (robots 1 and 3: k_DT 12.6 and 31.0 V s^2/m), the calibrated twin predicts the held-out yaw rate better
     than the nominal twin (measured 49.3 against 46.0 %, 57.3 against 55.1 %) and within 1.5 points of the
@@ -315,8 +320,9 @@ def test_real_robots(robot):
         with pytest.raises(ConfigError, match="kDT: this log does not identify it"):
             calibrate(None, log=log, params=("kDT",), starts=1)
         return
-    result = calibrate(None, log=log, params=("kDT",), starts=1)
+    result = calibrate(None, log=log, params=("kDT",), starts=1, out_dir=tmp_path / "o")
     v = result.validation
+    assert result.model_path == tmp_path / "o" / "calibrated_model.xml" and result.model_path.is_file()
     # A Create's delta has delta1 != delta2 and its own delta3, delta4, which one D gain per wheel cannot give:
     # a warning, not a failure, because the twin predicts the held-out part as well as that delta does.
     assert result.passed

@@ -204,13 +204,13 @@ def test_a_dead_time_just_below_a_grid_point_is_found():
 
 def test_a_dead_time_beyond_the_first_search_span_widens_it_and_a_clock_offset_is_refused():
     """0.7 s lies past the first 0.5 s of the grid: the grid widens and finds it (measured error 0.0 ms). A 2.5 s
-    "dead time" is past any robot's command path: refused as the clock offset it is."""
+    "dead time" is past any robot's command path: refused, naming the offset that would explain it."""
     found = identify_log(_delayed_log(dead=(0.7, 0.7), duration=60.0))
     for name in ("v", "omega"):
         assert found.dead_time_s[name] == pytest.approx(0.7, abs=1e-3), name
     from twin.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="dead time would be beyond 2 s.*offset"):
+    with pytest.raises(ConfigError, match=r"follows its command best 2\.\d+ s later: if the stamps are offset"):
         identify_log(_delayed_log(dead=(2.5, 2.5), duration=60.0))
 
 

@@ -69,6 +69,8 @@ def trace_differences(now: dict[str, np.ndarray], stored: dict[str, np.ndarray])
             x, y = a2[:, col], b2[:, col]
             if np.array_equal(x, y, equal_nan=True):
                 rel = 0.0
+            elif not np.array_equal(np.isnan(x), np.isnan(y)):
+                rel = math.inf  # a NaN that appeared or went: nanmax would not see it
             else:
                 scale = max(float(np.nanmax(np.abs(y))), FLOOR_SI) if np.isfinite(y).any() else FLOOR_SI
                 gap = float(np.nanmax(np.abs(x - y)))

@@ -22,9 +22,10 @@ TRACKING_S = 20.0
 VARIANTS = ((3.0, "rls"), (1.0, "martins"))
 #: Columns that no tolerance can hold: the Martins variant's on-line run. Its adaptation drives delta2 to
 #: the estimator's upper bound (100) within seconds and the angular command then chatters between +pi and
-#: -pi rad/s on 98 % of the ticks; in that limit cycle a last-bit difference grows by e every 0.2 s (1e-17 m
-#: at 1 s, 5e-10 m at 4 s, millimetres at 8 s), and glibc's libm without FMA moves its max position error
-#: by 23 % (bench/golden_spread.py). They stay in the file, unheld, until the estimator is fixed.
+#: -pi rad/s on 98 % of the ticks; in that limit cycle a last-bit difference grows by e about every 0.2 s
+#: (the largest pose difference: 6e-17 at 1 s, 5e-10 at 4 s, 4e-3 at 8 s), and glibc's libm without FMA
+#: moves its max position error by 23 % (bench/golden_spread.py). They stay in the file, unheld, until the
+#: estimator is fixed.
 UNHELD = {"1kg-martins": "c_online_"}
 
 

@@ -46,6 +46,9 @@ ODOMETRY = "nav_msgs/msg/Odometry"
 TIME_SOURCES = ("auto", "header", "receive")
 #: The Kobuki's firmware zeroes a command not renewed within 0.6 s (kobuki-command-path.md).
 KOBUKI_COMMAND_TIMEOUT_S = 0.6
+#: Commands and odometry further apart than this (the end of one before the start of the other) are on two
+#: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
+CLOCK_GAP_S = 10.0
 FORMATS = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
 #: The Kobuki driver's frames and joints (kobuki_node defaults).
 ODOM_FRAME, BASE_FRAME, TRUTH_FRAME = "odom", "base_footprint", "base_footprint_ground_truth"
@@ -160,7 +163,7 @@ def _check_clocks(path: Path, *streams: tuple[str, np.ndarray, str]) -> None:
     with sim time beside one with wall time, a robot's clock against the recorder's), no dead time explains it."""
     (a, ta, sa), (b, tb, sb) = streams
     gap = max(float(ta[0]) - float(tb[-1]), float(tb[0]) - float(ta[-1]))
-    if gap > 0:
+    if gap > CLOCK_GAP_S:
         raise ConfigError(f"{path}: {a} ({sa} stamps {ta[0]:.3f}..{ta[-1]:.3f} s) and {b} ({sb} stamps "
                           f"{tb[0]:.3f}..{tb[-1]:.3f} s) do not overlap ({gap:.4g} s apart): the two streams are on "
                           f"different clocks; try --time receive, or fix the stamps")

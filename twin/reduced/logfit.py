@@ -44,6 +44,8 @@ MAX_DEAD_TIME_S = 0.5
 by as much again while its best point sits on its upper end."""
 DEAD_TIME_CAP_S = 2.0
 """Past this no search goes: a longer "dead time" is a clock offset, refused with that reason."""
+SIGN_SCAN_S = 5.0
+"""How far a log refused for its sign is searched for a delay that would explain it instead (an offset)."""
 DEAD_TIME_GRID_S = 0.05
 DEAD_TIME_TOLERANCE_S = 0.001
 GAP_LIMIT_S = 1.0
@@ -248,21 +250,27 @@ def _check_identifiable(log: RobotLog, fit_end_s: float) -> None:
 
 
 def _check_signs(log: RobotLog, fit_end_s: float) -> None:
-    """A measured velocity that goes against its command, at every delay the search may try, fits no positive
-    delta: say so, naming the channel. (At zero delay alone a long dead time would pass for a sign error.)"""
+    """A measured velocity that goes against its command fits no positive delta: say so, naming the channel.
+    Where the measurement follows the command only some seconds later, that is named too: a clock offset
+    between the streams looks like a sign error at zero delay. (Accepting a log because some delay makes it
+    fit would accept a sign-flipped one driven by a periodic command, at half its period.)"""
     c, m = log.commands, log.measurements
     keep = m.t_s <= fit_end_s
+
+    def correlation(name: str, delay: float) -> float:
+        which = np.searchsorted(c.t_s, m.t_s[keep] - delay, side="right") - 1
+        u = np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
+        return float(u @ m.channel(name)[keep])
+
     for name, _, _, keys in CHANNELS:
-        follows = False
-        for delay in np.arange(0.0, DEAD_TIME_CAP_S + 1e-9, DEAD_TIME_GRID_S):
-            which = np.searchsorted(c.t_s, m.t_s[keep] - delay, side="right") - 1
-            u = np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
-            if float(u @ m.channel(name)[keep]) > 0.0:
-                follows = True
-                break
-        if not follows:
-            raise ConfigError(f"{log.source}: {keys[1]} would come out non-positive: the measured {name} does not "
-                              f"follow its command with a positive gain (check the columns' or topics' signs)")
+        if correlation(name, 0.0) > 0.0:
+            continue
+        delays = np.arange(0.0, SIGN_SCAN_S + 1e-9, DEAD_TIME_GRID_S)
+        best = float(delays[int(np.argmax([correlation(name, float(d)) for d in delays]))])
+        later = (f"; it follows its command best {best:.2f} s later: if the stamps are offset by that much, fix "
+                 f"them or give --dead-time" if best > MAX_DEAD_TIME_S and correlation(name, best) > 0.0 else "")
+        raise ConfigError(f"{log.source}: {keys[1]} would come out non-positive: the measured {name} does not "
+                          f"follow its command with a positive gain (check the columns' or topics' signs){later}")
 
 
 def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float], measurement: str) -> dict:

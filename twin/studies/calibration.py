@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -230,15 +231,18 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     delay = round(delay / nominal_model.timestep_s) * nominal_model.timestep_s
     drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, fit_end)
     nominal = read_values(nominal_model, params)
-    rng = np.random.default_rng(seed)
     identified = found.result.delta if found else None
     with process_pool(workers, preload=["twin.studies.calibration"]) if workers > 1 and len(params) > 1 \
             else _no_pool() as pool:
         def fit(active: list[str], fixed: list[dict]) -> _Fit:
+            # Each fit draws its random starts from the seed and the set it fits, so neither the order the
+            # parameters were named in nor the order of the trial fits changes any fit.
+            rng = np.random.default_rng([seed, zlib.crc32(",".join(active).encode())])
             return _fit(model_path, nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng)
 
         fixed: list[dict] = []
-        active = list(params)
+        active = sorted(params)  # one canonical order: the report's, the starts', the candidates'
+
         # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the
         # same directions cannot be told apart whatever the log, so one of them is fixed at its nominal value.
         while (candidates := structurally_tangled(active, nominal_model)):
@@ -290,7 +294,11 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     }
     checks = calibration_checks(estimates, calibrated_model.delta, found, validation)
     model_file = None
-    if out_dir is not None and all(c.passed for c in checks):
+    passed = all(c.passed or not c.fatal for c in checks)
+    if out_dir is not None and not passed:
+        # no model of an earlier run may stand beside this run's failed report
+        (Path(out_dir) / "calibrated_model.xml").unlink(missing_ok=True)
+    if out_dir is not None and passed:
         model_file = write_calibrated_model(model_path, values, nominal_model, Path(out_dir) / "calibrated_model.xml",
                                             comment=_provenance(log, values))
     t = drive.meas_t + drive.t0_s
