@@ -1,6 +1,7 @@
 """What the real Kobuki's command path does to the paper's controller and to the paper's identification.
 
-    python bench/bench_kobuki.py [--part spin|deadtime|tracking|identify|all] [--figure docs/figures/kobuki_spin.png]
+    python bench/bench_kobuki.py [--part spin|deadtime|tracking|verdict|identify|all]
+                                 [--figure docs/figures/kobuki_spin.png]
 
 Every figure of docs/kobuki.md comes from here:
 
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.errors import PhysicsError
 from twin.io.config import read_yaml
 from twin.io.scenario import parse_scenario
 from twin.reduced.second_order import fit_second_order
@@ -183,6 +185,71 @@ def part_tracking() -> None:
             print(f"| {name} | " + " | ".join(cells) + " |")
 
 
+# ------------------------------------------------------------------ the kobuki_circle verdict
+#: The gyro as the specification's 110 deg/s taken as a hard limit: the profile's default before #22.
+GYRO_110 = {"full_scale_rad_s": math.radians(110.0), "over_range_gain": 0.0}
+PID_ALONE = {**NONE, "wheel_controller": "pid"}
+VERDICT = [
+    ("kobuki defaults (gyro to 250 °/s)", {}),
+    ("gyro saturating at 110 °/s", {"drive": {"gyro": GYRO_110}}),
+    ("gyro at 110 °/s, half the excess measured", {"drive": {"gyro": {**GYRO_110, "over_range_gain": 0.5}}}),
+    ("gyro at 110 °/s, starting on the path", {"drive": {"gyro": GYRO_110},
+                                               "initial_pose": {"x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0}}),
+    ("PID alone (encoder heading), analytic δ", {"drive": PID_ALONE}),
+    ("PID alone, ki = 0", {"drive": {**PID_ALONE, "pid": {"kp": 100, "ki": 0.0, "kd": 2, "rate_Hz": 500}}}),
+    ("PID alone, δ = (0.011, 0.012, 1, 1)", {"drive": PID_ALONE, "delta": {
+        "source": "inline", "delta1": 0.011, "delta2": 0.012, "delta3": 1.0, "delta4": 1.0}}),
+    ("PID alone, gains × 0.1 (PWM scale × 0.1)", {"drive": {**PID_ALONE, "pid": {
+        "kp": 10, "ki": 0.01, "kd": 0.2, "rate_Hz": 500}}}),
+    ("PID alone, gains × 10 (PWM scale × 10)", {"drive": {**PID_ALONE, "pid": {
+        "kp": 1000, "ki": 1.0, "kd": 20, "rate_Hz": 500}}}),
+]
+
+
+def verdict_of(m: dict) -> str:
+    """The three kinds of failure (docs/kobuki.md): the odometry's, the true frame's, divergence."""
+    true_ok, seen_ok = m["regulated"], m["controller_frame"]["regulated"]
+    if true_ok:
+        return "tracks"
+    if seen_ok:
+        return "odometry failure (tracks its odometry)"
+    return "diverges" if m["controller_frame"]["settled"]["max_position_error_m"] > 1.0 else "fails in both frames"
+
+
+def part_verdict() -> None:
+    print("kobuki_circle.yaml, 120 s: the twin in the true frame and in the controller's (odometry) frame; "
+          "max position error over the second half [mm], regulation time [s], peak true yaw rate [rad/s]")
+    print("| variant | true frame | odometry frame | peak ω [rad/s] | odometry heading − true, at 1 s / at the end "
+          "[mrad] | verdict |")
+    print("|---|---|---|---|---|---|")
+    for name, change in VERDICT:
+        data = copy.deepcopy(read_yaml(ROOT / "scenarios" / "kobuki_circle.yaml", "scenario"))
+        data.pop("expect", None)
+        data["drive"] = {**data["drive"], **change.get("drive", {})}
+        if "initial_pose" in change:
+            data["initial_pose"] = change["initial_pose"]
+        if "delta" in change:
+            data["controller"]["dynamic"]["delta"] = change["delta"]
+        try:
+            result = run_tracking(parse_scenario(data, name=name), record_bodies=False)
+        except PhysicsError as exc:
+            print(f"| {name} | | | | diverges ({str(exc).splitlines()[0][:60]}) |")
+            continue
+        m = result.plants["twin"].metrics.as_dict()
+        f = m["controller_frame"]
+
+        def frame(x):
+            reg = "never" if x["regulation_time_s"] is None else f"{x['regulation_time_s']:.2f} s"
+            return f"{1000 * x['settled']['max_position_error_m']:.1f} ({reg})"
+
+        trace = result.plants["twin"]
+        peak = float(np.max(np.abs(trace.velocity["omega"])))
+        drift = np.unwrap(trace.measured_pose["theta"]) - trace.pose["theta"]
+        at_1s = int(np.searchsorted(result.t, 1.0))
+        print(f"| {name} | {frame(m)} | {frame(f)} | {peak:.2f} | {1000 * drift[at_1s]:.0f} / {1000 * drift[-1]:.0f} "
+              f"| {verdict_of(m)} |")
+
+
 # ------------------------------------------------------------------ identification
 def part_identify() -> None:
     model = load_twin()
@@ -205,7 +272,8 @@ def part_identify() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("spin", "deadtime", "tracking", "identify", "all"), default="all")
+    parser.add_argument("--part", choices=("spin", "deadtime", "tracking", "verdict", "identify", "all"),
+                        default="all")
     parser.add_argument("--figure", default=None, help="write the spin figure here (PNG)")
     args = parser.parse_args()
     if args.part in ("spin", "all"):
@@ -214,6 +282,8 @@ def main() -> None:
         part_deadtime()
     if args.part in ("tracking", "all"):
         part_tracking()
+    if args.part in ("verdict", "all"):
+        part_verdict()
     if args.part in ("identify", "all"):
         part_identify()
 

@@ -234,11 +234,18 @@ def mutate(root: Path, file: str, old: str, new: str) -> None:
 SKIPPED = ("test_golden.py",)
 
 
+#: Among the covering files these run first, so that the table names the test that guards the quantity (the
+#: calibration and scenario tests catch most errors too, as a side effect, and slowly).
+PHYSICS_FIRST = ("test_delta.py", "test_model.py", "test_twin_physics.py", "test_identify.py",
+                 "test_identify_twin.py", "test_perturb_sweep.py", "test_tracking.py")
+
+
 def covering(root: Path, file: str) -> list[str]:
-    """The test files that import the mutated module (by its dotted name)."""
+    """The test files that import the mutated module (by its dotted name), the physics tests first."""
     module = file.removesuffix(".py").replace("/", ".")
-    return sorted(str(p.relative_to(root)) for p in (root / "tests").glob("test_*.py")
-                  if p.name not in SKIPPED and module in p.read_text())
+    found = [p for p in (root / "tests").glob("test_*.py") if p.name not in SKIPPED and module in p.read_text()]
+    rank = {name: i for i, name in enumerate(PHYSICS_FIRST)}
+    return [str(p.relative_to(root)) for p in sorted(found, key=lambda p: (rank.get(p.name, len(rank)), p.name))]
 
 
 def _pytest(root: Path, files: list[str], keep_going: bool) -> tuple[int, list[str]]:

@@ -3,7 +3,8 @@
 # per-wheel PID with its factory gains, the gyro heading kobuki_node uses by default, 50 Hz sensor packets
 # that also carry the commands to the firmware, and the 170 ms transport delay that makes the reported
 # 200 ms from command to odometry. The controller is the paper's, with the twin's analytic delta: it does
-# not know any of this. Compare with paper_circle.yaml: what the real robot's command path costs.
+# not know any of this. Compare with paper_circle.yaml: what the real robot's command path costs. The gyro
+# reads to 250 deg/s (its chip's range at kobuki_core's scale, docs/kobuki.md).
 name: kobuki_circle
 duration_s: 120
 trajectory: {type: circle, radius_m: 1.0, omega_rad_s: 0.1}
@@ -23,12 +24,14 @@ drive:
   acceleration_limiter: false
   sensor_clock: true
   pid: {kp: 100, ki: 0.1, kd: 2, rate_Hz: 500}
-# What the run must show: the paper's controller does not settle on the real command path (docs/kobuki.md: the
-# PID's integral under eq. 11's velocity feedback; measured a 0.12 m mean position error and no regulation).
-# A change that made this twin track like the paper profile would be a change of its physics: look first.
+# What the run must show (bench/bench_kobuki.py --part verdict): on the real command path the paper's controller
+# still tracks the circle, about 8 mm off over the second half (measured 8.0 mm, regulated at 2.14 s; in the
+# odometry frame 3.0 mm), and the reduced model with the same delta tracks far closer. With the gyro read as
+# saturating at 110 deg/s the same run does not regulate: kobuki_circle_gyro110.yaml holds that mechanism.
 expect:
   twin:
-    regulated: {equals: false}
-    mean_position_error_m: {min: 0.05, max: 0.5}
+    regulated: {equals: true}
+    settled: {max_position_error_m: {max: 0.016}}
+    controller_frame: {regulated: {equals: true}}
   reduced:
     regulated: {equals: true}

@@ -64,6 +64,11 @@ def test_sweep_variant_rows_hold_within_the_cross_cpu_tolerance():
     now = make_sweep_golden.held(make_sweep_golden.variant_rows())
     assert sorted(now) == sorted(stored)
     assert sum(len(row) for row in stored.values()) >= 40  # the held columns are most of each row
+    # Columns added since (the controller's frame, #22) are not in the stored rows; every stored one is held.
+    added = {c for row in now.values() for c in row} - {c for row in stored.values() for c in row}
+    studies = ("a_stale", "b_reidentified", "c_online")
+    assert added == {f"{s}_controller_frame_max_position_error_m" for s in studies}, added
+    now = {key: {c: v for c, v in row.items() if c in stored[key]} for key, row in now.items()}
     _assert_within(compare.number_differences(now, stored), SWEEP_RTOL, "sweep rows")
 
 

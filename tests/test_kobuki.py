@@ -210,10 +210,14 @@ def test_gyro_noise_integrates_to_the_angle_random_walk():
 
 
 def test_gyro_saturates_above_its_full_scale():
-    gyro = Gyro(GyroSpec(noise_density_rad_s_sqrt_Hz=0.0), 0.002)
+    """The default range is the L3G4200D's 250 deg/s (4.36 rad/s, above anything the base does); the
+    specification's 110 deg/s as a hard limit, and half the excess measured, as set."""
+    default = Gyro(GyroSpec(noise_density_rad_s_sqrt_Hz=0.0), 0.002)
+    assert default.measure(5.0) == pytest.approx(250 * DEG) and default.measure(3.0) == 3.0
+    gyro = Gyro(GyroSpec(noise_density_rad_s_sqrt_Hz=0.0, full_scale_rad_s=110 * DEG), 0.002)
     assert gyro.measure(3.0) == pytest.approx(110 * DEG)
     assert gyro.measure(-3.0) == pytest.approx(-110 * DEG)
-    half = Gyro(GyroSpec(noise_density_rad_s_sqrt_Hz=0.0, over_range_gain=0.5), 0.002)
+    half = Gyro(GyroSpec(noise_density_rad_s_sqrt_Hz=0.0, full_scale_rad_s=110 * DEG, over_range_gain=0.5), 0.002)
     assert half.measure(3.0) == pytest.approx(110 * DEG + 0.5 * (3.0 - 110 * DEG))
     assert gyro.measure(1.0) == 1.0
 

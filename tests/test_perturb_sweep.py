@@ -181,7 +181,7 @@ def _rows_without_timing(path):
 
 
 def test_local_and_ray_backends_give_identical_rows(tmp_path):
-    pytest.importorskip("ray")
+    pytest.importorskip("ray", reason="Ray is an extra: pip install -e '.[ray]' (CI installs it)")
     spec = tiny_sweep({"payload_kg": [0.0, 3.0]})
     run_sweep(spec, tmp_path / "local", workers=2, plots=False, record=False)
     run_sweep(spec, tmp_path / "ray", workers=2, backend="ray", plots=False, record=False)

@@ -148,6 +148,22 @@ def test_paper_mode_and_paper_delta_run_and_report(calibrated_twin):
     assert all(math.isfinite(v) for v in table2.plants["twin"].metrics["max_abs"].values())
 
 
+def test_the_controllers_frame_tells_an_odometry_failure_from_a_control_failure():
+    """odometry_nominal.yaml: the controller reads odometry that assumes the nominal wheel radius, which the
+    twin's tyres do not roll at. In its own frame it tracks (measured 0.04 mm over the second half), in the
+    true frame it drifts by the radius error (3.5 mm at 20 s). With ground truth read, the two frames are one."""
+    from twin.control.metrics import plant_metrics
+
+    result = run_tracking(load_scenario(SCENARIOS / "odometry_nominal.yaml"), duration_s=20.0)
+    m = result.plants["twin"].metrics
+    seen, true = m["controller_frame"]["settled"]["max_position_error_m"], m["settled"]["max_position_error_m"]
+    assert seen < 1e-4 < 2e-3 < true, (seen, true)
+    errors = result.plants["twin"].errors.array
+    same = plant_metrics(result.t, errors, 0.01, 0.02, errors)
+    assert same.controller_frame.settled.as_dict() == same.settled.as_dict()
+    assert same.controller_frame.regulation_time_s == same.regulation_time_s
+
+
 def test_backward_driving_tracks(calibrated_twin):
     r = _run("reverse", calibrated_twin)
     assert np.all(r.reference[:, 3] < 0)

@@ -14,6 +14,12 @@ heading is still 0.08 rad off (measured on paper_circle). Steady-state figures
 settles is flagged, and its figures are taken over its last quarter.
 ``settled`` repeats the maxima over the second half of the run, when any
 transient is long gone: what a tracking test should hold to.
+
+``controller_frame`` holds the same errors against the pose the controller was
+given (the odometry, where the controller reads it; ground truth otherwise, and
+then equal to the rest). A controller that tracks its odometry while the
+odometry drifts from the truth regulates there and not in the true frame: the
+two frames tell an odometry failure from a control failure (docs/control.md).
 """
 
 from __future__ import annotations
@@ -100,6 +106,17 @@ class SettledMetrics(_Record):
 
 
 @dataclass(frozen=True, eq=False)
+class FrameMetrics(_Record):
+    """The errors against the pose the controller was given, in the same windows as the true frame's."""
+
+    max_position_error_m: float
+    """From the frame's own regulation time on (its last quarter when it never regulates)."""
+    regulation_time_s: float | None
+    regulated: bool
+    settled: SettledMetrics
+
+
+@dataclass(frozen=True, eq=False)
 class PlantMetrics(_Record):
     """Tracking metrics of one plant (docs/control.md); as JSON, ``as_dict()`` (the keys of ``twin run --json``)."""
 
@@ -114,20 +131,36 @@ class PlantMetrics(_Record):
     regulation_band_m: float
     regulation_band_rad: float
     settled: SettledMetrics
+    controller_frame: FrameMetrics | None = None
 
 
 def _errors(values) -> ErrorSet:
     return ErrorSet(**{k: float(v) for k, v in zip(ERROR_KEYS, values, strict=True)})
 
 
-def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: float) -> PlantMetrics:
-    errors = np.asarray(errors)
+def _windows(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: float):
     position = np.hypot(errors[:, 0], errors[:, 1])
     t_reg = regulation_time(t, position, band_m, errors[:, 2], band_rad)
     t_reg = None if t_reg is None else round(t_reg, 9)  # t = k * period carries float noise
     window = t >= (t_reg if t_reg is not None else t[0] + 0.75 * (t[-1] - t[0]))
-    e = errors[window]
     late = errors[t >= t[0] + 0.5 * (t[-1] - t[0])]
+    settled = SettledMetrics(max_abs=_errors(np.max(np.abs(late[:, i])) for i in range(len(ERROR_KEYS))),
+                             max_position_error_m=float(np.max(np.hypot(late[:, 0], late[:, 1]))))
+    return position, t_reg, window, settled
+
+
+def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: float,
+                  measured_errors: np.ndarray | None = None) -> PlantMetrics:
+    """The metrics of the errors against ground truth; with ``measured_errors`` (against the pose the
+    controller was given) also ``controller_frame``."""
+    errors = np.asarray(errors)
+    position, t_reg, window, settled = _windows(t, errors, band_m, band_rad)
+    e = errors[window]
+    frame = None
+    if measured_errors is not None:
+        m_position, m_reg, m_window, m_settled = _windows(t, np.asarray(measured_errors), band_m, band_rad)
+        frame = FrameMetrics(max_position_error_m=float(np.max(m_position[m_window])), regulation_time_s=m_reg,
+                             regulated=m_reg is not None, settled=m_settled)
     return PlantMetrics(
         max_abs=_errors(np.max(np.abs(e[:, i])) for i in range(len(ERROR_KEYS))),
         rms=_errors(np.sqrt(np.mean(e[:, i] ** 2)) for i in range(len(ERROR_KEYS))),
@@ -138,9 +171,17 @@ def plant_metrics(t: np.ndarray, errors: np.ndarray, band_m: float, band_rad: fl
         regulated=t_reg is not None,
         regulation_band_m=band_m,
         regulation_band_rad=band_rad,
-        settled=SettledMetrics(max_abs=_errors(np.max(np.abs(late[:, i])) for i in range(len(ERROR_KEYS))),
-                               max_position_error_m=float(np.max(np.hypot(late[:, 0], late[:, 1])))),
+        settled=settled,
+        controller_frame=frame,
     )
+
+
+def _frame_of(m) -> dict:
+    """The true frame's figures in controller_frame's shape: equal when the controller read ground truth."""
+    settled = m["settled"]
+    return {"max_position_error_m": m["max_position_error_m"], "regulation_time_s": m["regulation_time_s"],
+            "regulated": m["regulated"],
+            "settled": settled.as_dict() if isinstance(settled, _Record) else settled}
 
 
 def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "reduced")) -> str:
@@ -161,6 +202,14 @@ def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "redu
     for plant in plants:
         m = results[plant]["settled"]
         lines.append(f"{plant + ', second half of run':<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols))
+    for plant in plants:
+        frame = results[plant].get("controller_frame")
+        frame = frame.as_dict() if isinstance(frame, _Record) else frame
+        if frame is not None and frame != _frame_of(results[plant]):
+            m = frame["settled"]
+            t_reg = "never" if frame["regulation_time_s"] is None else f"{frame['regulation_time_s']:.2f}"
+            lines.append(f"{plant + ', as the controller saw it':<30}"
+                         + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols) + f"{t_reg:>11}")
     for name, paper in (("paper, simulation", PAPER_SIMULATION), ("paper, laboratory", PAPER_LABORATORY)):
         mean = paper.get("mean_position_error_m")
         lines.append(f"{name:<30}" + "".join(f"{paper[k]:>16.5f}" for _, k in cols)

@@ -40,7 +40,9 @@ def _metric_tree() -> dict:
     return {"max_abs": errors, "rms": errors, "mean_position_error_m": "number",
             "mean_position_error_whole_run_m": "number", "max_position_error_m": "number",
             "regulation_time_s": "number", "regulated": "bool", "regulation_band_m": "number",
-            "regulation_band_rad": "number", "settled": {"max_abs": errors, "max_position_error_m": "number"}}
+            "regulation_band_rad": "number", "settled": {"max_abs": errors, "max_position_error_m": "number"},
+            "controller_frame": {"max_position_error_m": "number", "regulation_time_s": "number", "regulated": "bool",
+                                 "settled": {"max_abs": errors, "max_position_error_m": "number"}}}
 
 
 METRICS = _metric_tree()

@@ -208,8 +208,10 @@ class GyroSpec:
                                         doc="the reported angle's step (0.01 deg; 0: none)")
     rate_resolution_rad_s: float = param(0.01 * DEG, low=0.0, high=0.1, unit="rad/s",
                                          doc="the reported rate's step (0.01 deg/s; 0: none)")
-    full_scale_rad_s: float = param(110.0 * DEG, low=0.0, high=100.0, low_open=True, unit="rad/s",
-                                    doc="above this rate the gyro degrades (specified: 110 deg/s)")
+    full_scale_rad_s: float = param(250.0 * DEG, low=0.0, high=100.0, low_open=True, unit="rad/s",
+                                    doc="the rate at which the reading saturates: 250 deg/s, the L3G4200D's range at "
+                                        "the 8.75 mdeg/s per digit kobuki_core scales by (Yujin specifies "
+                                        "accuracy only to 110 deg/s, 'degrades above': how is not published)")
     over_range_gain: float = param(0.0, low=0.0, high=1.0,
                                    doc="how much of the rate above full scale is still measured (0: none, "
                                        "the reading saturates; 1: no degradation)")

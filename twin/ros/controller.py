@@ -170,11 +170,15 @@ class ControllerNode:
         states = paired if use_truth else measured
         t = np.asarray(times)
         reference = stack_references(refs)
-        pose = np.unwrap(np.array([[s.x, s.y, s.theta] for s in states]), axis=0)
-        velocity = np.array([[s.v, s.omega] for s in states])
-        errors = Signals(ERRORS, tracking_errors(reference.array, pose, velocity))
+
+        def errors_of(samples):
+            pose = np.unwrap(np.array([[s.x, s.y, s.theta] for s in samples]), axis=0)
+            return tracking_errors(reference.array, pose, np.array([[s.v, s.omega] for s in samples]))
+
+        errors = Signals(ERRORS, errors_of(states))
         m = self.scenario.metrics
-        metrics = plant_metrics(t, errors.array, m.regulation_band_m, m.regulation_band_rad).as_dict()
+        metrics = plant_metrics(t, errors.array, m.regulation_band_m, m.regulation_band_rad,
+                                errors_of(measured)).as_dict()
         age = np.asarray(ages)
         latency = {"median": float(np.median(age)), "p95": float(np.percentile(age, 95))} if age.size else {}
         return ControllerReport("twin" if use_truth else "odometry", t, metrics, sent, latency, wall)

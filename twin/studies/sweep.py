@@ -55,6 +55,8 @@ COLUMN_DOCS = {
     "*_mean_position_error_m": "mean position error after the regulation time [m]",
     "*_max_e_theta_rad": "max heading error over the 2nd half [rad]",
     "*_rms_e_v_m_s": "RMS speed error after the regulation time [m/s]",
+    "*_controller_frame_max_position_error_m": "max position error over the 2nd half against the pose the controller "
+                                               "was given (its odometry, or ground truth) [m]",
     "status": "ok or error",
     "error": "the one-line error of a failed variant",
     "seconds": "wall time of the variant [s] (the only column that differs between runs)",
@@ -84,7 +86,8 @@ def _tracking_metrics(result) -> dict:
     return {"max_position_error_m": m["settled"]["max_position_error_m"],
             "mean_position_error_m": m["mean_position_error_m"],
             "max_e_theta_rad": m["settled"]["max_abs"]["e_theta_rad"],
-            "rms_e_v_m_s": m["rms"]["e_v_m_s"]}
+            "rms_e_v_m_s": m["rms"]["e_v_m_s"],
+            "controller_frame_max_position_error_m": m["controller_frame"]["settled"]["max_position_error_m"]}
 
 
 def run_variant(task: VariantTask) -> dict:

@@ -261,7 +261,10 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     for trace in traces.values():
         trace.pose["theta"] = np.unwrap(trace.pose["theta"])
         trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))
+        measured = np.asarray(trace.measured_pose.array, dtype=float).copy()
+        measured[:, 2] = np.unwrap(measured[:, 2])
+        measured_errors = tracking_errors(reference.array, measured, trace.measured_velocity.array)
         trace.metrics = plant_metrics(t, trace.errors.array, scenario.metrics.regulation_band_m,
-                                      scenario.metrics.regulation_band_rad)
+                                      scenario.metrics.regulation_band_rad, measured_errors)
     return TrackingResult(scenario, t, reference, traces, delta, delta_source, twin.model.delta,
                           time.perf_counter() - tic, bodies)
