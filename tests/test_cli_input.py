@@ -41,6 +41,7 @@ CASES = [
     ("identify", "--cmd-topic", ["identify", "--cmd-topic", "/cmd_vel"], "--cmd-topic: only with --data"),
     ("identify", "--odom-topic", ["identify", "--odom-topic", "/odom"], "--odom-topic: only with --data"),
     ("identify", "--time", ["identify", "--time", "gps"], "invalid choice"),
+    ("identify", "--form", ["identify", "--form", "eq7"], "invalid choice"),
     ("identify", "--command-timeout", ["identify", "--data", CSV, "--command-timeout", "forever"],
      "--command-timeout: must be a number"),
     ("identify", "--start", ["identify", "--start", "-1"], "--start: must be in [0, 1e+06]"),

@@ -226,3 +226,23 @@ def test_negative_gain_data_is_refused():
     flipped = VelocityRecord(record.t, record.v_cmd, record.omega_cmd, -record.v, record.omega, source="flipped")
     with pytest.raises(ConfigError, match="delta3 would come out non-positive"):
         identify(flipped)
+
+
+def test_the_eq5_reading_is_the_same_model_in_other_numbers():
+    """The paper's eq. (5) with its sign fixed, dw/dt = -d4 w + w_d/d2, simulated by scipy's state-space solver
+    for four printed numbers, is the project's eq. (21) model with delta4 = d4 d2 (zoh_response with its time
+    constant and gain); Table 2 read as eq. (5) has a 4.0 s yaw time constant and a 0.873 gain."""
+    from scipy.signal import lsim
+
+    from twin.reduced.model import PAPER_TABLE2_DELTA, Delta, zoh_response
+
+    printed = (3.47, 4.58, 0.87, 0.25)
+    eq21 = Delta.from_form(printed, "eq5")
+    assert eq21.in_form("eq5").as_array() == pytest.approx(printed, rel=1e-15)
+    t = np.arange(0.0, 20.0, 0.02)
+    u = np.where((t // 2.0) % 2 == 0, 1.0, -0.5)
+    _, y, _ = lsim(([1.0 / printed[1]], [1.0, printed[3]]), u, t, interp=False)  # ZOH input
+    np.testing.assert_allclose(zoh_response(t, u, 0.0, eq21.time_constant_omega_s, eq21.gain_omega), y,
+                               rtol=0, atol=1e-9)
+    assert eq21.time_constant_omega_s == pytest.approx(4.0) and eq21.gain_omega == pytest.approx(0.8734, abs=1e-4)
+    assert Delta.from_form(PAPER_TABLE2_DELTA.as_array(), "eq21") == PAPER_TABLE2_DELTA

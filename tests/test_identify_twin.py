@@ -107,10 +107,15 @@ def test_delta_file_round_trip(tmp_path, twin_report):
 
 def test_cli_identify_json(tmp_path):
     out = tmp_path / "delta.yaml"
-    proc = run_cli("identify", "--json", "--duration", "20", "--starts", "3", "--save", str(out))
+    proc = run_cli("identify", "--json", "--duration", "20", "--starts", "3", "--save", str(out), "--form", "eq5")
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert set(doc["delta_analytic"]) == {"delta1", "delta2", "delta3", "delta4"}
+    # printed as eq. (5) (delta4 / delta2), compared with Table 2 as printed; the saved delta stays eq. (21)'s
+    assert doc["form"] == "eq5"
+    assert doc["delta_in_form"]["delta4"] == pytest.approx(doc["mean"]["delta4"] / doc["mean"]["delta2"], rel=1e-12)
+    assert doc["relative_difference"]["identified_vs_paper"]["delta4"] == pytest.approx(
+        doc["delta_in_form"]["delta4"] / 0.25 - 1, rel=1e-9)
     assert len(doc["starts"]) == 3
     for start in doc["starts"]:
         assert set(start) >= {"start", "identified", "cost", "iterations", "seconds"}
@@ -122,6 +127,7 @@ def test_cli_identify_json(tmp_path):
     assert all(s["status"] == "converged" for s in doc["starts"])
     assert set(doc["validation"]) == {"fit_v_percent", "fit_omega_percent"}
     assert load_delta(out).delta3 == pytest.approx(doc["mean"]["delta3"])
+    assert load_delta(out).delta4 == pytest.approx(doc["mean"]["delta4"])
 
 
 # ------------------------------------------------------------------ bad input

@@ -164,6 +164,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
                    help="with --data: header stamps or the bag's receive times "
                         "(default: header where a message has one)")
+    p.add_argument("--form", choices=["eq21", "eq5"], default="eq21",
+                   help="how to print delta beside the paper's Table 2: eq21, delta2 dw/dt = -delta4 w + w_d (the "
+                        "project's), or eq5 as the paper prints it, dw/dt = -delta4 w + w_d/delta2 (docs/model.md)")
     p.add_argument("--command-timeout", type=_timeout, default=0.6, metavar="SECONDS|none",
                    help="with --data: how long the robot holds a command without a new one (default 0.6, the "
                         "Kobuki's; none: until the next, as a robot without a timeout)")
@@ -390,6 +393,7 @@ def _cmd_identify(args) -> int:
         report = identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
                                signal=args.signal, validation_signal=args.validation_signal,
                                measurement=args.measurement or "mean", twin=twin)
+    report.form = args.form  # a way of printing: the saved delta stays eq21, the form every scenario reads
     save = args.save or "recordings/identified_delta.yaml"
     path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
                       validation=report.validation.as_dict(), dead_time_s=report.result.dead_time_s)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -21,6 +22,13 @@ from twin.errors import ConfigError
 from twin.state import PlanarState
 
 DELTA_KEYS = ("delta1", "delta2", "delta3", "delta4")
+
+Form = Literal["eq21", "eq5"]
+"""How the four numbers are read. eq21 (the project's everywhere): delta2 dw/dt = -delta4 w + w_d, so the yaw
+channel's time constant is delta2/delta4 and its gain 1/delta4. eq5, the paper's eq. (5) as printed with its
+sign fixed: dw/dt = -delta4 w + w_d/delta2, so the time constant is 1/delta4 and the gain 1/(delta2 delta4).
+The forward channel reads the same in both. One model, two parametrisations: delta4(eq5) = delta4(eq21)/delta2."""
+FORMS: tuple[str, ...] = ("eq21", "eq5")
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,28 @@ class Delta:
             if not math.isfinite(value) or value <= 0.0:
                 raise ConfigError(f"{where}.{key}: must be a finite number > 0, got {value}")
 
+    def in_form(self, form: Form) -> Delta:
+        """These (eq21) parameters as the four numbers of ``form`` would print them."""
+        if form == "eq21":
+            return self
+        return Delta(self.delta1, self.delta2, self.delta3, self.delta4 / self.delta2)
+
+    @classmethod
+    def from_form(cls, values, form: Form) -> Delta:
+        """The eq21 parameters of four numbers printed in ``form``."""
+        d1, d2, d3, d4 = (float(x) for x in values)
+        return cls(d1, d2, d3, d4) if form == "eq21" else cls(d1, d2, d3, d4 * d2)
+
+    @property
+    def gain_v(self) -> float:
+        """Steady speed per unit command, 1/delta3."""
+        return 1.0 / self.delta3
+
+    @property
+    def gain_omega(self) -> float:
+        """Steady yaw rate per unit command, 1/delta4."""
+        return 1.0 / self.delta4
+
     @property
     def time_constant_v_s(self) -> float:
         """delta1 / delta3: the forward channel's time constant [s]."""
@@ -78,8 +108,11 @@ class Delta:
         return self.delta2 / self.delta4
 
 
-#: The paper's Table 2 means (labelled sigma1..sigma4 there).
+#: The paper's Table 2 means (labelled sigma1..sigma4 there), as printed (read as eq21 unless said otherwise).
 PAPER_TABLE2_DELTA = Delta(3.47, 4.58, 0.87, 0.25)
+#: Table 2's four identified values, one per start, as printed.
+PAPER_TABLE2_STARTS = (Delta(4.09, 5.46, 0.97, 0.29), Delta(3.14, 4.06, 0.81, 0.24), Delta(3.14, 4.17, 0.83, 0.24),
+                       Delta(3.49, 4.63, 0.85, 0.24))
 
 
 def zoh_response(t: np.ndarray, u: np.ndarray, y0: float, tau_s: float, gain: float) -> np.ndarray:

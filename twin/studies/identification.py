@@ -29,7 +29,7 @@ from twin.reduced.identify import (
     validate,
 )
 from twin.reduced.logfit import ChannelData, LogIdentification, identify_log
-from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
+from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta, Form
 from twin.reduced.record import VelocityRecord
 from twin.robot.sim import Twin
 from twin.studies.excitation_run import run_excitation
@@ -51,6 +51,8 @@ class IdentifyReport:
     timings_s: dict = field(default_factory=dict)
     excitation_runs: dict = field(default_factory=dict)
     """name -> twin.studies.excitation_run.ExcitationRun, for twin runs (ground truth for diagnosis)."""
+    form: Form = "eq21"
+    """How the comparison prints delta (twin.reduced.model.Form); the result itself is always eq21."""
 
     def as_dict(self) -> dict:
         r = self.result.as_dict()
@@ -71,6 +73,8 @@ class IdentifyReport:
             "correlation": r["correlation"],
             "equation_error": r["equation_error"],
             "delta_paper_table2": PAPER_TABLE2_DELTA.as_dict(),
+            "form": self.form,
+            "delta_in_form": self.result.delta.in_form(self.form).as_dict(),
             "relative_difference": self.comparison(),
             "warnings": r["warnings"],
             "measurement": r["measurement"],
@@ -95,9 +99,11 @@ class IdentifyReport:
         return out
 
     def comparison(self) -> dict:
-        out = {"identified_vs_paper": relative_difference(self.result.delta, PAPER_TABLE2_DELTA)}
+        """Relative differences of the four numbers as ``form`` prints them (Table 2 as printed)."""
+        mine = self.result.delta.in_form(self.form)
+        out = {"identified_vs_paper": relative_difference(mine, PAPER_TABLE2_DELTA)}
         if self.delta_analytic is not None:
-            out["identified_vs_analytic"] = relative_difference(self.result.delta, self.delta_analytic)
+            out["identified_vs_analytic"] = relative_difference(mine, self.delta_analytic.in_form(self.form))
         return out
 
 
@@ -277,17 +283,25 @@ def _status_cell(start) -> str:
 
 def format_comparison(report: IdentifyReport) -> str:
     res = report.result
+    form = report.form
+    # Every row in eq21, the project's form; Table 2's printed numbers read in the chosen form.
     rows = [("identified (consensus)", res.delta), ("equation error", res.equation_error)]
     if report.delta_analytic is not None:
         rows.append(("analytic (twin model)", report.delta_analytic))
-    rows.append(("paper Table 2", PAPER_TABLE2_DELTA))
-    head = f"{'':<26}" + "".join(f"{k:>11}" for k in DELTA_KEYS) + f"{'tau_v [s]':>11}{'tau_w [s]':>11}"
-    lines = [head, "-" * len(head)]
+    rows.append(("paper Table 2", Delta.from_form(PAPER_TABLE2_DELTA.as_array(), form)))
+    lines = []
+    if form != "eq21":
+        lines.append("delta as eq. (5) prints it (dw/dt = -delta4 w + w_d/delta2: tau_w = 1/delta4, gain_w = "
+                     "1/(delta2 delta4)); Table 2's numbers read the same way")
+    head = (f"{'':<26}" + "".join(f"{k:>11}" for k in DELTA_KEYS)
+            + f"{'tau_v [s]':>11}{'tau_w [s]':>11}{'gain_v':>9}{'gain_w':>9}")
+    lines += [head, "-" * len(head)]
     for name, d in rows:
         if d is None:
             continue
-        lines.append(f"{name:<26}" + "".join(f"{x:>11.4f}" for x in d.as_array())
-                     + f"{d.time_constant_v_s:>11.4f}{d.time_constant_omega_s:>11.4f}")
+        lines.append(f"{name:<26}" + "".join(f"{x:>11.4f}" for x in d.in_form(form).as_array())
+                     + f"{d.time_constant_v_s:>11.4f}{d.time_constant_omega_s:>11.4f}{d.gain_v:>9.3f}"
+                     f"{d.gain_omega:>9.3f}")
     for name, diff in report.comparison().items():
         label = "rel. diff " + name.split("_vs_")[1]
         lines.append(f"{label:<26}" + "".join(f"{100 * diff[k]:>10.2f}%" for k in DELTA_KEYS))
