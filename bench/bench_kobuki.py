@@ -220,8 +220,8 @@ def part_verdict() -> None:
     print("kobuki_circle.yaml, 120 s: the twin in the true frame and in the controller's (odometry) frame; "
           "max position error over the second half [mm], regulation time [s], peak true yaw rate [rad/s]")
     print("| variant | true frame | odometry frame | peak ω [rad/s] | odometry heading − true, at 1 s / at the end "
-          "[mrad] | verdict |")
-    print("|---|---|---|---|---|---|")
+          "[mrad] | rim (nominal radius) − ground speed, first 0.1 s [mm/s] | verdict |")
+    print("|---|---|---|---|---|---|---|")
     for name, change in VERDICT:
         data = copy.deepcopy(read_yaml(ROOT / "scenarios" / "kobuki_circle.yaml", "scenario"))
         data.pop("expect", None)
@@ -246,8 +246,15 @@ def part_verdict() -> None:
         peak = float(np.max(np.abs(trace.velocity["omega"])))
         drift = np.unwrap(trace.measured_pose["theta"]) - trace.pose["theta"]
         at_1s = int(np.searchsorted(result.t, 1.0))
+        # Slip: a wheel's rim speed (its spin times the rolling radius) against the speed of the ground under it.
+        plant = load_twin().plant  # the nominal radius: the tyre's own rolling radius differs by about 1 %
+        first = result.t <= 0.1
+        ground = {"left": trace.velocity["v"] - plant.half_track_m * trace.velocity["omega"],
+                  "right": trace.velocity["v"] + plant.half_track_m * trace.velocity["omega"]}
+        slip = max(float(np.max(np.abs(trace.drive[f"wheel_speed_{side}_rad_s"] * plant.wheel_radius_m
+                                       - ground[side])[first])) for side in ("left", "right"))
         print(f"| {name} | {frame(m)} | {frame(f)} | {peak:.2f} | {1000 * drift[at_1s]:.0f} / {1000 * drift[-1]:.0f} "
-              f"| {verdict_of(m)} |")
+              f"| {1000 * slip:.0f} | {verdict_of(m)} |")
 
 
 # ------------------------------------------------------------------ identification

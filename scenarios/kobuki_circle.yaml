@@ -4,7 +4,7 @@
 # that also carry the commands to the firmware, and the 170 ms transport delay that makes the reported
 # 200 ms from command to odometry. The controller is the paper's, with the twin's analytic delta: it does
 # not know any of this. Compare with paper_circle.yaml: what the real robot's command path costs. The gyro
-# reads to 250 deg/s (its chip's range at kobuki_core's scale, docs/kobuki.md).
+# reads to 250 deg/s (its chip's probable range, inferred from kobuki_node's scale: docs/kobuki.md).
 name: kobuki_circle
 duration_s: 120
 trajectory: {type: circle, radius_m: 1.0, omega_rad_s: 0.1}

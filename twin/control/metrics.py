@@ -107,7 +107,7 @@ class SettledMetrics(_Record):
 
 @dataclass(frozen=True, eq=False)
 class FrameMetrics(_Record):
-    """The errors against the pose the controller was given, in the same windows as the true frame's."""
+    """The errors against the pose the controller was given: its own regulation time, the same second half."""
 
     max_position_error_m: float
     """From the frame's own regulation time on (its last quarter when it never regulates)."""

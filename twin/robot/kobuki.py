@@ -197,7 +197,7 @@ class WheelPid:
 @dataclass(frozen=True)
 class GyroSpec:
     """The base's z gyro as its firmware integrates it. Noise density from the ST L3G4200D data sheet
-    (0.03 deg/s/sqrt(Hz); kobuki_core scales the raw gyro by that part's 8.75 mdeg/s per digit); the
+    (0.03 deg/s/sqrt(Hz); kobuki_node scales the raw gyro packet by that part's 8.75 mdeg/s per digit); the
     residual bias after the factory calibration is not published and defaults to zero. Every parameter
     can be set to zero."""
 
@@ -210,8 +210,9 @@ class GyroSpec:
                                          doc="the reported rate's step (0.01 deg/s; 0: none)")
     full_scale_rad_s: float = param(250.0 * DEG, low=0.0, high=100.0, low_open=True, unit="rad/s",
                                     doc="the rate at which the reading saturates: 250 deg/s, the L3G4200D's range at "
-                                        "the 8.75 mdeg/s per digit kobuki_core scales by (Yujin specifies "
-                                        "accuracy only to 110 deg/s, 'degrades above': how is not published)")
+                                        "the 8.75 mdeg/s per digit kobuki_node scales its raw packet by (an "
+                                        "inference; Yujin specifies accuracy only to 110 deg/s, 'degrades "
+                                        "above': how is not published)")
     over_range_gain: float = param(0.0, low=0.0, high=1.0,
                                    doc="how much of the rate above full scale is still measured (0: none, "
                                        "the reading saturates; 1: no degradation)")
