@@ -38,9 +38,6 @@ from twin.studies.identification import identify_twin
 from twin.studies.tracking import run_tracking
 
 ROOT = Path(__file__).resolve().parent.parent
-#: turtlebot_bringup's velocity smoother (smoother.yaml): 1.0 m/s^2 and 2.0 rad/s^2, decelerating 1.5 times
-#: faster, run as the driver's limiter.
-SMOOTHER = {"linear_acc_m_s2": 1.0, "linear_dec_m_s2": 1.5, "angular_acc_rad_s2": 2.0, "angular_dec_rad_s2": 3.0}
 #: Everything off: the kobuki profile reduced to the paper's loop (the base of "each part alone").
 NONE = {"command_encoding": False, "wheel_controller": "paper_pd", "heading": "encoders",
         "acceleration_limiter": False, "sensor_clock": False, "command_latency_s": 0.0}
@@ -50,7 +47,7 @@ ALONE = {
     "gyro heading": {"heading": "gyro"},
     "latency 170 ms": {"command_latency_s": 0.17},
     "limiter": {"acceleration_limiter": True},
-    "velocity smoother": {"acceleration_limiter": True, "acceleration_limits": SMOOTHER},
+    "velocity smoother": {"velocity_smoother": True},
     "sensor clock": {"sensor_clock": True},
 }
 ALL = {"command_encoding": True, "wheel_controller": "pid", "heading": "gyro", "acceleration_limiter": False,
@@ -89,30 +86,42 @@ def spin_response(profile: KobukiProfile | None, duration_s: float = 12.0):
 def part_spin(figure: str | None) -> None:
     pid = dataclasses.replace(KobukiProfile(), command_latency_s=0.0)
     paper_pd = dataclasses.replace(pid, wheel_controller="paper_pd")
-    curves = {"kobuki PID (factory gains)": spin_response(pid), "kobuki, paper's PD": spin_response(paper_pd),
+    smoothed = dataclasses.replace(pid, velocity_smoother=True)
+    curves = {"hypothesis 1, the PID's integral: kobuki PID (factory gains)": spin_response(pid),
+              "hypothesis 2, the smoother's ramp: smoother + paper's PD": spin_response(
+                  dataclasses.replace(paper_pd, velocity_smoother=True)),
+              "both: smoother + kobuki PID": spin_response(smoothed),
+              "kobuki, paper's PD": spin_response(paper_pd),
               "paper profile": spin_response(None)}
-    print("| 1 rad/s spin | ω at 0.3 s | at 1 s | at 3 s | at 6 s | at 12 s | time to 0.95 rad/s |")
-    print("|---|---|---|---|---|---|---|")
+    t = curves["paper profile"][0]
+    # Yujin's 2014 plot (kobuki_core doxygen angular_acceleration.png): a ramp of about 2 rad/s^2, qualitative.
+    curves["Yujin's 2014 plot: a ramp of about 2 rad/s² (shape only)"] = (t, np.minimum(2.0 * t, 1.0))
+    print("| 1 rad/s spin | ω at 0.1 s | at 0.3 s | at 1 s | at 3 s | at 6 s | at 12 s | time to 0.7 / 0.95 rad/s |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, (t, w) in curves.items():
-        at = [float(np.interp(x, t, w)) for x in (0.3, 1.0, 3.0, 6.0, 12.0)]
-        reach = t[np.argmax(w >= 0.95)] if (w >= 0.95).any() else math.nan
-        print(f"| {name} | " + " | ".join(f"{a:.3f}" for a in at) + f" | {reach:.2f} s |")
+        at = [float(np.interp(x, t, w)) for x in (0.1, 0.3, 1.0, 3.0, 6.0, 12.0)]
+        reach = [f"{t[np.argmax(w >= level)]:.2f} s" if (w >= level).any() else "never" for level in (0.7, 0.95)]
+        print(f"| {name} | " + " | ".join(f"{a:.3f}" for a in at) + f" | {' / '.join(reach)} |")
     if figure:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(7, 3.6))
-        for name, (t, w) in curves.items():
-            ax.plot(t, w, label=name)
-        ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
-        ax.axhline(0.7, color="0.6", lw=0.8, ls=":")
-        ax.text(6.2, 0.64, "kobuki issues 395/397: 'about 0.7 quickly, then creeps to 1.0'", fontsize=8)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("yaw rate [rad/s] (MuJoCo)")
-        ax.set_title("1 rad/s spin command, from rest (no latency)")
-        ax.legend(loc="lower right", fontsize=8)
+        # The first second (where the hypotheses differ in shape) and the whole run (where they differ in level).
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True, gridspec_kw={"width_ratios": [1, 1.6]})
+        styles = ["-", "-", "--", ":", "-.", (0, (1, 3))]
+        for ax, end in zip(axes, (1.5, 12.0), strict=True):
+            for (name, (t, w)), style in zip(curves.items(), styles, strict=True):
+                ax.plot(t, w, label=name, ls=style, lw=2.0 if style == "-" else 1.4)
+            ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+            ax.set_xlim(0.0, end)
+            ax.set_xlabel("t [s]")
+        axes[0].set_ylabel("yaw rate [rad/s] (MuJoCo)")
+        axes[0].set_title("the first 1.5 s")
+        axes[1].set_title("the whole 12 s")
+        fig.suptitle("1 rad/s spin command from rest: two hypotheses for the slow angular rise", y=1.03)
+        axes[1].legend(loc="lower right", fontsize=7)
         Path(figure).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(figure, dpi=130, bbox_inches="tight")
         print(f"\nwrote {figure}")

@@ -388,3 +388,32 @@ def test_two_time_constants_capture_the_pid_where_one_cannot(nominal_model):
         assert two.t2_s == pytest.approx((si.kp_V_s_per_m + load) / si.ki_V_per_m, rel=0.04), channel
         assert two.tz_s / two.t2_s == pytest.approx(si.kp_V_s_per_m / (si.kp_V_s_per_m + load), rel=0.01), channel
         assert two.gain == pytest.approx(1.0, abs=0.006), channel  # the integral: no steady-state error
+
+
+def test_the_velocity_smoother_ramps_at_its_limits_at_20_Hz(nominal_model):
+    """The bringup's smoother in front of the driver: a 1 rad/s spin command reaches the firmware as a staircase
+    of 50 ms steps rising 2 rad/s^2 x 50 ms = 0.1 rad/s each; commanded back to zero, it falls 1.5 times
+    faster (0.15 rad/s a step); and off, the firmware gets the command at once."""
+    bare = dataclasses.replace(KobukiProfile(), command_encoding=False, sensor_clock=False, command_latency_s=0.0,
+                               wheel_controller="paper_pd", heading="encoders", velocity_smoother=True)
+    twin = KobukiTwin(nominal_model, bare)
+    seen = []
+    for _ in range(40):  # 0.8 s at the controller's 50 Hz
+        twin.command(0.0, 1.0)
+        twin.advance(0.02)
+        seen.append(twin.commanded[1])
+    # the smoother publishes at the 2 ms steps 0, 25, 50, ...: after k advances (steps 0 .. 10 k - 1) it has
+    # published (10 k - 1) // 25 + 1 times
+    expected = [min(0.1 * ((10 * k - 1) // 25 + 1), 1.0) for k in range(1, 41)]
+    np.testing.assert_allclose(seen, expected, atol=1e-12)
+    falling = []
+    for _ in range(10):
+        twin.command(0.0, 0.0)
+        twin.advance(0.05)
+        falling.append(twin.commanded[1])
+    np.testing.assert_allclose(falling[:6], [1.0 - 0.15 * (k + 1) for k in range(6)], atol=1e-12)
+    assert falling[-1] == 0.0
+    direct = KobukiTwin(nominal_model, dataclasses.replace(bare, velocity_smoother=False))
+    direct.command(0.0, 1.0)
+    direct.advance(0.02)
+    assert direct.commanded[1] == 1.0

@@ -29,7 +29,14 @@ from twin.io.datafiles import load_dead_time, load_delta
 from twin.io.expectations import parse_scenario_expectations
 from twin.limits import MAX_DURATION_S
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta
-from twin.robot.kobuki import KOBUKI_COMMAND_LATENCY_S, AccelerationLimits, GyroSpec, KobukiProfile, PidGains
+from twin.robot.kobuki import (
+    KOBUKI_COMMAND_LATENCY_S,
+    AccelerationLimits,
+    GyroSpec,
+    KobukiProfile,
+    PidGains,
+    SmootherSpec,
+)
 from twin.robot.perturb import Perturbation
 from twin.schema import param, schema_rows
 from twin.state import PlanarState
@@ -451,7 +458,8 @@ def _odometry_radius(sec: Section) -> str | float:
 
 
 #: The kobuki profile's sub-sections of ``drive``.
-KOBUKI_SECTIONS = {"pid": PidGains, "gyro": GyroSpec, "acceleration_limits": AccelerationLimits}
+KOBUKI_SECTIONS = {"pid": PidGains, "gyro": GyroSpec, "acceleration_limits": AccelerationLimits,
+                   "smoother": SmootherSpec}
 
 
 def _drive(sec: Section) -> DriveSpec:
@@ -470,7 +478,8 @@ def _drive(sec: Section) -> DriveSpec:
         sub.done()
     spec = DriveSpec(**top)
     profile = KobukiProfile(**sec.read(KobukiProfile), pid=parts["pid"], gyro=parts["gyro"],
-                            limits=parts["acceleration_limits"], command_latency_s=spec.latency_s)
+                            limits=parts["acceleration_limits"], smoother=parts["smoother"],
+                            command_latency_s=spec.latency_s)
     sec.done()
     return dataclasses.replace(spec, kobuki=profile)
 
@@ -566,7 +575,8 @@ def schema_markdown() -> str:
                 ("controller.dynamic", DynamicSpec), ("controller.dynamic.delta", DeltaSource),
                 ("controller.limits", LimitsSpec), ("metrics", MetricsSpec), ("drive", DriveSpec),
                 ("drive (profile: kobuki)", KobukiProfile), ("drive.pid", PidGains), ("drive.gyro", GyroSpec),
-                ("drive.acceleration_limits", AccelerationLimits), ("payload_step", PayloadStep)]
+                ("drive.acceleration_limits", AccelerationLimits), ("drive.smoother", SmootherSpec),
+                ("payload_step", PayloadStep)]
     for prefix, cls in sections:
         rows = schema_rows(cls, prefix.split(" ")[0] + ".")
         if cls is DeltaSource:

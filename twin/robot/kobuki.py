@@ -120,6 +120,42 @@ class AccelerationLimiter:
         return v, w
 
 
+# ------------------------------------------------------------------ velocity smoother
+@dataclass(frozen=True)
+class SmootherSpec:
+    """The TurtleBot 2 bringup's velocity smoother in front of the base (yocs/kobuki velocity_smoother with
+    turtlebot_bringup's smoother.yaml: 1.0 m/s^2, 2.0 rad/s^2, decelerating 1.5 times faster, 20 Hz;
+    kobuki-command-path.md). Each channel is limited on its own (the ROS node also scales the two channels to
+    reach their targets together; that coupling is left out)."""
+
+    linear_acc_m_s2: float = param(1.0, low=0.0, high=100.0, low_open=True, unit="m/s^2", doc="speeding up")
+    angular_acc_rad_s2: float = param(2.0, low=0.0, high=1000.0, low_open=True, unit="rad/s^2", doc="speeding up")
+    decel_factor: float = param(1.5, low=0.0, high=100.0, low_open=True, doc="slowing down is this many times faster")
+    rate_Hz: float = param(20.0, low=1.0, high=500.0, unit="Hz", doc="how often the smoother publishes to the driver")
+
+
+class VelocitySmoother:
+    """One output per smoother period, stepped toward the latest command by at most the period's acceleration
+    (the deceleration when the command's magnitude falls)."""
+
+    def __init__(self, spec: SmootherSpec):
+        self.spec = spec
+        self.reset()
+
+    def reset(self) -> None:
+        self.output: tuple[float, float] = (0.0, 0.0)
+
+    def step(self, target: tuple[float, float]) -> tuple[float, float]:
+        s = self.spec
+        dt = 1.0 / s.rate_Hz
+        out = []
+        for want, have, acc in zip(target, self.output, (s.linear_acc_m_s2, s.angular_acc_rad_s2), strict=True):
+            limit = acc * (s.decel_factor if abs(want) < abs(have) or want * have < 0 else 1.0) * dt
+            out.append(have + min(max(want - have, -limit), limit))
+        self.output = (out[0], out[1])
+        return self.output
+
+
 # ------------------------------------------------------------------ wheel PID
 @dataclass(frozen=True)
 class PidGains:
@@ -279,11 +315,14 @@ class KobukiProfile:
                                                          "paper's PD of Appendix 1")
     heading: Heading = param("gyro", doc="where the odometry's heading comes from (kobuki_node's use_imu_heading)")
     acceleration_limiter: bool = param(False, doc="kobuki_core's limiter (off by default, as on the robot)")
+    velocity_smoother: bool = param(False, doc="the TurtleBot bringup's velocity smoother in front of the driver "
+                                               "(drive.smoother; off by default: the base alone)")
     sensor_clock: bool = param(True, doc="50 Hz sensor packets with millisecond timestamps: the odometry "
                                          "differentiates over them and the driver forwards commands on them")
     pid: PidGains = field(default_factory=PidGains)
     gyro: GyroSpec = field(default_factory=GyroSpec)
     limits: AccelerationLimits = field(default_factory=AccelerationLimits)
+    smoother: SmootherSpec = field(default_factory=SmootherSpec)
     command_latency_s: float = KOBUKI_COMMAND_LATENCY_S
     """From the driver's send to the firmware acting on it [s] (the scenario's drive.command_latency_s)."""
 

@@ -3,7 +3,8 @@
 Same MuJoCo robot as :class:`twin.robot.sim.Twin`; what differs is between the command and the wheels
 and between the wheels and the odometry (twin/robot/kobuki.py for each part):
 
-    (v, omega) -> [acceleration limiter] -> [speed/radius encoding] -> firmware wheel speeds
+    (v, omega) -> [velocity smoother, 20 Hz] -> [acceleration limiter] -> [speed/radius encoding]
+    -> firmware wheel speeds
                -> per-wheel PID (or the paper's PD) -> motor voltages -> MuJoCo
     encoders + gyro sensor -> 50 Hz packets with millisecond timestamps -> odometry
 
@@ -33,6 +34,7 @@ from twin.robot.kobuki import (
     KobukiOdometry,
     KobukiProfile,
     PidSI,
+    VelocitySmoother,
     WheelPid,
     decode_wheel_speeds,
     encode_velocity,
@@ -72,6 +74,12 @@ class KobukiTwin(Twin):
         self._d_armature = model.drive.torque_per_volt_N_m_per_V * gains.kd_V_s2_per_m * r
         self._bias_m = 2.0 * model.plant.half_track_m
         self._limiter = AccelerationLimiter(p.limits)
+        self._smoother = VelocitySmoother(p.smoother)
+        smoother_steps = 1.0 / (p.smoother.rate_Hz * dt)
+        if p.velocity_smoother and abs(smoother_steps - round(smoother_steps)) > 1e-6:
+            raise ConfigError(f"drive.smoother.rate_Hz: its period must be a whole number of {dt:g} s physics steps, "
+                              f"got {p.smoother.rate_Hz:g} Hz")
+        self._smoother_steps = int(round(smoother_steps)) if p.velocity_smoother else 0
         sensor = model.mj.sensor(GYRO_SENSOR) if _has_sensor(model.mj, GYRO_SENSOR) else None
         if sensor is None and p.heading == "gyro":
             raise ConfigError(f"{model.path}: the kobuki profile's gyro heading needs a <gyro name=\"{GYRO_SENSOR}\"> "
@@ -106,6 +114,8 @@ class KobukiTwin(Twin):
         self._pid_phase = 0
         self._theta0 = theta
         self._limiter.reset()
+        self._smoother.reset()
+        self._smoother_in = (0.0, 0.0)
         self._pid.reset()
         self._gyro.reset()
         super().reset(x, y, theta)
@@ -116,12 +126,18 @@ class KobukiTwin(Twin):
         with it, on the next sensor packet."""
         if not (math.isfinite(v_m_s) and math.isfinite(omega_rad_s)):
             raise ConfigError(f"command: v and omega must be finite, got ({v_m_s}, {omega_rad_s})")
-        self._host_cmd = (float(v_m_s), float(omega_rad_s))
         self._cmd_step = self.step_count
+        if self._smoother_steps:  # the smoother takes it; the driver hears the smoother, at its own rate
+            self._smoother_in = (float(v_m_s), float(omega_rad_s))
+            return
+        self._host_cmd = (float(v_m_s), float(omega_rad_s))
         if not self.profile.sensor_clock:
             self._send()
 
     def _timeout(self) -> None:
+        if self._smoother_steps:  # a stale input: the smoother ramps its output down to zero
+            self._smoother_in, self._cmd_step = (0.0, 0.0), None
+            return
         self._host_cmd, self._cmd_step = (0.0, 0.0), None
         if not self.profile.sensor_clock:
             self._send()
@@ -166,6 +182,10 @@ class KobukiTwin(Twin):
 
     def _run_chunk(self, k: int) -> None:
         for i in range(k):
+            if self._smoother_steps and (self.step_count + i) % self._smoother_steps == 0:
+                self._host_cmd = self._smoother.step(self._smoother_in)
+                if not self.profile.sensor_clock:
+                    self._send()
             transit = self._in_transit
             while transit and transit[0][0] <= self.step_count + i:
                 self._receive(transit.popleft()[1])
