@@ -134,8 +134,8 @@ def main() -> None:
                 cells.append(f"{fit_percent(y[hold], predicted[hold]):.1f} %")
                 fitted = ", ".join(f"{k} {v:.3g}" for k, v in params.items())
                 notes.append(f"robot {robot} {channel} {name}: {fitted}")
-            print(f"| {robot} | {channel} | {1000 * delay:.0f} | {ceiling:.1f} % ({int(quiet.sum())} samples at rest) | "
-                  + " | ".join(cells) + " |")
+            rest = f"{ceiling:.1f} % ({int(quiet.sum())} samples at rest)"
+            print(f"| {robot} | {channel} | {1000 * delay:.0f} | {rest} | " + " | ".join(cells) + " |")
     print()
     for line in notes:
         print(f"- {line}")
