@@ -7,8 +7,8 @@ held out, each channel on its own, the dead time found by `twin identify --data`
 
 - **noise ceiling**: the best held-out fit any model could reach if the only error were the motion capture's
   differentiation noise, 100 (1 - sigma sqrt(N) / ||y - mean y||), with sigma the measured velocity's standard
-  deviation where the robot is at rest (both commands zero for the last second, after the dead time). Noise
-  that is larger in motion (Vicon's jitter grows with speed, the wheels' ripple) makes the true ceiling lower.
+  deviation where the robot is at rest (both commands zero for the last second, after the dead time; taken
+  anywhere in the log). Noise that is larger in motion, if it is, would make the true ceiling lower.
 - **candidates**, each fitted by output error on the first 70 % and simulated over the whole log (exact
   zero-order hold on the log's own instants): the paper's first order K / (1 + tau s); a second order
   K (1 + Tz s) / ((1 + T1 s)(1 + T2 s)); a deadband (commands below b do nothing, the rest shifted by b) before
@@ -99,7 +99,7 @@ def main() -> None:
     args = parser.parse_args()
     if MRCLAM is None:
         raise SystemExit("the MRCLAM logs are not found: set TWIN_MRCLAM_DIR to their folder")
-    print("| robot | channel | dead time [ms] | noise ceiling (still) | first order | second order "
+    print("| robot | channel | dead time [ms] | noise ceiling (σ at rest, samples) | first order | second order "
           "| deadband + first order | rate limit + first order |")
     print("|---|---|---|---|---|---|---|---|")
     notes = []
@@ -134,7 +134,7 @@ def main() -> None:
                 cells.append(f"{fit_percent(y[hold], predicted[hold]):.1f} %")
                 fitted = ", ".join(f"{k} {v:.3g}" for k, v in params.items())
                 notes.append(f"robot {robot} {channel} {name}: {fitted}")
-            rest = f"{ceiling:.1f} % ({int(quiet.sum())} samples at rest)"
+            rest = f"{ceiling:.1f} % (σ {sigma:.4f}, {int(quiet.sum())} samples)"
             print(f"| {robot} | {channel} | {1000 * delay:.0f} | {rest} | " + " | ".join(cells) + " |")
     print()
     for line in notes:

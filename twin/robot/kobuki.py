@@ -126,7 +126,9 @@ class SmootherSpec:
     """The TurtleBot 2 bringup's velocity smoother in front of the base (yocs/kobuki velocity_smoother with
     turtlebot_bringup's smoother.yaml: 1.0 m/s^2, 2.0 rad/s^2, decelerating 1.5 times faster, 20 Hz;
     kobuki-command-path.md). Each channel is limited on its own (the ROS node also scales the two channels to
-    reach their targets together; that coupling is left out)."""
+    reach their targets together; that coupling is left out), and a sign change is braked all the way through.
+    The twin drops an input older than the driver's 0.6 s timeout (the ROS node: the shorter of three input
+    periods and 0.5 s) and ramps to zero; while it publishes, the driver's own timeout never fires."""
 
     linear_acc_m_s2: float = param(1.0, low=0.0, high=100.0, low_open=True, unit="m/s^2", doc="speeding up")
     angular_acc_rad_s2: float = param(2.0, low=0.0, high=1000.0, low_open=True, unit="rad/s^2", doc="speeding up")
