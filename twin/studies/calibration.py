@@ -242,7 +242,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
 
         fixed: list[dict] = []
         active = sorted(params)  # one canonical order: the report's, the starts', the candidates'
-
+        outcome: _Fit | None = None
         # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the
         # same directions cannot be told apart whatever the log, so one of them is fixed at its nominal value.
         while (candidates := structurally_tangled(active, nominal_model)):
@@ -250,7 +250,8 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
                                       "not separable by odometry: the others move delta1..delta4 exactly as it "
                                       "does")
             active = [n for n in active if n != fixed[-1]["name"]]
-        outcome = fit(active, fixed)
+        if outcome is None:  # the choice above already fitted what is left
+            outcome = fit(active, fixed)
         while (tangled := least_separable(outcome.corr, active)) is not None:
             drop, partner, rho, multiple = tangled
             outcome, fixed = _fix_one(fit, active, fixed, [(drop, partner, rho), (partner, drop, rho)], nominal,
