@@ -147,8 +147,9 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("identify", help="identify delta1..delta4 by Levenberg-Marquardt (the paper's Table 2)",
                        description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
-                                   "random starts, from an excitation run on the twin or from a CSV of "
-                                   "recorded data (columns t,v_cmd,omega_cmd,v,omega in s, m/s, rad/s).")
+                                   "random starts, from an excitation run on the twin or from a robot's log "
+                                   "(--data: a ROS 1 or ROS 2 bag, or a CSV with columns t,v_cmd,omega_cmd,v,omega "
+                                   "in s, m/s, rad/s).")
     p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
     p.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="excite the twin this scenario describes: its model, odometry and drive profile "

@@ -7,8 +7,9 @@ import time
 
 from twin.errors import ConfigError
 
+#: The Debian packages, the same list as README's "ROS 1" and .ci/run.
 INSTALL = ("apt-get install python3-rospy python3-rosmaster python3-rostopic python3-rosbag python3-geometry-msgs "
-           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs, then run twin from a "
+           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs ros-core python3-venv, then run twin from a "
            "'/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
 
 
