@@ -13,19 +13,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 from pathlib import Path
 
+from mrclam_data import MRCLAM
+
 from twin.io.bags import write_log_bag
 from twin.io.mrclam import read_mrclam
 from twin.studies.identification import identify_data
-
-ROOT = Path(__file__).resolve().parent.parent
-MRCLAM = next((p for p in (Path(os.environ.get("TWIN_MRCLAM_DIR", "/nonexistent")),
-                           ROOT / "shared" / "data" / "mrclam", ROOT.parent / "shared" / "data" / "mrclam")
-               if p.is_dir()), None)
 
 
 def main() -> None:

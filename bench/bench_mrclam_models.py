@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-from pathlib import Path
 
 import numpy as np
+from mrclam_data import MRCLAM
 from scipy.optimize import least_squares
 
 from twin.io.mrclam import read_mrclam
@@ -31,10 +30,6 @@ from twin.reduced.identify import fit_percent
 from twin.reduced.logfit import identify_log
 from twin.reduced.model import zoh_response
 
-ROOT = Path(__file__).resolve().parent.parent
-MRCLAM = next((p for p in (Path(os.environ.get("TWIN_MRCLAM_DIR", "/nonexistent")),
-                           ROOT / "shared" / "data" / "mrclam", ROOT.parent / "shared" / "data" / "mrclam")
-               if p.is_dir()), None)
 HOLDOUT = 0.3
 
 

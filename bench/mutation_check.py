@@ -28,10 +28,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from mrclam_data import MRCLAM
+
 ROOT = Path(__file__).resolve().parent.parent
-MRCLAM = next((p for p in (Path(os.environ.get("TWIN_MRCLAM_DIR", "/nonexistent")),
-                           ROOT / "shared" / "data" / "mrclam", ROOT.parent / "shared" / "data" / "mrclam")
-               if p.is_dir()), ROOT.parent / "shared" / "data" / "mrclam")
 COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml")
 #: One suite run; the whole suite takes about 2 minutes here.
 TIMEOUT_S = 600.0
@@ -249,7 +248,9 @@ def covering(root: Path, file: str) -> list[str]:
 
 
 def _pytest(root: Path, files: list[str], keep_going: bool) -> tuple[int, list[str]]:
-    env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1", TWIN_MRCLAM_DIR=str(MRCLAM))
+    env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
+    if MRCLAM is not None:
+        env["TWIN_MRCLAM_DIR"] = str(MRCLAM)
     args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rfE", *([] if keep_going else ["-x"]),
             *files]
     proc = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
@@ -284,8 +285,9 @@ def main() -> None:
     args = parser.parse_args()
     names = args.only or list(MUTATIONS)
     check_texts(names)
-    if not MRCLAM.is_dir():
-        print(f"note: the MRCLAM logs are not at {MRCLAM}: the real-data tests skip", file=sys.stderr)
+    if MRCLAM is None:
+        print("note: the MRCLAM logs are not found (TWIN_MRCLAM_DIR, shared/data/mrclam): the real-data tests skip",
+              file=sys.stderr)
     rows, survivors = [], []
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "pristine"

@@ -15,8 +15,10 @@ from pathlib import Path
 
 # Pure constants, no numerics: importing them keeps `twin --help` fast.
 from twin.limits import (
+    KOBUKI_COMMAND_TIMEOUT_S,
     KOBUKI_OMEGA_MAX_RAD_S,
     KOBUKI_V_MAX_M_S,
+    MAX_COMMAND_TIMEOUT_S,
     MAX_DURATION_S,
     MAX_SEED,
     MAX_STARTS,
@@ -61,7 +63,7 @@ def _timeout(text: str) -> float | None:
     """An argparse type: a command timeout in seconds, or ``none`` (held until the next command)."""
     if text.strip().lower() == "none":
         return None
-    return _number(0.0, 3600.0, low_open=True)(text)
+    return _number(0.0, MAX_COMMAND_TIMEOUT_S, low_open=True)(text)
 
 
 def _existing_file(text: str) -> str:
@@ -168,8 +170,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--form", choices=["eq21", "eq5"], default="eq21",
                    help="how to print delta beside the paper's Table 2: eq21, delta2 dw/dt = -delta4 w + w_d (the "
                         "project's), or eq5 as the paper prints it, dw/dt = -delta4 w + w_d/delta2 (docs/model.md)")
-    p.add_argument("--command-timeout", type=_timeout, default=0.6, metavar="SECONDS|none",
-                   help="with --data: how long the robot holds a command without a new one (default 0.6, the "
+    p.add_argument("--command-timeout", type=_timeout, default=KOBUKI_COMMAND_TIMEOUT_S, metavar="SECONDS|none",
+                   help="with --data: how long the robot holds a command without a new one (default %(default)s s, the "
                         "Kobuki's; none: until the next, as a robot without a timeout)")
     p.add_argument("--start", type=_number(0.0, 1e6), metavar="SECONDS", help="with --data: start of the window")
     p.add_argument("--end", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
@@ -229,9 +231,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-topic", metavar="TOPIC", help="the nav_msgs/Odometry topic (as twin identify --data)")
     p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
                    help="header stamps or the bag's receive times (default: header where a message has one)")
-    p.add_argument("--command-timeout", type=_timeout, default=0.6, metavar="SECONDS|none",
-                   help="how long the robot holds a command without a new one (default 0.6, the Kobuki's; none: "
-                        "until the next)")
+    p.add_argument("--command-timeout", type=_timeout, default=KOBUKI_COMMAND_TIMEOUT_S, metavar="SECONDS|none",
+                   help="how long the robot holds a command without a new one (default %(default)s s, the "
+                        "Kobuki's; none: until the next)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
     p.set_defaults(handler=_cmd_calibrate)
@@ -367,7 +369,8 @@ def _cmd_identify(args) -> int:
     data_only = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
                                           ("--start", args.start), ("--end", args.end),
                                           ("--time", None if args.time_source == "auto" else args.time_source),
-                                          ("--command-timeout", None if args.command_timeout == 0.6 else "given"))
+                                          ("--command-timeout",
+                                           None if args.command_timeout == KOBUKI_COMMAND_TIMEOUT_S else "given"))
                  if value is not None]
     if data_only and not args.data:
         raise ConfigError(f"{data_only[0]}: only with --data")

@@ -18,6 +18,11 @@ KOBUKI_OMEGA_MAX_RAD_S = math.pi
 
 MAX_DURATION_S = 3600.0
 """Longest run, excitation or window [s]."""
+KOBUKI_COMMAND_TIMEOUT_S = 0.6
+"""How long a log's robot holds a command by default [s]: the Kobuki driver's cmd_vel timeout (the twin's own
+is the MJCF's cmd_vel_timeout_s; kobuki-command-path.md). A log of another robot may say otherwise."""
+MAX_COMMAND_TIMEOUT_S = MAX_DURATION_S
+"""Longest command timeout a log may be read with [s]; longer is "for ever" (None)."""
 MIN_IDENTIFICATION_DURATION_S = 2.0
 """Shortest twin excitation that identify accepts [s]: 10 time constants of the twin (0.18 s) and 100
 odometry samples (measured: 3 s already recovers delta within 0.5 %)."""

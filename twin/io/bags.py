@@ -36,6 +36,7 @@ from twin.errors import ConfigError, ParameterError
 from twin.io.atomic import atomic_path
 from twin.io.datafiles import read_velocity_csv
 from twin.io.rosmsg import _get, check_round_trip, learn_layout, read_many, serialize_many
+from twin.limits import KOBUKI_COMMAND_TIMEOUT_S, MAX_COMMAND_TIMEOUT_S
 from twin.reduced.events import RobotLog, Stream
 
 CMD_TOPICS = ("/mobile_base/commands/velocity", "/cmd_vel")
@@ -44,8 +45,6 @@ TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
 TIME_SOURCES = ("auto", "header", "receive")
-#: The Kobuki's firmware zeroes a command not renewed within 0.6 s (kobuki-command-path.md).
-KOBUKI_COMMAND_TIMEOUT_S = 0.6
 #: Commands and odometry further apart than this (the end of one before the start of the other) are on two
 #: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
 CLOCK_GAP_S = 10.0
@@ -169,6 +168,13 @@ def _check_clocks(path: Path, *streams: tuple[str, np.ndarray, str]) -> None:
                           f"different clocks; try --time receive, or fix the stamps")
 
 
+def command_timeout_text(timeout_s: float | None) -> str:
+    """How the log's commands were held, as the reports print it."""
+    if timeout_s is None:
+        return "commands held until the next one (--command-timeout none)"
+    return f"commands held until a {timeout_s:g} s timeout (the Kobuki's; --command-timeout to change)"
+
+
 def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str | None = None,
              time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
              command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> RobotLog:
@@ -179,9 +185,10 @@ def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str 
     0.6 s; None: for ever, as the MRCLAM Creates). ``meta`` records the format, topics, time source, counts,
     the command timeout and the odometry's frames."""
     path = Path(path)
-    if command_timeout_s is not None and not (math.isfinite(command_timeout_s) and 0.0 < command_timeout_s <= 3600.0):
-        raise ParameterError("command_timeout_s", f"must be above 0 and at most 3600 s, or None, got "
-                                                  f"{command_timeout_s!r}")
+    if command_timeout_s is not None and not (math.isfinite(command_timeout_s)
+                                              and 0.0 < command_timeout_s <= MAX_COMMAND_TIMEOUT_S):
+        raise ParameterError("command_timeout_s", f"must be above 0 and at most {MAX_COMMAND_TIMEOUT_S:g} s, or None, "
+                                                  f"got {command_timeout_s!r}")
     if time_source not in TIME_SOURCES:
         raise ConfigError(f"time_source: must be one of {', '.join(TIME_SOURCES)}, got {time_source!r}")
     if not path.exists():

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.errors import ConfigError
+from twin.limits import KOBUKI_COMMAND_TIMEOUT_S
 from twin.reduced.firstorder import ltv_first_order
 
 MEASUREMENTS = ("mean", "instant")
@@ -59,7 +60,7 @@ class RobotLog:
     commands: Stream
     measurements: Stream
     source: str = "log"
-    timeout_s: float | None = 0.6
+    timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S
     """A command older than this is replaced by zero, as on the robot; None: held for ever."""
     meta: dict = field(default_factory=dict)
 

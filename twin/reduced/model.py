@@ -28,7 +28,6 @@ Form = Literal["eq21", "eq5"]
 channel's time constant is delta2/delta4 and its gain 1/delta4. eq5, the paper's eq. (5) as printed with its
 sign fixed: dw/dt = -delta4 w + w_d/delta2, so the time constant is 1/delta4 and the gain 1/(delta2 delta4).
 The forward channel reads the same in both. One model, two parametrisations: delta4(eq5) = delta4(eq21)/delta2."""
-FORMS: tuple[str, ...] = ("eq21", "eq5")
 
 
 @dataclass(frozen=True)

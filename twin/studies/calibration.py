@@ -34,9 +34,9 @@ from scipy.optimize import least_squares, minimize_scalar
 
 from twin.errors import ConfigError, IdentificationError, ParameterError, PhysicsError
 from twin.io.atomic import write_text
-from twin.io.bags import KOBUKI_COMMAND_TIMEOUT_S, read_log
+from twin.io.bags import read_log
 from twin.io.config import check_range
-from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
+from twin.limits import KOBUKI_COMMAND_TIMEOUT_S, MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
@@ -46,7 +46,7 @@ from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
 from twin.robot.sim import Twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
-from twin.studies.calibration_result import CalibrationResult, Check, ParameterEstimate
+from twin.studies.calibration_result import CalibrationResult, Check, ParameterEstimate, checks_pass
 from twin.studies.log_replay import LogDrive, predict
 from twin.studies.pool import process_pool
 from twin.studies.separability import analytic_for, least_separable, structurally_tangled
@@ -295,7 +295,7 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     }
     checks = calibration_checks(estimates, calibrated_model.delta, found, validation)
     model_file = None
-    passed = all(c.passed or not c.fatal for c in checks)
+    passed = checks_pass(checks)
     if out_dir is not None and not passed:
         # no model of an earlier run may stand beside this run's failed report
         (Path(out_dir) / "calibrated_model.xml").unlink(missing_ok=True)

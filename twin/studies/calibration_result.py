@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from twin.io.bags import command_timeout_text
 from twin.reduced.model import DELTA_KEYS, Delta
 
 
@@ -34,6 +35,11 @@ class Check(NamedTuple):
     """A failed fatal check makes the calibration no result; a failed non-fatal one is a warning."""
 
 
+def checks_pass(checks: list[Check]) -> bool:
+    """A calibration is a result when no fatal check failed (a failed non-fatal one is a warning)."""
+    return all(c.passed or not c.fatal for c in checks)
+
+
 @dataclass
 class CalibrationResult:
     """What ``twin calibrate`` found; ``as_dict`` is its JSON."""
@@ -57,7 +63,7 @@ class CalibrationResult:
 
     @property
     def passed(self) -> bool:
-        return all(c.passed or not c.fatal for c in self.checks)
+        return checks_pass(self.checks)
 
     def as_dict(self) -> dict:
         return {"parameters": {k: p.as_dict() for k, p in self.parameters.items()}, "fixed": self.fixed,
@@ -88,9 +94,7 @@ def format_report(result: CalibrationResult) -> str:
     dt = result.dead_time_s
     lines.append(f"dead time: {1000 * dt['estimate']:.0f} ms ({dt['source']})")
     if "command_timeout_s" in result.source:
-        timeout = result.source["command_timeout_s"]
-        lines.append("commands held " + (f"until a {timeout:g} s timeout (the Kobuki's; --command-timeout to change)"
-                                         if timeout is not None else "until the next one (--command-timeout none)"))
+        lines.append(command_timeout_text(result.source["command_timeout_s"]))
     v = result.validation
     lines += ["", "held-out fit (last 30 % of the log)        v [%]   omega [%]",
               f"  calibrated twin                       {v['fit_v_percent']:>7.2f}   {v['fit_omega_percent']:>7.2f}",

@@ -14,9 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ParameterError
-from twin.io.bags import KOBUKI_COMMAND_TIMEOUT_S, read_log
+from twin.io.bags import command_timeout_text, read_log
 from twin.io.config import check_range
-from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
+from twin.limits import (
+    KOBUKI_COMMAND_TIMEOUT_S,
+    MAX_DURATION_S,
+    MAX_SEED,
+    MAX_STARTS,
+    MIN_IDENTIFICATION_DURATION_S,
+)
 from twin.reduced.events import RobotLog
 from twin.reduced.excitation import ExcitationSpec
 from twin.reduced.identify import (
@@ -176,9 +182,7 @@ class LogIdentifyReport(IdentifyReport):
         lines.append(f"log: {meta.get('path')} ({meta.get('format')}), commands {meta.get('cmd_topic')} "
                      f"({meta.get('n_cmd')}), odometry {meta.get('odom_topic')} ({meta.get('n_odom')}), "
                      f"time from {meta.get('time_source')}")
-        timeout = self.log.timeout_s
-        lines.append("commands held " + (f"until a {timeout:g} s timeout (the Kobuki's; --command-timeout to change)"
-                                         if timeout is not None else "until the next one (--command-timeout none)"))
+        lines.append(command_timeout_text(self.log.timeout_s))
         lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
                      f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
         for name, value in f.dead_time_s.items():
