@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twin.ros.runtime import INSTALL
+
 try:
     import rospy  # noqa: F401
 except ImportError:
-    pytest.skip("rospy is not importable: apt-get install python3-rospy python3-rosmaster python3-rostopic "
-                "python3-rosbag ros-core, then run the tests from a '/usr/bin/python3 -m venv "
-                "--system-site-packages' venv with the project installed (README, ROS 1); CI does",
-                allow_module_level=True)
+    pytest.skip(f"rospy is not importable: {INSTALL}; CI does", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "paper_circle.yaml"
