@@ -20,7 +20,7 @@ from twin.errors import ConfigError
 from twin.reduced.events import RobotLog, Stream
 from twin.reduced.excitation import ExcitationSpec
 from twin.robot.build import load_twin
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.robot.tunable import read_values, spec_edit
 from twin.studies.calibration import calibrate, model_for
 from twin.studies.excitation_run import run_excitation
@@ -35,7 +35,7 @@ SETS = [("kDT",), ("viscous_friction_N_m_s",), ("kDT", "viscous_friction_N_m_s")
 
 def robot_log(nominal, *, v=0.3, w=1.5, seed=5) -> tuple[RobotLog, int]:
     robot = load_twin(edit=spec_edit(TRUTH, nominal))
-    twin = Twin(robot)
+    twin = build_twin(robot)
     rec = run_excitation(twin, ExcitationSpec(kind="steps", duration_s=60.0, seed=seed, v_amplitude_m_s=v,
                                               omega_amplitude_rad_s=w)).record
     return RobotLog(Stream(rec.t, rec.v_cmd, rec.omega_cmd), Stream(rec.t, rec.v, rec.omega), "twin robot"), \
@@ -45,7 +45,7 @@ def robot_log(nominal, *, v=0.3, w=1.5, seed=5) -> tuple[RobotLog, int]:
 def part_speed(nominal) -> None:
     log, _ = robot_log(nominal)
     drive = LogDrive.from_log(log, 0.0, nominal.timestep_s, 42.0)
-    twin = Twin(nominal)
+    twin = build_twin(nominal)
     times = []
     for _ in range(5):
         tic = time.perf_counter()

@@ -79,8 +79,8 @@ def discrete(twin, v_d, steps):
                 t.append((k + 1) * h)
                 v.append(g.v)
     finally:
-        twin._native = False
-        twin._set_native()
+        twin.drive._native = False
+        twin.drive._set_native()
     return np.array(t), np.array(v), time.perf_counter() - tic
 
 

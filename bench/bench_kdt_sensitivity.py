@@ -19,7 +19,7 @@ from pathlib import Path
 
 from twin.io.scenario import load_scenario
 from twin.robot.build import load_twin
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.tracking import run_tracking
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,7 +42,7 @@ def main() -> None:
         share = (k / model.drive.kPT) / delta.delta1
         errors = []
         for controller_delta in (delta, nominal.delta):
-            twin = Twin(model, odometry_radii_m=scenario.odometry_radii)
+            twin = build_twin(model, odometry_radii_m=scenario.odometry_radii)
             result = run_tracking(scenario, duration_s=args.duration, twin=twin, record_bodies=False,
                                   controller_delta=controller_delta)
             errors.append(1e3 * result.plants["twin"].metrics["settled"]["max_position_error_m"])

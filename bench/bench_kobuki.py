@@ -32,8 +32,7 @@ from twin.io.scenario import parse_scenario
 from twin.reduced.second_order import fit_second_order
 from twin.robot.build import load_twin
 from twin.robot.kobuki import AccelerationLimits, KobukiProfile, PidGains
-from twin.robot.kobuki_twin import KobukiTwin
-from twin.robot.sim import Twin
+from twin.robot.sim import Twin, build_twin
 from twin.studies.identification import identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -72,7 +71,7 @@ def profile_of(drive: dict) -> KobukiProfile:
 # ------------------------------------------------------------------ spin
 def spin_response(profile: KobukiProfile | None, duration_s: float = 12.0):
     model = load_twin()
-    twin = Twin(model) if profile is None else KobukiTwin(model, profile)
+    twin = build_twin(model) if profile is None else build_twin(model, profile)
     twin.reset()
     t, w = [], []
     for _ in range(int(round(duration_s / 0.02))):
@@ -133,7 +132,7 @@ def part_deadtime() -> None:
     print("|---|---|")
     model = load_twin()
     for latency in (0.0, 0.17):
-        twin = KobukiTwin(model, dataclasses.replace(KobukiProfile(), command_latency_s=latency))
+        twin = build_twin(model, dataclasses.replace(KobukiProfile(), command_latency_s=latency))
         twin.reset()
         for _ in range(50):
             twin.command(0.0, 0.0)
@@ -150,11 +149,11 @@ def part_deadtime() -> None:
 # ------------------------------------------------------------------ tracking
 def variant_twin(model, drive: dict | None, ki_zero: bool = False) -> Twin:
     if drive is None:
-        return Twin(model)
+        return build_twin(model)
     profile = profile_of(drive)
     if ki_zero:
         profile = dataclasses.replace(profile, pid=PidGains(ki=0.0))
-    return KobukiTwin(model, profile)
+    return build_twin(model, profile)
 
 
 def track(scenario_file: str, drive: dict | None, delta_source: str, identified=None):

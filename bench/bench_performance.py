@@ -89,6 +89,7 @@ def timed(fn) -> float:
 
 def part_variant(repeats: int) -> dict:
     from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.robot.sim import build_twin
     from twin.studies.sweep import VariantTask, run_variant
     from twin.studies.sweep_spec import load_sweep
 
@@ -97,9 +98,8 @@ def part_variant(repeats: int) -> dict:
     nominal = perturbed_twin_model(Perturbation()).delta
     task = VariantTask("bench", fields, str(spec.scenario_path), spec.tracking_duration_s,
                        spec.identification.__dict__, spec.adaptation, tuple(nominal.as_array()), None)
-    from twin.robot.sim import Twin
 
-    twin = Twin(perturbed_twin_model(Perturbation.from_mapping(fields)))
+    twin = build_twin(perturbed_twin_model(Perturbation.from_mapping(fields)))
     simulated = 3 * spec.tracking_duration_s + 2 * spec.identification.duration_s
     run_variant(task)  # imports, caches: the marginal cost is of one more variant
     out = paired(lambda: timed(lambda: run_variant(task)), lambda: bare(twin, simulated), repeats)

@@ -20,9 +20,8 @@ from pathlib import Path
 
 from twin.io.scenario import load_scenario
 from twin.robot.kobuki import KobukiProfile
-from twin.robot.kobuki_twin import KobukiTwin
 from twin.robot.perturb import Perturbation, perturbed_twin_model
-from twin.robot.sim import Twin
+from twin.robot.sim import Twin, build_twin
 from twin.studies.identification import identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -47,7 +46,7 @@ def model_for(profile: str, perturbation: Perturbation):
 
 
 def twin_for(profile: str, model) -> Twin:
-    return KobukiTwin(model, PID_ALONE) if profile == "kobuki, PID alone" else Twin(model)
+    return build_twin(model, PID_ALONE) if profile == "kobuki, PID alone" else build_twin(model)
 
 
 def main() -> None:

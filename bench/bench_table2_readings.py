@@ -26,8 +26,7 @@ from twin.reduced.identify import fit_channel, identify, paper_starts
 from twin.reduced.model import PAPER_TABLE2_DELTA, PAPER_TABLE2_STARTS, Delta
 from twin.robot.build import load_twin
 from twin.robot.kobuki import KobukiProfile
-from twin.robot.kobuki_twin import KobukiTwin
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.excitation_run import run_excitation
 
 PROFILES = {
@@ -88,7 +87,7 @@ def part_regimes() -> None:
     print("|---|---|---|---|---|---|---|")
     for pname, profile in PROFILES.items():
         for rname, regime in REGIMES.items():
-            twin = Twin(model) if profile is None else KobukiTwin(model, profile)
+            twin = build_twin(model) if profile is None else build_twin(model, profile)
             record = run_excitation(twin, regime["spec"]).record
             saved = identify_module.MAX_EVALUATIONS
             identify_module.MAX_EVALUATIONS = regime.get("max_evaluations", saved)

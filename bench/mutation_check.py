@@ -56,7 +56,7 @@ MUTATIONS = {
         "flip the sign of the viscous friction in delta3, delta4",
     ),
     "swap-wheel-voltage": (
-        "twin/robot/sim.py",
+        "twin/robot/paper_drive.py",
         "return u_v - u_w, u_v + u_w",
         "return u_v + u_w, u_v - u_w",
         "swap the left and right wheel voltages",
@@ -80,9 +80,9 @@ MUTATIONS = {
         "odometry with the half track for the track",
     ),
     "no-timeout": (
-        "twin/robot/sim.py",
-        "self.timeout_steps = int(round(drive.cmd_vel_timeout_s / dt))",
-        "self.timeout_steps = int(round(100 * drive.cmd_vel_timeout_s / dt))",
+        "twin/robot/assemble.py",
+        "timeout = int(round(model.drive.cmd_vel_timeout_s / dt))",
+        "timeout = int(round(100 * model.drive.cmd_vel_timeout_s / dt))",
         "the command timeout fires after 60 s instead of 0.6 s",
     ),
     "white-intervals": (
@@ -99,8 +99,8 @@ MUTATIONS = {
     ),
     "heading-read-unwrap": (
         "twin/robot/sim.py",
-        "            check()\n            track_turns()\n",
-        "            check()\n",
+        "            physics.check()\n            physics.track_turns()\n",
+        "            physics.check()\n",
         "count yaw turns only when ground truth is read",
     ),
     "d-gain-mapping": (
@@ -122,15 +122,15 @@ MUTATIONS = {
         "map the firmware's per-tick integral gain as if it were per second",
     ),
     "gyro-no-calibration": (
-        "twin/robot/kobuki_twin.py",
-        "self._gyro.scale = 1.0 / float(self.data.site_xmat[site][8])",
-        "self._gyro.scale = 1.0",
+        "twin/robot/sensors/imu.py",
+        "self.gyro.scale = 1.0 / float(physics.data.site_xmat[self._site][8])",
+        "self.gyro.scale = 1.0",
         "leave out the gyro's scale calibration for the chassis's tilt",
     ),
     "packet-wait-skipped": (
-        "twin/robot/kobuki_twin.py",
-        "        if not self.profile.sensor_clock:\n            self._send()\n\n    def _timeout",
-        "        self._send()\n\n    def _timeout",
+        "twin/robot/channel.py",
+        "        self._host = (v, omega)\n        if not self.forward_on_packet:\n            self._send(now)\n",
+        "        self._host = (v, omega)\n        self._send(now)\n",
         "forward commands to the firmware at once instead of on the next sensor packet",
     ),
     "calibration-dead-time-sign": (
@@ -158,7 +158,7 @@ MUTATIONS = {
         "keep a drive built on the spec's track when the compiled track differs (wheels placed through a frame)",
     ),
     "warnings-unchecked": (
-        "twin/robot/sim.py",
+        "twin/robot/physics.py",
         "        if any(self._warnings.tolist()):",
         "        if False:",
         "go on from the state MuJoCo reset after a warning",

@@ -19,7 +19,7 @@ from twin.io.bags import write_log_bag
 from twin.reduced.events import RobotLog, Stream
 from twin.reduced.excitation import ExcitationSpec
 from twin.robot.build import load_twin
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.robot.tunable import spec_edit
 from twin.studies.calibration import calibrate
 from twin.studies.excitation_run import run_excitation
@@ -30,8 +30,8 @@ TRUTH = {"kDT": 26.0, "viscous_friction_N_m_s": 0.0108, "battery_V": 13.0}
 def _robot_log(nominal_model, *, dead_time_s: float = 0.0, seed: int = 5, v_m_s: float = 0.3,
                omega_rad_s: float = 1.5) -> RobotLog:
     robot = load_twin(edit=spec_edit(TRUTH, nominal_model))
-    run = run_excitation(Twin(robot), ExcitationSpec(kind="steps", duration_s=60.0, seed=seed, v_amplitude_m_s=v_m_s,
-                                                     omega_amplitude_rad_s=omega_rad_s))
+    run = run_excitation(build_twin(robot), ExcitationSpec(kind="steps", duration_s=60.0, seed=seed,
+                                                           v_amplitude_m_s=v_m_s, omega_amplitude_rad_s=omega_rad_s))
     rec = run.record
     # A dead time: the commands were sent (and logged) that much before the robot acted on them.
     return RobotLog(Stream(rec.t - dead_time_s, rec.v_cmd, rec.omega_cmd), Stream(rec.t, rec.v, rec.omega),
@@ -128,7 +128,7 @@ def test_each_channel_is_weighed_by_its_own_spread(nominal_model):
     nominal = read_values(nominal_model, ("kDT",))
     r = residuals(Problem(str(nominal_model.path), ("kDT",), (nominal["kDT"],), {}, drive), np.zeros(1))
     fit = drive.window("fit")
-    v, w = predict(Twin(nominal_model), drive, drive.fit_end_s)
+    v, w = predict(build_twin(nominal_model), drive, drive.fit_end_s)
     n = int(fit.sum())
     for half, measured, predicted in ((r[:n], drive.meas_v[fit], v[fit]), (r[n:], drive.meas_w[fit], w[fit])):
         assert np.linalg.norm(half) / np.sqrt(n) == pytest.approx(1 - fit_percent(measured, predicted) / 100,

@@ -10,13 +10,13 @@ from conftest import assert_one_line_error, run_cli
 
 from twin.io.datafiles import load_delta, read_velocity_csv, save_delta
 from twin.reduced.identify import identify
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_data, identify_twin
 
 
 @pytest.fixture(scope="module")
 def twin_report(nominal_model):
-    return identify_twin(twin=Twin(nominal_model), starts=4, seed=0, duration_s=60.0)
+    return identify_twin(twin=build_twin(nominal_model), starts=4, seed=0, duration_s=60.0)
 
 
 #: Measured on the twin (60 s, 4 starts, seed 0): delta3, delta4 +0.10 %, the time constants -0.09 %
@@ -37,7 +37,7 @@ def test_identified_delta_agree_with_physics(twin_report):
 @pytest.mark.parametrize("seed,duration", [(25, 60.0), (0, 5.0), (0, 3.0)])
 def test_starts_that_once_diverged_now_converge(nominal_model, seed, duration):
     """These settings stopped `twin identify` with delta ~ 1e52 or 1e32 before LM's first step was bounded."""
-    report = identify_twin(twin=Twin(nominal_model), starts=4, seed=seed, duration_s=duration)
+    report = identify_twin(twin=build_twin(nominal_model), starts=4, seed=seed, duration_s=duration)
     assert [s.status for s in report.result.starts] == ["converged"] * 4
     np.testing.assert_allclose(report.result.delta.as_array(), report.delta_analytic.as_array(), rtol=0.005)
 

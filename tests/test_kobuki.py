@@ -26,8 +26,7 @@ from twin.robot.kobuki import (
     encode_velocity,
     paper_pd_as_wheel_pid,
 )
-from twin.robot.kobuki_twin import KobukiTwin
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -88,7 +87,7 @@ def test_encoding_round_trip_is_within_the_millimetre_quantisation(v, w):
 
 
 def test_encoding_on_the_twin_sends_the_decoded_command(nominal_model):
-    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, command_encoding=True))
+    twin = build_twin(nominal_model, dataclasses.replace(BARE, command_encoding=True))
     twin.command(0.2, 0.005)
     v, w = twin.commanded
     assert w == pytest.approx(0.2 / (32.767 + B / 2), rel=1e-12) and v == pytest.approx(0.2, abs=1e-3)
@@ -96,7 +95,7 @@ def test_encoding_on_the_twin_sends_the_decoded_command(nominal_model):
 
 # ------------------------------------------------------------------ wheel PID
 def _spin(model, profile, seconds, rate=1.0):
-    twin = KobukiTwin(model, profile)
+    twin = build_twin(model, profile)
     t, rim, yaw_rate = [], [], []
     for _ in range(int(round(seconds / 0.02))):
         twin.command(0.0, rate)
@@ -119,7 +118,7 @@ def test_proportional_part_alone_settles_where_the_motor_balance_says(nominal_mo
     kp / (kp + load). Measured 0.7389 against 0.7390 (0.02 %)."""
     profile = dataclasses.replace(BARE, wheel_controller="pid", pid=PidGains(ki=0.0))
     twin, _, rim, _ = _spin(nominal_model, profile, 3.0)
-    kp = twin.pid_si.kp_V_s_per_m
+    kp = twin.drive.gains.kp_V_s_per_m
     target = 1.0 * nominal_model.plant.half_track_m
     assert rim[-1] / target == pytest.approx(kp / (kp + _motor_load(nominal_model)), rel=1e-3)
 
@@ -130,7 +129,7 @@ def test_integral_part_creeps_with_the_predicted_time_constant(nominal_model):
     profile = dataclasses.replace(BARE, wheel_controller="pid")
     twin, t, rim, yaw_rate = _spin(nominal_model, profile, 12.0)
     target = 1.0 * nominal_model.plant.half_track_m
-    si = twin.pid_si
+    si = twin.drive.gains
     assert 0.6 < np.interp(0.3, t, yaw_rate) < 0.85  # fast to about 0.7 (measured 0.77)
     assert yaw_rate[-1] > 0.98                        # and to 1.0 in the end (measured 0.995)
     assert np.all(np.diff(yaw_rate[t > 0.3]) > -1e-3)  # a creep, not an overshoot
@@ -157,9 +156,9 @@ def test_pid_without_integral_mapped_to_the_papers_pd_gives_the_paper_delta(nomi
     0.004 % on delta3/delta4."""
     d = nominal_model.drive
     si = paper_pd_as_wheel_pid(d.kPT, d.kDT, d.kPR, d.kDR, nominal_model.plant.half_track_m)
-    pid = KobukiTwin(nominal_model, dataclasses.replace(BARE, wheel_controller="pid"), pid_override=si)
+    pid = build_twin(nominal_model, dataclasses.replace(BARE, wheel_controller="pid"), pid_override=si)
     on_pid = identify_twin(twin=pid, starts=2, duration_s=30.0).result.delta.as_dict()
-    on_paper = identify_twin(twin=Twin(nominal_model), starts=2, duration_s=30.0).result.delta.as_dict()
+    on_paper = identify_twin(twin=build_twin(nominal_model), starts=2, duration_s=30.0).result.delta.as_dict()
     for key in on_paper:
         assert on_pid[key] == pytest.approx(on_paper[key], rel=1e-2), key
     assert on_pid["delta3"] == pytest.approx(on_paper["delta3"], rel=2e-4)
@@ -177,7 +176,7 @@ def test_gyro_without_noise_or_bias_is_the_ground_truth_heading(nominal_model):
     """Zero noise and bias: the gyro heading, at every packet of a 30 s spin at 1 rad/s and of a slalom,
     equals MuJoCo's yaw within the 0.01 deg quantisation (measured 2.5e-5 rad with the quantisation off)."""
     spec = GyroSpec(noise_density_rad_s_sqrt_Hz=0.0)
-    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, heading="gyro", gyro=spec))
+    twin = build_twin(nominal_model, dataclasses.replace(BARE, heading="gyro", gyro=spec))
     for command in (lambda k: (0.0, 1.0), lambda k: (0.1, 1.5 * math.sin(0.01 * k))):
         twin.reset(0.0, 0.0, 0.3)
         worst = 0.0
@@ -191,7 +190,7 @@ def test_gyro_without_noise_or_bias_is_the_ground_truth_heading(nominal_model):
 
 def test_gyro_bias_drifts_the_heading_at_the_bias_rate(nominal_model):
     spec = GyroSpec(noise_density_rad_s_sqrt_Hz=0.0, bias_rad_s=0.01 * DEG)
-    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, heading="gyro", gyro=spec))
+    twin = build_twin(nominal_model, dataclasses.replace(BARE, heading="gyro", gyro=spec))
     twin.advance(60.0)  # at rest
     assert twin.odometry().theta - twin.ground_truth().theta == pytest.approx(0.6 * DEG, abs=spec.angle_resolution_rad)
 
@@ -225,7 +224,7 @@ def test_gyro_saturates_above_its_full_scale():
 def test_gyro_is_deterministic_for_a_seed(nominal_model):
     runs = []
     for _ in range(2):
-        twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, heading="gyro"))
+        twin = build_twin(nominal_model, dataclasses.replace(BARE, heading="gyro"))
         twin.command(0.0, 0.5)
         twin.advance(2.0)
         runs.append(twin.odometry().theta)
@@ -250,7 +249,7 @@ def test_commands_wait_for_the_next_packet_and_the_latency(nominal_model):
     latency (170 ms) plus the wait for the next packet (20 ms) plus one odometry period makes exactly that;
     without latency and packets the first change is in the first period."""
     def first_change(profile):
-        twin = KobukiTwin(nominal_model, profile)
+        twin = build_twin(nominal_model, profile)
         twin.advance(1.0)
         start = twin.time_s
         for _ in range(50):
@@ -267,7 +266,7 @@ def test_commands_wait_for_the_next_packet_and_the_latency(nominal_model):
 
 def test_the_limiter_ramps_at_the_drivers_defaults(nominal_model):
     """kobuki_core's limiter: +0.5 m/s^2 up, -0.6 m/s^2 down, on each packet (every 20 ms)."""
-    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, acceleration_limiter=True, sensor_clock=True))
+    twin = build_twin(nominal_model, dataclasses.replace(BARE, acceleration_limiter=True, sensor_clock=True))
     seen = []
     for _ in range(25):
         twin.command(0.5, 0.0)
@@ -376,12 +375,12 @@ def test_two_time_constants_capture_the_pid_where_one_cannot(nominal_model):
     from twin.reduced.second_order import fit_second_order
     from twin.studies.excitation_run import run_excitation
 
-    twin = KobukiTwin(nominal_model, dataclasses.replace(BARE, wheel_controller="pid"))
+    twin = build_twin(nominal_model, dataclasses.replace(BARE, wheel_controller="pid"))
     fit = run_excitation(twin, ExcitationSpec(kind="multisine", duration_s=60.0, seed=0)).record
     held = run_excitation(twin, ExcitationSpec(kind="steps", duration_s=60.0, seed=1)).record
     first = validate(held, identify(fit, starts=2).delta)
     assert max(first.fit_v_percent, first.fit_omega_percent) < 87.0
-    si, load = twin.pid_si, _motor_load(nominal_model)
+    si, load = twin.drive.gains, _motor_load(nominal_model)
     for channel in ("v", "omega"):
         two = fit_second_order(held, channel, fit_on=fit)
         assert two.fit_percent > 96.0, channel
@@ -396,7 +395,7 @@ def test_the_velocity_smoother_ramps_at_its_limits_at_20_Hz(nominal_model):
     faster (0.15 rad/s a step); and off, the firmware gets the command at once."""
     bare = dataclasses.replace(KobukiProfile(), command_encoding=False, sensor_clock=False, command_latency_s=0.0,
                                wheel_controller="paper_pd", heading="encoders", velocity_smoother=True)
-    twin = KobukiTwin(nominal_model, bare)
+    twin = build_twin(nominal_model, bare)
     seen = []
     for _ in range(40):  # 0.8 s at the controller's 50 Hz
         twin.command(0.0, 1.0)
@@ -413,7 +412,7 @@ def test_the_velocity_smoother_ramps_at_its_limits_at_20_Hz(nominal_model):
         falling.append(twin.commanded[1])
     np.testing.assert_allclose(falling[:6], [1.0 - 0.15 * (k + 1) for k in range(6)], atol=1e-12)
     assert falling[-1] == 0.0
-    direct = KobukiTwin(nominal_model, dataclasses.replace(bare, velocity_smoother=False))
+    direct = build_twin(nominal_model, dataclasses.replace(bare, velocity_smoother=False))
     direct.command(0.0, 1.0)
     direct.advance(0.02)
     assert direct.commanded[1] == 1.0

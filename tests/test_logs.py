@@ -18,7 +18,7 @@ from twin.reduced.events import RobotLog, Stream, event_grid, held_input, simula
 from twin.reduced.identify import identify
 from twin.reduced.logfit import identify_log
 from twin.reduced.model import Delta
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_data, identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -119,7 +119,7 @@ def test_the_ros1_bag_opens_in_debians_rosbag(tmp_path, run_result):
 def test_the_twins_bag_gives_back_its_delta(tmp_path, nominal_model):
     """twin identify --bag, then --data on that bag: delta within 0.1 % of the in-process fit of the same
     seconds (measured: 0.015 %), and no dead time (the twin has none)."""
-    report = identify_twin(twin=Twin(nominal_model), starts=2, seed=0, duration_s=30.0)
+    report = identify_twin(twin=build_twin(nominal_model), starts=2, seed=0, duration_s=30.0)
     path = bags.write_excitation_bag(report.excitation_runs["fit"], tmp_path / "fit.mcap")
     back = identify_data(path, starts=2, seed=0)
     rows = int(np.count_nonzero(report.fit_record.t <= back.found.fit_end_s + 1e-9))

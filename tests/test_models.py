@@ -11,6 +11,7 @@ import pytest
 
 from twin.io import driven_model as generate
 from twin.robot.build import load_twin
+from twin.robot.sim import build_twin
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 SCENES = sorted(MODELS.glob("scene*.xml"))
@@ -49,9 +50,8 @@ def test_plain_mujoco_drives_the_scene_like_the_twin():
     base = m.body("base").id
     v_plain = float(d.qvel[m.jnt_dofadr[m.body_jntadr[base]]])
 
-    from twin.robot.sim import Twin
 
-    twin = Twin(load_twin())
+    twin = build_twin(load_twin())
     for _ in range(150):
         twin.command(0.3, 0.0)
         twin.advance(0.02)

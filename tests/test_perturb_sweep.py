@@ -17,7 +17,7 @@ from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.firstorder import simulate
 from twin.reduced.model import Delta
 from twin.robot.perturb import Perturbation, perturbed_twin_model
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_twin
 from twin.studies.sweep import RESULTS, run_sweep
 from twin.studies.sweep_spec import parse_sweep
@@ -50,7 +50,7 @@ def test_delta1_grows_with_payload_and_reidentification_tracks_it():
         if previous is not None:
             assert model.delta.delta1 > previous
         previous = model.delta.delta1
-        got = identify_twin(twin=Twin(model), starts=1, duration_s=20.0).result.delta
+        got = identify_twin(twin=build_twin(model), starts=1, duration_s=20.0).result.delta
         assert got.delta3 == pytest.approx(model.delta.delta3, rel=0.003)
         assert got.time_constant_v_s == pytest.approx(model.delta.time_constant_v_s, rel=0.003)
         assert got.delta1 == pytest.approx(model.delta.delta1, rel=0.003)
@@ -60,7 +60,7 @@ def test_delta1_grows_with_payload_and_reidentification_tracks_it():
 def test_asymmetric_wear_curves_toward_the_worn_wheel(worn, turn):
     """Equal encoder rates on a smaller wheel cover less ground: the robot turns toward it."""
     p = Perturbation(**{f"wheel_wear_{worn}_mm": 2.0})
-    twin = Twin(perturbed_twin_model(p))
+    twin = build_twin(perturbed_twin_model(p))
     for _ in range(250):
         twin.command(0.2, 0.0)
         twin.advance(0.02)

@@ -35,7 +35,8 @@ LAZY_ALLOWED = {
     "twin": "the package's API names resolve on first use, so that `import twin` stays light",
 }
 PURE = ["twin.reduced", "twin.control", "twin.state", "twin.schema", "twin.limits", "twin.errors",
-        "twin.robot.params", "twin.robot.delta", "twin.robot.odometry", "twin.robot.kobuki"]
+        "twin.robot.params", "twin.robot.delta", "twin.robot.odometry", "twin.robot.kobuki", "twin.robot.channel",
+        "twin.robot.steps"]
 
 
 def layer(module: str) -> str:

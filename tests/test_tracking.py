@@ -12,7 +12,7 @@ from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_er
 from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 from twin.io.scenario import load_scenario
 from twin.reduced.model import Delta, ReducedPlant, ReducedState
-from twin.robot.sim import Twin
+from twin.robot.sim import Twin, build_twin
 from twin.studies.tracking import run_tracking
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -175,7 +175,7 @@ def test_backward_driving_tracks(calibrated_twin):
 
 def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
     a = _run("figure8", calibrated_twin, duration=20.0)
-    b = _run("figure8", Twin(calibrated_twin.model, odometry_radii_m="calibrated"), duration=20.0)
+    b = _run("figure8", build_twin(calibrated_twin.model, odometry_radii_m="calibrated"), duration=20.0)
     assert json.dumps(a.results_dict()) == json.dumps(b.results_dict())
     assert np.array_equal(a.plants["twin"].pose, b.plants["twin"].pose)
 

@@ -7,7 +7,7 @@ import pytest
 
 from twin.errors import PhysicsError
 from twin.robot.delta import saturated_top_speed_m_s
-from twin.robot.sim import Twin
+from twin.robot.sim import Twin, build_twin
 
 
 def rolling_fraction(twin: Twin) -> float:
@@ -57,7 +57,7 @@ def rise_time(t, y):
 
 @pytest.fixture()
 def twin(nominal_model):
-    return Twin(nominal_model)
+    return build_twin(nominal_model)
 
 
 # Measured (docs/model.md): steady speeds within 1.3e-5 of v_d/delta3 times the rolling fraction,
@@ -151,17 +151,17 @@ def _random_drive(twin, seed, seconds, v_max=0.7, w_max=math.pi):
 
 
 def test_same_inputs_give_bit_identical_states(nominal_model):
-    a = _random_drive(Twin(nominal_model), seed=7, seconds=5.0)
-    b = _random_drive(Twin(nominal_model), seed=7, seconds=5.0)
+    a = _random_drive(build_twin(nominal_model), seed=7, seconds=5.0)
+    b = _random_drive(build_twin(nominal_model), seed=7, seconds=5.0)
     assert np.array_equal(a, b)
 
 
 def test_random_commands_over_the_full_range_raise_no_warning(nominal_model):
     """0.7 m/s and 180 deg/s are the Kobuki's limits; beyond them too (saturating) runs clean."""
-    twin = Twin(nominal_model)
+    twin = build_twin(nominal_model)
     _random_drive(twin, seed=11, seconds=30.0)
     assert not twin.data.warning.number.any()
-    twin = Twin(nominal_model)
+    twin = build_twin(nominal_model)
     _random_drive(twin, seed=12, seconds=10.0, v_max=1.5, w_max=6.0)
     assert twin.saturated_steps > 0
     assert not twin.data.warning.number.any()
@@ -170,7 +170,7 @@ def test_random_commands_over_the_full_range_raise_no_warning(nominal_model):
 def test_fast_path_equals_step_by_step_saturation(nominal_model):
     """The chunked native stepping gives the same states as deciding saturation at every step."""
     def run(step_by_step):
-        twin = Twin(nominal_model)
+        twin = build_twin(nominal_model)
         rng = np.random.default_rng(3)
         out = []
         for k in range(100):
@@ -179,8 +179,8 @@ def test_fast_path_equals_step_by_step_saturation(nominal_model):
             twin.command(*cmd)
             if step_by_step:
                 for _ in range(twin.steps_per_odometry):
-                    twin._saturated = twin._step_exact()
-                    twin._set_native()
+                    twin.drive._saturated = twin.drive._step_exact()
+                    twin.drive._set_native()
                     twin.step_count += 1
             else:
                 twin.advance(0.02)
@@ -232,11 +232,11 @@ def test_odometry_reproduces_ground_truth_on_a_no_slip_path(twin):
     g, o = twin.ground_truth(), twin.odometry()
     plant = twin.model.plant
     tick_m = twin.model.drive.rad_per_tick * plant.wheel_radius_m
-    budget = 2 * tick_m + (1 - rolling_fraction(Twin(twin.model))) * distance * 1.1
+    budget = 2 * tick_m + (1 - rolling_fraction(build_twin(twin.model))) * distance * 1.1
     assert math.hypot(o.x - g.x, o.y - g.y) < budget
     assert abs(o.theta - g.theta) < 2 * tick_m / plant.half_track_m + 0.01 * abs(g.theta)
     # The encoder part alone: odometry equals exact kinematics of the true wheel angles to a tick.
-    angles = twin._wheel_angles()
+    angles = twin.wheel_angles()
     travelled = 0.5 * plant.wheel_radius_m * (angles[0] + angles[1])
     assert abs(o.time_s - g.time_s) < 1e-12
     assert abs(travelled - distance) < 0.002 * distance
@@ -266,7 +266,7 @@ def test_saturated_turn_drives_each_wheel_with_its_own_voltage(nominal_model):
     -battery. In the differential mode the motors' torques only overcome viscous friction at steady
     state (an energy balance that a left/right mix-up of the voltages breaks); measured within 0.25 %.
     The common mode carries the centripetal force of the centre of mass, which sits behind the axle."""
-    twin = Twin(nominal_model)
+    twin = build_twin(nominal_model)
     for _ in range(150):
         twin.command(0.0, 12.0)
         twin.advance(0.02)
@@ -283,13 +283,13 @@ def test_saturated_turn_drives_each_wheel_with_its_own_voltage(nominal_model):
 def test_ground_truth_heading_does_not_depend_on_how_often_it_is_read(nominal_model, every):
     """5 s at 3 rad/s turns 2.4 times: theta must be the unwrapped angle whether it is read every
     tick, every 10th tick or only at the end."""
-    twin = Twin(nominal_model)
+    twin = build_twin(nominal_model)
     for k in range(250):
         twin.command(0.0, 3.0)
         twin.advance(0.02)
         if (k + 1) % every == 0:
             theta = twin.ground_truth().theta
-    reference = Twin(nominal_model)
+    reference = build_twin(nominal_model)
     thetas = []
     for _ in range(250):
         reference.command(0.0, 3.0)

@@ -17,8 +17,8 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "Twin": "twin.robot.sim",
-    "GroundTruth": "twin.robot.sim",
-    "DriveState": "twin.robot.sim",
+    "build_twin": "twin.robot.sim",
+    "DriveState": "twin.robot.drive",
     "load_twin": "twin.robot.build",
     "TwinModel": "twin.robot.build",
     "Delta": "twin.reduced.model",
@@ -39,9 +39,7 @@ _LAZY = {
     "identify_twin": "twin.studies.identification",
     "identify_data": "twin.studies.identification",
     "calibrate": "twin.studies.calibration",
-    "KobukiTwin": "twin.robot.kobuki_twin",
     "KobukiProfile": "twin.robot.kobuki",
-    "make_twin": "twin.robot.factory",
 }
 
 #: The flat module names of version 0.1, kept as aliases of where each module lives now, so that

@@ -549,9 +549,9 @@ def _cmd_ros_base(args) -> int:
     require_rospy()
     from twin.ros.base import BaseNode, base_from_scenario, write_session_recording
 
-    twin, pose, latency = base_from_scenario(scenario, args.model)
+    twin, pose = base_from_scenario(scenario, args.model)
     node = BaseNode(twin, real_time_factor=args.real_time_factor, sim_time=args.sim_time,
-                    duration_s=args.duration, initial_pose=pose, command_latency_s=latency)
+                    duration_s=args.duration, initial_pose=pose)
     report = node.run()
     if args.record:
         write_session_recording(node, args.record)

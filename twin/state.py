@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import NamedTuple
 
@@ -92,3 +93,9 @@ class Signals:
 
     def __repr__(self) -> str:
         return f"Signals({', '.join(self.names)}; {self.array.shape[0]} samples)"
+
+
+def yaw_of_quaternion(w: float, x: float, y: float, z: float) -> float:
+    """The heading [rad] in (-pi, pi] of a unit quaternion (w, x, y, z): the rotation about the world's z axis
+    of the body's x axis projected on the ground."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -12,7 +12,7 @@ integrated implicitly, in continuous time:
   exactly an added inertia;
 - joint ``damping``: viscous friction B_e plus back-EMF k_a k_b / R_a;
 - one ``motor`` actuator per wheel with gear k_a / R_a and ctrl in volts, used
-  only while a wheel's voltage is saturated (twin/robot/sim.py switches to it).
+  only while a wheel's voltage is saturated (twin/robot/paper_drive.py switches to it).
 """
 
 from __future__ import annotations
@@ -241,7 +241,7 @@ def add_drive(spec: mujoco.MjSpec, half_track_m: float, firmware_radius_m: float
         act.set_to_motor()
         # No ctrlrange: for a wheel that is not saturated, ctrl carries only the
         # explicit part of its voltage, which may exceed the battery while the
-        # armature part brings the total back within it. twin/robot/sim.py clamps.
+        # armature part brings the total back within it. twin/robot/paper_drive.py clamps.
         act.gear[0] = ka_over_R
 
 

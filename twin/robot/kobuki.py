@@ -12,7 +12,8 @@ silent, the assumption is stated on the part and in docs/kobuki.md:
 - :class:`KobukiOdometry`: kobuki_node's odometry: translation from encoder ticks differentiated over
   the firmware's millisecond timestamps, heading from the gyro (``use_imu_heading: true``).
 
-The MuJoCo side that drives these is twin/robot/kobuki_twin.py.
+The MuJoCo side that drives these: twin/robot/firmware_drive.py (the PID), twin/robot/channel.py (the command
+path), twin/robot/sensors/ (the gyro and the odometry).
 """
 
 from __future__ import annotations
@@ -211,7 +212,7 @@ class WheelPid:
     The derivative part acts on the measured speed (no kick on a command step) and is applied by the twin
     as its continuous equivalent, kd times the wheel's acceleration, implicitly: explicitly, a D gain as
     large as the paper's would be unstable at a 2 ms step, and for the firmware's own kd the two differ by
-    nothing measurable (twin/robot/kobuki_twin.py). Anti-windup by conditional integration: a wheel whose
+    nothing measurable (twin/robot/firmware_drive.py). Anti-windup by conditional integration: a wheel whose
     voltage saturated in the last tick does not integrate an error that would drive it further."""
 
     def __init__(self, gains: PidSI, period_s: float):

@@ -37,10 +37,10 @@ from tf2_msgs.msg import TFMessage
 from twin.errors import TwinError
 from twin.io.recording import write_series_recording
 from twin.robot.build import load_twin
-from twin.robot.sim import Twin
+from twin.robot.sim import Twin, build_twin
 from twin.ros import messages
 from twin.ros.runtime import wait_for_master
-from twin.studies.tracking import TwinPlant, scenario_latency, scenario_twin
+from twin.studies.tracking import TwinPlant, scenario_twin
 
 DEFAULTS = {"odom_frame": "odom", "base_frame": "base_footprint", "publish_tf": True,
             "command_topic": "/mobile_base/commands/velocity", "cmd_vel_topic": "/cmd_vel", "odom_topic": "/odom",
@@ -79,9 +79,9 @@ class BaseReport:
 
 class BaseNode:
     def __init__(self, twin: Twin, *, real_time_factor: float = 1.0, sim_time: bool = False,
-                 duration_s: float | None = None, initial_pose=(0.0, 0.0, 0.0), command_latency_s: float = 0.0):
+                 duration_s: float | None = None, initial_pose=(0.0, 0.0, 0.0)):
         self.twin = twin
-        self.plant = TwinPlant(twin, "odometry", command_latency_s)
+        self.plant = TwinPlant(twin, "odometry")
         self.rtf = real_time_factor
         self.sim_time = sim_time
         self.duration_s = duration_s
@@ -200,9 +200,9 @@ def write_session_recording(node: BaseNode, path: str | Path) -> list[Path]:
     return write_series_recording(series, Path(path), title="twin ros base session")
 
 
-def base_from_scenario(scenario, model: str | None) -> tuple[Twin, tuple[float, float, float], float]:
-    """The twin a scenario describes (model, odometry radii), its initial pose and its command latency."""
+def base_from_scenario(scenario, model: str | None) -> tuple[Twin, tuple[float, float, float]]:
+    """The twin a scenario describes (model, profile, command latency, odometry radii) and its initial pose."""
     if scenario is None:
-        return Twin(load_twin(model)), (0.0, 0.0, 0.0), 0.0
+        return build_twin(load_twin(model)), (0.0, 0.0, 0.0)
     twin = scenario_twin(scenario, load_twin(model or scenario.model))
-    return twin, scenario.initial_pose.as_tuple(), scenario_latency(scenario, twin.model.timestep_s)
+    return twin, scenario.initial_pose.as_tuple()

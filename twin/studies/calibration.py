@@ -43,7 +43,7 @@ from twin.reduced.identify import fit_percent
 from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
 from twin.reduced.model import Delta
 from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
-from twin.robot.sim import Twin
+from twin.robot.sim import build_twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
 from twin.studies.calibration_result import CalibrationResult, Check, ParameterEstimate, checks_pass
@@ -98,7 +98,7 @@ def model_for(path: str, values: dict[str, float]):
 def residuals(problem: Problem, x: np.ndarray) -> np.ndarray:
     """Scaled output errors of v and omega over the fit window."""
     try:
-        twin = Twin(model_for(problem.model_path, problem.values(x)))
+        twin = build_twin(model_for(problem.model_path, problem.values(x)))
         v, w = predict(twin, problem.drive, problem.drive.fit_end_s)
     except (ConfigError, PhysicsError):
         # an edit the physics refuses (an unstable loop, a negative mass), or one that diverges: no fit at all
@@ -281,8 +281,8 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(active)} for i, a in enumerate(active)}
     t_fit = time.perf_counter() - tic - t_identify
     # held-out: the calibrated and the nominal twin over the whole log, and the log's own delta
-    v_cal, w_cal = predict(Twin(calibrated_model), drive, drive.end_s)
-    v_nom, w_nom = predict(Twin(nominal_model), drive, drive.end_s)
+    v_cal, w_cal = predict(build_twin(calibrated_model), drive, drive.end_s)
+    v_nom, w_nom = predict(build_twin(nominal_model), drive, drive.end_s)
     hold = drive.window("holdout") & np.isfinite(v_cal) & np.isfinite(v_nom)
     validation = {
         "fit_v_percent": fit_percent(drive.meas_v[hold], v_cal[hold]),

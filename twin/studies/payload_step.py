@@ -25,10 +25,10 @@ from twin.reduced.adaptive import RecursiveLeastSquares, ScheduledDelta
 from twin.reduced.model import Delta
 from twin.robot.build import load_twin, read_plant
 from twin.robot.delta import analytic_delta
-from twin.robot.factory import make_twin
 from twin.robot.perturb import PAYLOAD_HALF_SIZE_M, Perturbation, perturbed_twin_model
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_twin
-from twin.studies.tracking import run_tracking
+from twin.studies.tracking import run_tracking, scenario_twin
 
 _NEGLIGIBLE_KG = 1e-6
 STUDIES = ("a_fixed", "b_reidentified", "c_online")
@@ -106,7 +106,7 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
     nominal = model.delta
     loaded = perturbed_twin_model(Perturbation(payload_kg=step.payload_kg, payload_x_m=step.x_m, payload_y_m=step.y_m),
                                   scenario.model)
-    reidentified = identify_twin(twin=make_twin(loaded, scenario.drive.kobuki), starts=2,
+    reidentified = identify_twin(twin=build_twin(loaded, scenario.drive.kobuki), starts=2,
                                  duration_s=identification_s).result.delta
     after: dict = {}
 
@@ -115,18 +115,14 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
 
     runs = {}
     for study in STUDIES:
-        twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=scenario.odometry_radii)
+        twin = scenario_twin(scenario, model)
         adapter = {"a_fixed": None,
                    "b_reidentified": lambda name, d, h: ScheduledDelta(nominal, reidentified, step.time_s),
                    "c_online": lambda name, d, h: RecursiveLeastSquares(d, h)}[study]
         runs[study] = run_tracking(scenario, duration_s=duration_s, twin=twin, record_bodies=False,
                                    controller_delta=nominal, adapter=adapter, events=[(step.time_s, event)])
-        # The live change is undone for the next run: the model object is shared.
-        m = twin.mj
-        body = m.body("payload").id
-        m.body_mass[body] = _NEGLIGIBLE_KG
-        m.body_inertia[body] = _box_inertia(_NEGLIGIBLE_KG)
-        mujoco.mj_setConst(m, mujoco.MjData(m))
+        # The live change stays in this twin's own model (twin/robot/physics.py): the next study's twin starts
+        # from the compiled one.
     windows = {}
     for study, result in runs.items():
         t = result.t

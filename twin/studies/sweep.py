@@ -29,8 +29,8 @@ from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.model import Delta
-from twin.robot.factory import make_twin
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
+from twin.robot.sim import build_twin
 from twin.studies.identification import identify_twin
 from twin.studies.pool import WORKER_ENV, process_pool
 from twin.studies.sweep_report import write_plots, write_sweep_recording
@@ -42,7 +42,7 @@ from twin.studies.sweep_spec import (
     SweepSpec,
     columns,
 )
-from twin.studies.tracking import run_tracking
+from twin.studies.tracking import run_tracking, scenario_twin
 
 COLUMN_DOCS = {
     "variant": "hash of the variant's spec (perturbation + sweep settings): the resume key",
@@ -103,7 +103,7 @@ def run_variant(task: VariantTask) -> dict:
         radii = odometry_radii(perturbation, scenario.odometry_radii)
         ident = task.identification
         # Re-identification sees the robot through its own odometry, mis-calibrated or not.
-        ident_twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=odometry_radii(perturbation))
+        ident_twin = build_twin(model, scenario.drive.kobuki, odometry_radii_m=odometry_radii(perturbation))
         report = identify_twin(twin=ident_twin,
                                starts=ident["starts"], seed=ident["seed"],
                                duration_s=ident["duration_s"], signal=ident["signal"],
@@ -112,7 +112,7 @@ def run_variant(task: VariantTask) -> dict:
             row[f"{k}_identified"] = v
         row["fit_v_percent"] = report.validation.fit_v_percent
         row["fit_omega_percent"] = report.validation.fit_omega_percent
-        twin = make_twin(model, scenario.drive.kobuki, odometry_radii_m=radii)
+        twin = scenario_twin(scenario, model, odometry_radii_m=radii)
         nominal = Delta(*task.nominal_delta)
         estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
         bodies = task.recording_dir is not None

@@ -32,9 +32,11 @@ from twin.io.scenario import Scenario
 from twin.limits import MAX_DURATION_S
 from twin.reduced.adaptive import FixedDelta
 from twin.reduced.model import Delta, ReducedPlant
+from twin.robot.assemble import RadiiChoice
 from twin.robot.build import TwinModel, load_twin
-from twin.robot.factory import make_twin
-from twin.robot.sim import Twin
+from twin.robot.channel import CommandChannel
+from twin.robot.sim import Twin, build_twin
+from twin.robot.steps import whole_steps
 from twin.state import PlanarState, Signals
 
 PLANTS = ("twin", "reduced")
@@ -61,103 +63,76 @@ class TrackingResult:
 
 class TwinPlant:
     """The MuJoCo twin as a :class:`~twin.control.interfaces.Plant`: the controller reads its odometry or
-    its ground truth. With a command latency the twin acts on each command that much later (a whole number
-    of physics steps): the transport and firmware delay of a real base."""
+    its ground truth. A command's latency is the twin's own (its command channel, twin/robot/channel.py)."""
 
-    def __init__(self, twin: Twin, pose_source: str, latency_s: float = 0.0):
+    def __init__(self, twin: Twin, pose_source: str):
         self.twin = twin
         self.pose_source = pose_source
-        self.latency_s = latency_s
-        self._pending: list[tuple[float, float, float]] = []
-        self._now = 0.0
 
     def measure(self) -> Observation:
         truth = self.twin.ground_truth()
         return Observation(truth if self.pose_source == "ground_truth" else self.twin.odometry(), truth)
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
-        if self.latency_s == 0.0:
-            self.twin.command(v_m_s, omega_rad_s)
-        else:
-            self._pending.append((self._now + self.latency_s, v_m_s, omega_rad_s))
+        self.twin.command(v_m_s, omega_rad_s)
 
     def advance(self, duration_s: float) -> None:
-        if self.latency_s == 0.0:  # nothing is queued: the twin's own clock is the plant's
-            self.twin.advance(duration_s)
-            return
-        end = self._now + duration_s
-        step = self.twin.model.timestep_s
-        while self._pending and self._pending[0][0] < end - 1e-9:
-            at, v, w = self._pending.pop(0)
-            # whole physics steps to the instant the firmware receives it
-            gap = round((at - self._now) / step) * step
-            if gap > 0:
-                self.twin.advance(gap)
-                self._now += gap
-            self.twin.command(v, w)
-        if end - self._now > 1e-12:
-            self.twin.advance(round((end - self._now) / step) * step)
-        self._now = end
+        self.twin.advance(duration_s)
 
 
 class ReducedModelPlant:
     """The reduced plant as a :class:`~twin.control.interfaces.Plant`: it measures its own exact state. With
-    input delays (per channel, from an identified delta file) each command reaches it that much later."""
+    input delays (per channel, from an identified delta file) each command reaches it that much later, through
+    the same command channel as the twin's (twin/robot/channel.py), on a clock in seconds."""
+
+    #: Instants closer than this [s] are one: the delays and the control period are written in decimal.
+    SLACK_S = 1e-12
 
     def __init__(self, plant: ReducedPlant, dead_time_s: dict[str, float] | None = None):
         self.plant = plant
-        self.cmd = (0.0, 0.0)
-        self.delay = dead_time_s or {"v": 0.0, "omega": 0.0}
-        self._queues: dict[str, list[tuple[float, float]]] = {"v": [], "omega": []}
+        delay = dead_time_s or {"v": 0.0, "omega": 0.0}
+        self.channel = CommandChannel(delay=(delay["v"], delay["omega"]), slack=self.SLACK_S)
         self._now = 0.0
+
+    @property
+    def cmd(self) -> tuple[float, float]:
+        return (self.channel.target.v, self.channel.target.omega)
 
     def measure(self) -> Observation:
         state = self.plant.state
         return Observation(state, state)
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
-        if not (self.delay["v"] or self.delay["omega"]):
-            self.cmd = (v_m_s, omega_rad_s)
-            return
-        for name, value in (("v", v_m_s), ("omega", omega_rad_s)):
-            self._queues[name].append((self._now + self.delay[name], value))
+        self.channel.command(self._now, v_m_s, omega_rad_s)
+        if self.channel.line.immediate:
+            self.channel.receive(self._now)
 
     def advance(self, duration_s: float) -> None:
-        if not (self.delay["v"] or self.delay["omega"]):
-            self.plant.advance(self.cmd[0], self.cmd[1], duration_s)
+        channel, slack = self.channel, self.SLACK_S
+        if channel.line.immediate:
+            self.plant.advance(*self.cmd, duration_s)
             return
         end = self._now + duration_s
         while True:
-            due = [q[0][0] for q in self._queues.values() if q and q[0][0] < end - 1e-12]
-            at = min(due) if due else end
-            if at > self._now + 1e-12:
-                self.plant.advance(self.cmd[0], self.cmd[1], at - self._now)
+            due = channel.line.next_arrival()
+            arriving = due is not None and due < end - slack
+            at = due if arriving else end
+            if at > self._now + slack:
+                self.plant.advance(*self.cmd, at - self._now)
                 self._now = at
-            if not due:
+            if not arriving:
                 break
-            v, w = self.cmd
-            if self._queues["v"] and self._queues["v"][0][0] <= at + 1e-12:
-                v = self._queues["v"].pop(0)[1]
-            if self._queues["omega"] and self._queues["omega"][0][0] <= at + 1e-12:
-                w = self._queues["omega"].pop(0)[1]
-            self.cmd = (v, w)
+            channel.receive(at)
         self._now = end
 
 
-def scenario_twin(scenario: Scenario, model: TwinModel | None = None) -> Twin:
-    """The twin a scenario describes: its model (or ``model``, already compiled), drive profile and odometry."""
+def scenario_twin(scenario: Scenario, model: TwinModel | None = None, *,
+                  odometry_radii_m: RadiiChoice | None = None) -> Twin:
+    """The twin a scenario describes: its model (or ``model``, already compiled), drive profile, command
+    latency and odometry (or ``odometry_radii_m``: a sweep variant's worn wheels)."""
     model = model if model is not None else load_twin(scenario.model)
-    return make_twin(model, scenario.drive.kobuki, odometry_radii_m=scenario.odometry_radii)
-
-
-def scenario_latency(scenario: Scenario, physics_step_s: float) -> float:
-    """The command latency [s] the plant wrapper adds, refused unless it is a whole number of physics steps.
-    On the kobuki profile the twin itself delays what the driver sends (twin/robot/kobuki_twin.py): none here."""
-    latency = scenario.drive.latency_s
-    if abs(latency / physics_step_s - round(latency / physics_step_s)) > 1e-6:
-        raise ConfigError(f"drive.command_latency_s: {latency:g} s is not a whole number of "
-                          f"{physics_step_s:g} s physics steps")
-    return 0.0 if scenario.drive.kobuki is not None else latency
+    radii = scenario.odometry_radii if odometry_radii_m is None else odometry_radii_m
+    return build_twin(model, scenario.drive.kobuki, odometry_radii_m=radii, command_latency_s=scenario.drive.latency_s)
 
 
 def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
@@ -165,9 +140,7 @@ def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
     period = 1.0 / rate_Hz
     if period < physics_step_s - 1e-12:
         raise ConfigError(f"controller.rate_Hz: {rate_Hz:g} Hz is above the physics rate ({1 / physics_step_s:g} Hz)")
-    if abs(period / physics_step_s - round(period / physics_step_s)) > 1e-6:
-        raise ConfigError(f"controller.rate_Hz: its period {period:g} s is not a whole number of "
-                          f"{physics_step_s:g} s physics steps")
+    whole_steps(period, physics_step_s, "controller.rate_Hz")
     return period
 
 
@@ -209,9 +182,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
 
     x0, y0, th0 = scenario.initial_pose.as_tuple()
     twin.reset(x0, y0, th0)
-    latency = scenario_latency(scenario, dt_phys)
     dead_time = scenario.resolve_dead_time() if controller_delta is None else {"v": 0.0, "omega": 0.0}
-    running = {"twin": TwinPlant(twin, spec.pose_source, latency)}
+    running = {"twin": TwinPlant(twin, spec.pose_source)}
     if "reduced" in plants:
         running["reduced"] = ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),
                                                dead_time)
