@@ -1,6 +1,7 @@
 """Robot logs in and out: bags written and read in all three formats, the layouts, the dead time, real data."""
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -18,7 +19,9 @@ from twin.reduced.events import RobotLog, Stream, event_grid, held_input, simula
 from twin.reduced.identify import identify
 from twin.reduced.logfit import identify_log
 from twin.reduced.model import Delta
+from twin.robot.sensors import ImuReading
 from twin.robot.sim import build_twin
+from twin.state import PlanarState, SensorTrace, Signals
 from twin.studies.identification import identify_data, identify_twin
 from twin.studies.tracking import run_tracking
 
@@ -40,8 +43,11 @@ def test_bulk_serialisation_equals_rosbags_message_by_message(ros1):
     store = bags._typestore(ros1)
     rng = np.random.default_rng(0)
     t = np.sort(rng.uniform(0, 100, 5))
-    topics = bags.robot_topics(store, ros1, t, *rng.normal(size=(2, 5)), rng.normal(size=(5, 5)),
-                               rng.normal(size=(5, 5)), rng.normal(size=(6, 5)), reference=rng.normal(size=(3, 5)))
+    sensors = {"odometry": SensorTrace("/odom", PlanarState, Signals(PlanarState._fields, rng.normal(size=(5, 6)))),
+               "imu": SensorTrace("/imu", ImuReading, Signals(ImuReading._fields, rng.normal(size=(5, 2))))}
+    topics = bags.robot_topics(store, ros1, t, *rng.normal(size=(2, 5)), sensors, rng.normal(size=(5, 5)),
+                               rng.normal(size=(6, 5)), reference=rng.normal(size=(3, 5)))
+    assert {"/odom", "/imu", "/tf"} <= {topic.name for topic in topics}
     for topic in topics:
         layout = rosmsg.learn_layout(store, topic.msgtype, topic.template, ros1)
         n = len(topic.times_s)
@@ -64,11 +70,20 @@ def test_a_run_bag_reads_back_in_rosbags(tmp_path, run_result, suffix):
     with AnyReader([path], default_typestore=bags._typestore(suffix == ".bag")) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts == {"/mobile_base/commands/velocity": n - 1, **{t: n for t in (
-            "/odom", "/tf", "/joint_states", "/ground_truth", "/reference", "/clock")}}
+            "/odom", "/mobile_base/sensors/imu_data", "/tf", "/joint_states", "/ground_truth", "/reference",
+            "/clock")}}
         odom = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages() if c.topic == "/odom"]
+        imu = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+               if c.topic == "/mobile_base/sensors/imu_data"]
     assert [m.header.frame_id for m in odom[:1]] == ["odom"] and odom[0].child_frame_id == "base_footprint"
     np.testing.assert_array_equal([m.twist.twist.linear.x for m in odom], twin.odometry.v)
     np.testing.assert_array_equal([m.pose.pose.position.y for m in odom], twin.odometry.y)
+    # The IMU as the twin's sensor reported it (the paper profile's: MuJoCo's yaw rate and heading).
+    reported = twin.sensors["imu"].signals
+    np.testing.assert_array_equal([m.angular_velocity.z for m in imu], reported.yaw_rate_rad_s)
+    np.testing.assert_allclose([2 * math.atan2(m.orientation.z, m.orientation.w) for m in imu],
+                               np.angle(np.exp(1j * reported.heading_rad)), atol=1e-12)
+    np.testing.assert_allclose(reported.yaw_rate_rad_s[1:], twin.velocity.omega[1:], atol=1e-12)
     stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in odom]
     np.testing.assert_allclose(stamps, run_result.t, atol=1e-9)
     log = bags.read_log(path)

@@ -50,7 +50,9 @@ def scalars(path, entity):
 ENTITIES = ([f"/state/{p}/{k}" for p in ("reference", "twin", "reduced") for k in ("x", "y", "theta")]
             + [f"/errors/{p}/{k}" for p in ("twin", "reduced") for k in ("e_x", "e_y", "e_theta", "e_v", "e_omega")]
             + [f"/velocity/{p}/{k}" for p in ("command", "twin", "reduced") for k in ("v", "omega")]
-            + [f"/drive/{s}/{k}" for s in ("left", "right") for k in ("voltage", "torque", "wheel_speed")])
+            + [f"/drive/{s}/{k}" for s in ("left", "right") for k in ("voltage", "torque", "wheel_speed")]
+            + [f"/sensors/odometry/{k}" for k in ("x", "y", "theta", "v", "omega")]
+            + [f"/sensors/imu/{k}" for k in ("heading_rad", "yaw_rate_rad_s")])
 
 
 def test_entities_present_with_one_sample_per_instant(recorded):
@@ -69,6 +71,15 @@ def test_values_equal_the_in_memory_result(recorded):
     assert np.array_equal(scalars(path, "/errors/twin/e_theta")[1], twin.errors[:, 2])
     assert np.array_equal(scalars(path, "/velocity/command/omega")[1], twin.command[:, 1])
     assert np.array_equal(scalars(path, "/drive/right/voltage")[1], twin.drive[:, 1])
+
+
+def test_every_sensor_is_recorded_as_it_reported(recorded):
+    twin = recorded[0].plants["twin"]
+    for name, trace in twin.sensors.items():
+        for field, column in trace.signals.items():
+            if field != "time_s":
+                assert np.array_equal(scalars(recorded[1], f"/sensors/{name}/{field}")[1], column), (name, field)
+    assert np.array_equal(twin.sensors["odometry"].signals.x, twin.odometry.x)
 
 
 def test_static_text_and_robot_geometry(recorded):

@@ -99,3 +99,12 @@ def yaw_of_quaternion(w: float, x: float, y: float, z: float) -> float:
     """The heading [rad] in (-pi, pi] of a unit quaternion (w, x, y, z): the rotation about the world's z axis
     of the body's x axis projected on the ground."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class SensorTrace(NamedTuple):
+    """What one sensor reported at each tick of a run: where it is published (its ROS topic, or None), the
+    record type of its reading, and the readings as columns named by that record's fields."""
+
+    topic: str | None
+    reading: type
+    signals: Signals

@@ -9,6 +9,7 @@ each tick (timed events: a payload added mid-run) and after it (telemetry of one
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from twin.control.trajectory import Reference
 from twin.errors import PhysicsError
 from twin.reduced.adaptive import EstimatorTick
 from twin.reduced.model import DELTA_KEYS
-from twin.state import Signals
+from twin.state import SensorTrace, Signals
 
 POSE = ("x", "y", "theta")
 VELOCITY = ("v", "omega")
@@ -102,6 +103,8 @@ class PlantTrace:
     """What the robot's odometry reported at each tick (x, y, theta, v, omega), whatever the controller read."""
     wheel_angles: Signals | None = None
     """Wheel joint angles [rad] (the twin only)."""
+    sensors: dict[str, SensorTrace] = dataclasses.field(default_factory=dict)
+    """Each of the twin's sensors' reports at each tick, by sensor name (twin/robot/sensors)."""
 
 
 class TraceLogger:

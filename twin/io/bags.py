@@ -38,12 +38,15 @@ from twin.io.datafiles import read_velocity_csv
 from twin.io.rosmsg import _get, check_round_trip, learn_layout, read_many, serialize_many
 from twin.limits import KOBUKI_COMMAND_TIMEOUT_S, MAX_COMMAND_TIMEOUT_S
 from twin.reduced.events import RobotLog, Stream
+from twin.robot.sensors import ImuReading
+from twin.state import PlanarState, SensorTrace, Signals
 
 CMD_TOPICS = ("/mobile_base/commands/velocity", "/cmd_vel")
 ODOM_TOPIC = "/odom"
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
+IMU = "sensor_msgs/msg/Imu"
 TIME_SOURCES = ("auto", "header", "receive")
 #: Commands and odometry further apart than this (the end of one before the start of the other) are on two
 #: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
@@ -56,6 +59,9 @@ JOINTS = ("wheel_left_joint", "wheel_right_joint")
 #: reports a large value for the unobserved ones too).
 POSE_VARIANCE = (1e-3, 1e-3, 1e6, 1e6, 1e6, 1e-3)
 TWIST_VARIANCE = (1e-3, 1e6, 1e6, 1e6, 1e6, 1e-3)
+#: Imu covariances [rad^2, (rad/s)^2]: yaw and yaw rate observed, roll/pitch and accelerations not (-1:
+#: "no estimate", as sensor_msgs/Imu defines it).
+YAW_VARIANCE, YAW_RATE_VARIANCE = 1e-4, 1e-4
 
 
 #: tf2_msgs/TFMessage is not in rosbags' ROS 1 (Noetic) store; its definition, as tf2_msgs ships it.
@@ -328,22 +334,57 @@ def _joint_template(store, ros1: bool):
                                                      position=np.zeros(2), velocity=np.zeros(2), effort=np.zeros(2))
 
 
-def robot_topics(store, ros1: bool, t, cmd_v, cmd_w, odom, truth, wheels, reference=None) -> list[_Topic]:
-    """The topics of a twin run. ``odom`` and ``truth`` are (x, y, theta, v, omega) columns, ``wheels``
-    (angle left/right [rad], speed left/right [rad/s], torque left/right [N m]), ``reference`` (x, y, theta).
+def _imu_template(store, frame: str, ros1: bool):
+    """sensor_msgs/Imu as the twin's IMU fills it: yaw and yaw rate observed, roll and pitch unobserved (a
+    large variance), no acceleration (-1: "no estimate")."""
+    T = store.types
+    V = T["geometry_msgs/msg/Vector3"]
+    return T[IMU](header=_header(store, frame, ros1),
+                  orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                  orientation_covariance=np.array([1e6, 0, 0, 0, 1e6, 0, 0, 0, YAW_VARIANCE]),
+                  angular_velocity=V(x=0.0, y=0.0, z=0.0),
+                  angular_velocity_covariance=np.array([1e6, 0, 0, 0, 1e6, 0, 0, 0, YAW_RATE_VARIANCE]),
+                  linear_acceleration=V(x=0.0, y=0.0, z=0.0),
+                  linear_acceleration_covariance=np.array([-1.0] + [0.0] * 8))
+
+
+def sensor_topics(store, ros1: bool, t, trace: SensorTrace) -> list[_Topic]:
+    """A sensor's readings at times ``t`` as its topic (nothing for a sensor with no topic). A sensor with a
+    new kind of reading adds its case here (and in twin/ros/messages.py for the live node)."""
+    if trace.topic is None:
+        return []
+    cols = trace.signals
+    if trace.reading is PlanarState:
+        return [_Topic(trace.topic, ODOMETRY, t, _odometry_template(store, ODOM_FRAME, BASE_FRAME, ros1),
+                       _odometry_columns(t, cols.x, cols.y, cols.theta, cols.v, cols.omega))]
+    if trace.reading is ImuReading:
+        half = np.asarray(cols.heading_rad) / 2
+        return [_Topic(trace.topic, IMU, t, _imu_template(store, BASE_FRAME, ros1), {
+            **_stamp_columns(t), "orientation.z": np.sin(half), "orientation.w": np.cos(half),
+            "angular_velocity.z": cols.yaw_rate_rad_s})]
+    raise ConfigError(f"{trace.topic}: no bag message for a {trace.reading.__name__} reading (twin/io/bags.py)")
+
+
+def robot_topics(store, ros1: bool, t, cmd_v, cmd_w, sensors: dict[str, SensorTrace], truth, wheels,
+                 reference=None) -> list[_Topic]:
+    """The topics of a twin run: the commands, each sensor's topic, /tf from the odometry, the joints,
+    ground truth and the clock. ``truth`` is (x, y, theta, v, omega) columns, ``wheels`` (angle left/right
+    [rad], speed left/right [rad/s], torque left/right [N m]), ``reference`` (x, y, theta).
     A command is sent at every tick but the last (nothing follows it)."""
     T = store.types
     sent = slice(None, -1)
-    topics = [
-        _Topic(CMD_TOPICS[0], TWIST, t[sent], _twist(store),
-               {"linear.x": np.asarray(cmd_v)[sent], "angular.z": np.asarray(cmd_w)[sent]}),
-        _Topic(ODOM_TOPIC, ODOMETRY, t, _odometry_template(store, ODOM_FRAME, BASE_FRAME, ros1),
-               _odometry_columns(t, *odom)),
-        _Topic("/tf", "tf2_msgs/msg/TFMessage", t, _tf_template(store, ros1), {
+    topics = [_Topic(CMD_TOPICS[0], TWIST, t[sent], _twist(store),
+                     {"linear.x": np.asarray(cmd_v)[sent], "angular.z": np.asarray(cmd_w)[sent]})]
+    for trace in sensors.values():
+        topics.extend(sensor_topics(store, ros1, t, trace))
+    if "odometry" in sensors:
+        odom = sensors["odometry"].signals
+        topics.append(_Topic("/tf", "tf2_msgs/msg/TFMessage", t, _tf_template(store, ros1), {
             **_stamp_columns(t, "transforms[0].header.stamp."),
-            "transforms[0].transform.translation.x": odom[0], "transforms[0].transform.translation.y": odom[1],
-            "transforms[0].transform.rotation.z": np.sin(np.asarray(odom[2]) / 2),
-            "transforms[0].transform.rotation.w": np.cos(np.asarray(odom[2]) / 2)}),
+            "transforms[0].transform.translation.x": odom.x, "transforms[0].transform.translation.y": odom.y,
+            "transforms[0].transform.rotation.z": np.sin(np.asarray(odom.theta) / 2),
+            "transforms[0].transform.rotation.w": np.cos(np.asarray(odom.theta) / 2)}))
+    topics += [
         _Topic("/joint_states", "sensor_msgs/msg/JointState", t, _joint_template(store, ros1), {
             **_stamp_columns(t), "position[0]": wheels[0], "position[1]": wheels[1], "velocity[0]": wheels[2],
             "velocity[1]": wheels[3], "effort[0]": wheels[4], "effort[1]": wheels[5]}),
@@ -413,10 +454,9 @@ def write_run_bag(result, path: str | Path) -> Path:
     path = Path(path)
     ros1 = path.suffix == ".bag"
     twin = result.plants["twin"]
-    odo, drive, wheels = twin.odometry, twin.drive, twin.wheel_angles
+    drive, wheels = twin.drive, twin.wheel_angles
     topics = robot_topics(
-        _typestore(ros1), ros1, result.t, twin.command.v, twin.command.omega,
-        (odo.x, odo.y, odo.theta, odo.v, odo.omega),
+        _typestore(ros1), ros1, result.t, twin.command.v, twin.command.omega, twin.sensors,
         (twin.pose.x, twin.pose.y, twin.pose.theta, twin.velocity.v, twin.velocity.omega),
         (wheels.left_rad, wheels.right_rad, drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s,
          drive.torque_left_N_m, drive.torque_right_N_m),
@@ -429,8 +469,11 @@ def write_excitation_bag(run, path: str | Path) -> Path:
     path = Path(path)
     ros1 = path.suffix == ".bag"
     r, odo, drive, wheels = run.record, run.odometry_pose, run.drive, run.wheel_angles
+    # What the identifier fitted: the odometry's pose and the record's velocities (its own measurement).
+    odometry = np.column_stack([odo.x, odo.y, odo.theta, r.v, r.omega, r.t])
+    sensors = {"odometry": SensorTrace(ODOM_TOPIC, PlanarState, Signals(PlanarState._fields, odometry))}
     topics = robot_topics(
-        _typestore(ros1), ros1, r.t, r.v_cmd, r.omega_cmd, (odo.x, odo.y, odo.theta, r.v, r.omega),
+        _typestore(ros1), ros1, r.t, r.v_cmd, r.omega_cmd, sensors,
         (run.truth_pose.x, run.truth_pose.y, run.truth_pose.theta, run.truth_v, run.truth_omega),
         (wheels.left_rad, wheels.right_rad, drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s,
          drive.torque_left_N_m, drive.torque_right_N_m))

@@ -351,17 +351,26 @@ def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None
             for plant in ("twin", "reduced"):
                 _series(rec, f"velocity/{plant}/{key}", t, result.plants[plant].velocity[key],
                         f"{plant} {key} [{UNITS[key]}]", COLORS[plant])
-        drive = result.plants["twin"].drive
-        if drive is not None:
-            for side in ("left", "right"):
-                for key, unit in (("voltage", "V"), ("torque", "N_m"), ("wheel_speed", "rad_s")):
-                    color = COLORS["twin"] if side == "left" else COLORS["reduced"]
-                    _series(rec, f"drive/{side}/{key}", t, drive[f"{key}_{side}_{unit}"],
-                            f"{side} {key} [{UNITS[key]}]", color)
+        _drive_and_sensor_series(rec, t, result.plants["twin"])
     out = [path]
     if link_latest:
         out.append(_link_latest(path, path.with_name(f"{result.scenario.name}-latest.rrd")))
     return out
+
+
+def _drive_and_sensor_series(rec: rr.RecordingStream, t: np.ndarray, twin) -> None:
+    """The twin's wheel telemetry, and every field of every sensor's reports as ``sensors/<name>/<field>``."""
+    drive = twin.drive
+    if drive is not None:
+        for side in ("left", "right"):
+            for key, unit in (("voltage", "V"), ("torque", "N_m"), ("wheel_speed", "rad_s")):
+                color = COLORS["twin"] if side == "left" else COLORS["reduced"]
+                _series(rec, f"drive/{side}/{key}", t, drive[f"{key}_{side}_{unit}"],
+                        f"{side} {key} [{UNITS[key]}]", color)
+    for name, trace in twin.sensors.items():
+        for field, column in trace.signals.items():
+            if field != "time_s":  # the timeline already
+                _series(rec, f"sensors/{name}/{field}", t, column, f"{name} {field}", COLORS["odometry"])
 
 
 # ------------------------------------------------------------- identification

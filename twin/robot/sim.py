@@ -57,7 +57,8 @@ class Twin:
         """The sensor packets' period in physics steps (the odometry's)."""
         self._dt = physics.timestep_s
         self._sampled = [(s, s.period_steps) for s in sensors.values()]
-        self._shortest_period = min([packet_steps] + [p for _, p in self._sampled])
+        # Every chunk ends on the next sample of any sensor and on the next packet.
+        self._periods = tuple(sorted({packet_steps} | {p for _, p in self._sampled}))
         self._immediate = channel.line.immediate
         self._held: dict[str, collections.deque] = {s.name: collections.deque() for s in sensors.values()
                                                     if s.delay_steps > 0}
@@ -113,15 +114,16 @@ class Twin:
 
     def step(self, n: int) -> None:
         """Run ``n`` physics steps."""
-        per, drive, channel, physics = self.steps_per_odometry, self.drive, self.channel, self.physics
-        shortest, max_chunk = self._shortest_period, drive.max_chunk
+        drive, channel, physics = self.drive, self.channel, self.physics
+        periods, max_chunk = self._periods, drive.max_chunk
         while n > 0:
             now = self.step_count
             if channel.update(now):
                 drive.act_on(channel.target)
-            chunk = min(n, max_chunk, shortest - now % shortest if shortest > 1 else 1)
-            if shortest != per:
-                chunk = min(chunk, per - now % per)
+            chunk = min(n, max_chunk)
+            for period in periods:
+                if period - now % period < chunk:
+                    chunk = period - now % period
             event = channel.next_event(now)
             if event is not None and event - now < chunk:
                 chunk = event - now

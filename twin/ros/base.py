@@ -4,9 +4,10 @@ Subscribes to ``/mobile_base/commands/velocity`` and ``/cmd_vel`` (geometry_msgs
 and times out after 0.6 s, as on the robot (the twin's own firmware timeout). Publishes at the odometry
 rate (50 Hz): ``/odom`` (frame odom, child base_footprint, from the encoders), ``/tf``, ``/joint_states``,
 ``/mobile_base/sensors/imu_data`` (yaw and yaw rate: the gyro's on the kobuki drive profile, MuJoCo's on the
-paper profile) and,
-clearly apart, ``/ground_truth``, which a real robot does not have. Frame and topic names are private
-parameters with the Kobuki's defaults.
+paper profile) and, clearly apart, ``/ground_truth``, which a real robot does not have. Each of the twin's
+sensors is published on its own topic (``~<sensor>_topic``: ``~odometry_topic``, ``~imu_topic``), as
+twin/ros/messages.py turns its reading into a message. Frame and topic names are private parameters with
+the Kobuki's defaults.
 
 Time. By default physics runs in wall-clock real time and messages carry ROS time. With ``sim_time`` the
 node publishes ``/clock`` and steps physics in lock-step with it, ``real_time_factor`` times faster than
@@ -31,7 +32,7 @@ import rospy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
 from twin.errors import TwinError
@@ -43,9 +44,9 @@ from twin.ros.runtime import wait_for_master
 from twin.studies.tracking import TwinPlant, scenario_twin
 
 DEFAULTS = {"odom_frame": "odom", "base_frame": "base_footprint", "publish_tf": True,
-            "command_topic": "/mobile_base/commands/velocity", "cmd_vel_topic": "/cmd_vel", "odom_topic": "/odom",
-            "imu_topic": "/mobile_base/sensors/imu_data", "joint_states_topic": "/joint_states",
-            "ground_truth_topic": "/ground_truth"}
+            "command_topic": "/mobile_base/commands/velocity", "cmd_vel_topic": "/cmd_vel",
+            "joint_states_topic": "/joint_states", "ground_truth_topic": "/ground_truth"}
+"""The node's private parameters and their defaults; each sensor adds ``~<name>_topic`` (its own topic)."""
 MASTER_CHECK_S = 1.0
 
 
@@ -109,12 +110,15 @@ class BaseNode:
             rospy.set_param("/use_sim_time", True)
             rospy.set_param("/twin_real_time_factor", float(self.rtf))
         rospy.init_node("mobile_base", disable_signals=True, anonymous=False)
-        params = {k: rospy.get_param(f"~{k}", v) for k, v in DEFAULTS.items()}
-        pubs = {"odom": rospy.Publisher(params["odom_topic"], Odometry, queue_size=10),
-                "tf": rospy.Publisher("/tf", TFMessage, queue_size=10),
+        defaults = {**DEFAULTS, **{f"{s.name}_topic": s.topic for s in self.twin.sensors.values() if s.topic}}
+        params = {k: rospy.get_param(f"~{k}", v) for k, v in defaults.items()}
+        pubs = {"tf": rospy.Publisher("/tf", TFMessage, queue_size=10),
                 "joints": rospy.Publisher(params["joint_states_topic"], JointState, queue_size=10),
-                "imu": rospy.Publisher(params["imu_topic"], Imu, queue_size=10),
                 "truth": rospy.Publisher(params["ground_truth_topic"], Odometry, queue_size=10)}
+        for sensor in self.twin.sensors.values():
+            if sensor.topic:
+                pubs[sensor.name] = rospy.Publisher(params[f"{sensor.name}_topic"],
+                                                    messages.MESSAGE_TYPES[sensor.reading], queue_size=10)
         clock = rospy.Publisher("/clock", Clock, queue_size=10) if self.sim_time else None
         for topic in (params["command_topic"], params["cmd_vel_topic"]):
             rospy.Subscriber(topic, Twist, self._on_command, queue_size=10)
@@ -170,13 +174,14 @@ class BaseNode:
         twin = self.twin
         odo, truth, drive = twin.odometry(), twin.ground_truth(), twin.drive_state()
         frame, child = params["odom_frame"], params["base_frame"]
-        pubs["odom"].publish(messages.odometry(odo, stamp, frame, child))
+        for sensor in twin.sensors.values():
+            if sensor.topic:
+                pubs[sensor.name].publish(messages.sensor_message(twin.read(sensor.name), stamp, frame, child))
         if params["publish_tf"]:
             pubs["tf"].publish(messages.transform(odo, stamp, frame, child))
         pubs["joints"].publish(messages.joint_state(
             twin.wheel_angles(), (drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s),
             (drive.torque_left_N_m, drive.torque_right_N_m), stamp))
-        pubs["imu"].publish(messages.imu(*twin.imu(), stamp, child))
         pubs["truth"].publish(messages.odometry(truth, stamp, frame, f"{child}_ground_truth"))
         log = self.session
         log.t.append(stamp.to_sec())

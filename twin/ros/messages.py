@@ -9,12 +9,9 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 from tf2_msgs.msg import TFMessage
 
-from twin.io.bags import JOINTS, POSE_VARIANCE, TWIST_VARIANCE
-from twin.state import PlanarState
-
-#: Imu covariances [rad^2, (rad/s)^2]: yaw and yaw rate observed, roll/pitch and accelerations not (-1:
-#: "no estimate", as sensor_msgs/Imu defines it).
-YAW_VARIANCE, YAW_RATE_VARIANCE = 1e-4, 1e-4
+from twin.io.bags import JOINTS, POSE_VARIANCE, TWIST_VARIANCE, YAW_RATE_VARIANCE, YAW_VARIANCE
+from twin.robot.sensors import ImuReading
+from twin.state import PlanarState, yaw_of_quaternion
 
 
 def yaw_quaternion(theta: float) -> Quaternion:
@@ -22,7 +19,7 @@ def yaw_quaternion(theta: float) -> Quaternion:
 
 
 def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_of_quaternion(q.w, q.x, q.y, q.z)
 
 
 def odometry(state: PlanarState, stamp, frame: str, child: str) -> Odometry:
@@ -78,3 +75,17 @@ def twist(v: float, omega: float) -> Twist:
     msg = Twist()
     msg.linear.x, msg.angular.z = v, omega
     return msg
+
+
+#: The message each kind of sensor reading is published as: a sensor with a new kind of reading adds its
+#: message type here and a case to :func:`sensor_message`.
+MESSAGE_TYPES = {PlanarState: Odometry, ImuReading: Imu}
+
+
+def sensor_message(reading, stamp, frame: str, child: str):
+    """A sensor's reading as its ROS message (odometry in ``frame`` of ``child``; an IMU in ``child``)."""
+    if isinstance(reading, ImuReading):
+        return imu(reading.heading_rad, reading.yaw_rate_rad_s, stamp, child)
+    if isinstance(reading, PlanarState):
+        return odometry(reading, stamp, frame, child)
+    raise TypeError(f"no ROS message for a {type(reading).__name__} reading (twin/ros/messages.py MESSAGE_TYPES)")

@@ -37,7 +37,7 @@ from twin.robot.build import TwinModel, load_twin
 from twin.robot.channel import CommandChannel
 from twin.robot.sim import Twin, build_twin
 from twin.robot.steps import whole_steps
-from twin.state import PlanarState, Signals
+from twin.state import PlanarState, SensorTrace, Signals
 
 PLANTS = ("twin", "reduced")
 BODY_POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
@@ -204,14 +204,15 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
             pending.pop(0)[1](twin)
 
     # Rows as tuples per tick, arrays once at the end (cheaper than numpy row writes at every tick).
-    drive_rows, odometry_rows, wheel_rows, xpos_rows, xquat_rows = [], [], [], [], []
+    drive_rows, wheel_rows, xpos_rows, xquat_rows = [], [], [], []
+    sensor_rows: dict[str, list] = {name: [] for name in twin.sensors}
 
     def log_twin(k: int, t_k: float) -> None:
         ds = twin.drive_state()
         drive_rows.append((ds.voltage_left_V, ds.voltage_right_V, ds.torque_left_N_m, ds.torque_right_N_m,
                            ds.wheel_speed_left_rad_s, ds.wheel_speed_right_rad_s))
-        odo = twin.odometry()
-        odometry_rows.append((odo.x, odo.y, odo.theta, odo.v, odo.omega))
+        for name, rows in sensor_rows.items():
+            rows.append(twin.read(name))
         wheel_rows.append(twin.wheel_angles())
         if record_bodies:
             xpos, xquat = twin.body_poses()
@@ -223,7 +224,12 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     reference = stack_references(ref_rows)
     if telemetry:
         traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
-        traces["twin"].odometry = Signals(ODOMETRY, np.array(odometry_rows, dtype=float))
+        traces["twin"].sensors = {
+            name: SensorTrace(sensor.topic, sensor.reading,
+                              Signals(sensor.reading._fields, np.array(sensor_rows[name], dtype=float)))
+            for name, sensor in twin.sensors.items()}
+        odometry = traces["twin"].sensors["odometry"].signals
+        traces["twin"].odometry = Signals(ODOMETRY, odometry.array[:, :len(ODOMETRY)])
         traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, np.array(wheel_rows, dtype=float))
     bodies = {}
     if record_bodies:  # every body's (n, 3) positions and (n, 4) quaternions, split by body once
