@@ -155,3 +155,18 @@ def test_old_module_names_still_import():
     loaded = _modules_after_import("from twin.sim import Twin\nfrom twin.tracking import run_tracking\n"
                                    "from twin.scenario import load_scenario\nfrom twin.perturb import Perturbation")
     assert {"twin.robot.sim", "twin.studies.tracking", "twin.io.scenario", "twin.robot.perturb"} <= loaded
+
+
+#: The longest a function in twin/ may be: past it, a function does more than one thing (issue #23).
+MAX_FUNCTION_LINES = 120
+
+
+def test_no_function_is_longer_than_the_limit():
+    long = []
+    for name, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{name}.{node.name}: {lines} lines")
+    assert not long, "\n".join(long)

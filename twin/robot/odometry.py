@@ -12,9 +12,6 @@ import math
 from twin.reduced.model import arc_step
 from twin.state import PlanarState
 
-OdometryState = PlanarState
-"""What the base reports: the shared planar record (the old name is kept for callers)."""
-
 
 class WheelOdometry:
     """Integrates encoder ticks into a pose, with the wheel radii and track the base assumes."""
