@@ -157,6 +157,20 @@ MUTATIONS = {
         "    if False:\n",
         "keep a drive built on the spec's track when the compiled track differs (wheels placed through a frame)",
     ),
+    "sensor-chunks-on-packets-only": (
+        "twin/robot/sim.py",
+        "self._periods = tuple(sorted({packet_steps} | {p for _, p in self._sampled}))",
+        "self._periods = (packet_steps,)",
+        "end the twin's chunks on the sensor packets only, not on every sensor's own samples",
+    ),
+    "channel-one-delay": (
+        "twin/robot/channel.py",
+        "        for queue, delay, component in zip(self._queues, self.delay, value, strict=True):\n"
+        "            queue.append((now + delay, component))",
+        "        for queue, component in zip(self._queues, value, strict=True):\n"
+        "            queue.append((now + self.delay[0], component))",
+        "delay both components of a command by the first component's delay",
+    ),
     "warnings-unchecked": (
         "twin/robot/physics.py",
         "        if any(self._warnings.tolist()):",
@@ -235,7 +249,7 @@ SKIPPED = ("test_golden.py",)
 
 #: Among the covering files these run first, so that the table names the test that guards the quantity (the
 #: calibration and scenario tests catch most errors too, as a side effect, and slowly).
-PHYSICS_FIRST = ("test_delta.py", "test_model.py", "test_twin_physics.py", "test_identify.py",
+PHYSICS_FIRST = ("test_composition.py", "test_delta.py", "test_model.py", "test_twin_physics.py", "test_identify.py",
                  "test_identify_twin.py", "test_perturb_sweep.py", "test_tracking.py")
 
 
