@@ -10,6 +10,7 @@ from conftest import assert_one_line_error, run_cli
 
 from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_errors
 from twin.control.trajectory import Circle, Eq12, FigureEight, Line
+from twin.errors import ConfigError
 from twin.io.scenario import load_scenario
 from twin.reduced.model import Delta, ReducedPlant, ReducedState
 from twin.robot.sim import Twin, build_twin
@@ -296,17 +297,54 @@ def test_scenario_that_is_not_utf8(tmp_path):
 
 
 def test_scenario_readme_schema_is_generated_from_the_dataclasses():
-    """scenarios/README.md holds the schema tables that twin.io.scenario.schema_markdown() generates."""
-    from twin.io.scenario import schema_markdown
+    """scenarios/README.md holds the schema tables that scenarios/make_readme.py generates."""
+    import importlib.util
 
+    spec = importlib.util.spec_from_file_location("make_readme", SCENARIOS / "make_readme.py")
+    make_readme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_readme)
     text = (SCENARIOS / "README.md").read_text()
-    begin, end = "<!-- schema:begin -->\n", "<!-- schema:end -->"
-    assert begin in text and end in text
-    stored = text[text.index(begin) + len(begin):text.index(end)]
-    assert stored == schema_markdown(), (
-        "scenarios/README.md is stale: regenerate it with "
-        "python -c 'from twin.io.scenario import write_schema_readme; write_schema_readme()'"
-    )
+    assert make_readme.BEGIN in text and make_readme.END in text
+    assert make_readme.updated(text) == text, "scenarios/README.md is stale: regenerate it with " \
+                                              "python scenarios/make_readme.py"
+
+
+def test_a_delta_file_is_read_once_when_the_scenario_loads(tmp_path):
+    """The loaded scenario carries the file's delta and dead times: the run reads no file (here, none is left)."""
+    from twin.io.datafiles import save_delta
+    from twin.io.scenario_schema import DeadTime
+
+    saved = Delta(0.25, 0.22, 1.1, 1.05)
+    save_delta(tmp_path / "d.yaml", saved, source={"test": True}, dead_time_s={"v": 0.04, "omega": 0.02})
+    scenario = load_scenario(_scenario(tmp_path, BASE.replace("{source: analytic}", "{source: file, path: d.yaml}")))
+    (tmp_path / "d.yaml").unlink()
+    src = scenario.controller.dynamic.delta
+    assert src.value(Delta(1.0, 1.0, 1.0, 1.0)) == saved and src.dead_time == DeadTime(0.04, 0.02)
+    result = run_tracking(scenario, duration_s=0.2, record_bodies=False)
+    assert result.delta_used == saved and result.delta_source == f"file {tmp_path / 'd.yaml'}"
+
+
+def test_an_analytic_delta_is_the_models_and_a_bad_delta_file_fails_at_load(tmp_path):
+    analytic = Delta(0.3, 0.3, 1.0, 1.0)
+    src = load_scenario(_scenario(tmp_path, BASE)).controller.dynamic.delta
+    assert src.value(analytic) == analytic and src.description == "analytic (twin model)"
+    path = tmp_path / "d.yaml"
+    path.write_text("delta: {delta1: 0.2, delta2: 0.2, delta3: 1.0, delta4: 1.0}\ndead_time_s: {v: 5, omega: 0}\n")
+    with pytest.raises(ConfigError, match=r"s.yaml: controller.dynamic.delta.path: .*dead_time_s.v must be"):
+        load_scenario(_scenario(tmp_path, BASE.replace("{source: analytic}", "{source: file, path: d.yaml}")))
+
+
+def test_a_users_law_is_built_once_at_load(tmp_path):
+    """Whether the user's object is a whole controller is decided when the scenario loads, not on each use."""
+    (tmp_path / "counted_law.py").write_text(
+        "class Held:\n    made = 0\n\n    def __init__(self):\n        Held.made += 1\n\n"
+        "    def tick(self, t_s, ref, measured, previous_command):\n        raise AssertionError\n")
+    path = tmp_path / "s.yaml"
+    path.write_text("duration_s: 4\ntrajectory: {type: circle}\ncontroller: {law: 'counted_law:Held'}\n")
+    law = load_scenario(path).controller.law
+    assert law.factory.made == 1
+    assert law.is_controller and law.is_controller
+    assert law.factory.made == 1
 
 
 def test_bad_duration_override(tmp_path):

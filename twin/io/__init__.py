@@ -1,7 +1,8 @@
 """I/O at the edge: configuration and scenario files, data files, results, recordings, the viewer, figures.
 
 - ``config``: typed YAML reading with key paths in every error;
-- ``scenario``: scenario files as validated dataclasses, and their generated schema;
+- ``scenario``: scenario files read, validated and resolved in one load step; ``scenario_schema``: the
+  frozen records they become, each key's default, range and meaning declared once (no I/O);
 - ``atomic``: outputs written under a temporary name and renamed;
 - ``datafiles``: a robot's velocity CSV and delta files;
 - ``results``: a run's time series as .npz;

@@ -69,6 +69,12 @@ def save_delta(path: str | Path, delta: Delta, *, source: dict, ci95: dict | Non
 
 
 def load_delta(path: str | Path, where: str = "delta file") -> Delta:
+    return load_delta_file(path, where)[0]
+
+
+def load_delta_file(path: str | Path, where: str = "delta file") -> tuple[Delta, dict[str, float]]:
+    """A delta file's delta and the input delays {v, omega} [s] it holds (0 for files written before they were),
+    from one read of the file."""
     path = Path(path)
     try:
         doc = read_yaml(path, "delta")
@@ -79,19 +85,13 @@ def load_delta(path: str | Path, where: str = "delta file") -> Delta:
     delta = Delta.from_mapping(doc["delta"], where=f"{path}: delta")
     if not all(math.isfinite(x) for x in delta.as_array()):
         raise ConfigError(f"{where}: {path}: delta values must be finite")
-    return delta
-
-
-def load_dead_time(path: str | Path, where: str = "delta file") -> dict[str, float]:
-    """The input delays {v, omega} [s] a delta file holds (0 for files written before they were)."""
-    doc = read_yaml(Path(path), "delta")
-    raw = doc.get("dead_time_s") if isinstance(doc, dict) else None
+    raw = doc.get("dead_time_s")
     if raw is None:
-        return {"v": 0.0, "omega": 0.0}
-    out = {}
+        return delta, {"v": 0.0, "omega": 0.0}
+    dead = {}
     for key in ("v", "omega"):
         value = raw.get(key) if isinstance(raw, dict) else None
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
             raise ConfigError(f"{where}: {path}: dead_time_s.{key} must be a number in [0, 1] s, got {value!r}")
-        out[key] = float(value)
-    return out
+        dead[key] = float(value)
+    return delta, dead

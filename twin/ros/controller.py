@@ -98,7 +98,7 @@ class ControllerNode:
     def _controller(self) -> Controller:
         spec = self.scenario.controller
         analytic = load_twin(self.model or self.scenario.model).delta
-        delta, _ = self.scenario.resolve_delta(analytic)
+        delta = spec.dynamic.delta.value(analytic)
         dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
         limits = CommandLimits(min(spec.limits.v_max_m_s, V_LIMIT_M_S), min(spec.limits.omega_max_rad_s,
                                                                              OMEGA_LIMIT_RAD_S))

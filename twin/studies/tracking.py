@@ -176,13 +176,13 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     if controller_delta is not None:
         delta, delta_source = controller_delta, "given"
     else:
-        delta, delta_source = scenario.resolve_delta(twin.model.delta)
+        delta, delta_source = spec.dynamic.delta.value(twin.model.delta), spec.dynamic.delta.description
     n = int(round(duration * spec.rate_Hz))
     t = np.arange(n + 1) * period
 
     x0, y0, th0 = scenario.initial_pose.as_tuple()
     twin.reset(x0, y0, th0)
-    dead_time = scenario.resolve_dead_time() if controller_delta is None else {"v": 0.0, "omega": 0.0}
+    dead_time = spec.dynamic.delta.dead_time.as_dict() if controller_delta is None else {"v": 0.0, "omega": 0.0}
     running = {"twin": TwinPlant(twin, spec.pose_source)}
     if "reduced" in plants:
         running["reduced"] = ReducedModelPlant(ReducedPlant(delta, PlanarState(x0, y0, th0), substep_s=dt_phys),
