@@ -149,8 +149,30 @@ def test_every_folder_says_what_lives_there_and_what_it_may_import():
         assert "May import" in doc, init
 
 
-def test_old_module_names_still_import():
-    """Version 0.1's flat names (`from twin.sim import Twin`) resolve to the modules' new places."""
-    loaded = _modules_after_import("from twin.sim import Twin\nfrom twin.tracking import run_tracking\n"
-                                   "from twin.scenario import load_scenario\nfrom twin.perturb import Perturbation")
-    assert {"twin.robot.sim", "twin.studies.tracking", "twin.io.scenario", "twin.robot.perturb"} <= loaded
+def test_the_flat_names_of_version_0_1_are_gone():
+    """No alias of the old flat modules: `import twin.sim` fails like any missing module."""
+    names = ("twin.sim", "twin.sweep", "twin.tracking", "twin.scenario")
+    code = ("import importlib\n"
+            f"for name in {names!r}:\n"
+            "    try:\n"
+            "        importlib.import_module(name)\n"
+            "        print(name, 'imported')\n"
+            "    except ModuleNotFoundError:\n"
+            "        print(name, 'missing')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == [w for name in names for w in (name, "missing")]
+
+
+def test_the_package_exports_exactly_its_named_api():
+    """`twin.__all__` is written out, every name in it resolves (lazily) to its module's object, and
+    `import twin` alone loads none of them."""
+    import importlib
+
+    import twin
+
+    assert set(twin.__all__) == set(twin._LAZY)
+    for name in twin.__all__:
+        assert getattr(twin, name) is getattr(importlib.import_module(twin._LAZY[name]), name), name
+    assert set(twin.__all__) <= set(dir(twin))
+    loaded = _modules_after_import("import twin")
+    assert not {m for m in loaded if m.startswith("twin.")}

@@ -23,7 +23,6 @@ _LAZY = {
     "TwinModel": "twin.robot.build",
     "Delta": "twin.reduced.model",
     "ReducedPlant": "twin.reduced.model",
-    "PAPER_TABLE2_DELTA": "twin.reduced.model",
     "analytic_delta": "twin.robot.delta",
     "PlantParams": "twin.robot.params",
     "DriveParams": "twin.robot.params",
@@ -32,7 +31,6 @@ _LAZY = {
     "PhysicsError": "twin.errors",
     "IdentificationError": "twin.errors",
     "PlanarState": "twin.state",
-    "Signals": "twin.state",
     "Perturbation": "twin.robot.perturb",
     "load_scenario": "twin.io.scenario",
     "run_tracking": "twin.studies.tracking",
@@ -44,58 +42,19 @@ _LAZY = {
     "make_twin": "twin.robot.factory",
 }
 
-#: The flat module names of version 0.1, kept as aliases of where each module lives now, so that
-#: ``from twin.sim import Twin`` and pickles that name ``twin.sweep.VariantTask`` keep working. They
-#: resolve lazily: nothing is imported until an old name is.
-MOVED = {
-    "twin.params": "twin.robot.params", "twin.delta": "twin.robot.delta", "twin.odometry": "twin.robot.odometry",
-    "twin.build": "twin.robot.build", "twin.sim": "twin.robot.sim", "twin.perturb": "twin.robot.perturb",
-    "twin.summary": "twin.robot.summary", "twin.firstorder": "twin.reduced.firstorder",
-    "twin.identify": "twin.reduced.identify", "twin.adaptive": "twin.reduced.adaptive",
-    "twin.excitation": "twin.reduced.excitation", "twin.velocity_record": "twin.reduced.record",
-    "twin.trajectory": "twin.control.trajectory", "twin.controllers": "twin.control.laws",
-    "twin.metrics": "twin.control.metrics", "twin.config": "twin.io.config", "twin.scenario": "twin.io.scenario",
-    "twin.atomic": "twin.io.atomic", "twin.data_io": "twin.io.datafiles", "twin.results_io": "twin.io.results",
-    "twin.recording": "twin.io.recording", "twin.viewer": "twin.io.viewer", "twin.figures": "twin.io.figures",
-    "twin.experiment": "twin.studies.excitation_run", "twin.identification": "twin.studies.identification",
-    "twin.tracking": "twin.studies.tracking", "twin.run": "twin.studies.run", "twin.sweep": "twin.studies.sweep",
-    "twin.sweep_spec": "twin.studies.sweep_spec", "twin.sweep_report": "twin.studies.sweep_report",
-    "twin.payload_study": "twin.studies.payload_step",
-}
-
-
-class _MovedModules:
-    """A meta-path finder that answers an old module name with the module at its new place."""
-
-    @staticmethod
-    def find_spec(name, path=None, target=None):
-        if name not in MOVED:
-            return None
-        import importlib.util
-
-        return importlib.util.spec_from_loader(name, _MovedModules)
-
-    @staticmethod
-    def create_module(spec):
-        import importlib
-
-        return importlib.import_module(MOVED[spec.name])
-
-    @staticmethod
-    def exec_module(module):
-        return None
-
-
-def _install_aliases() -> None:
-    import sys
-
-    if not any(isinstance(f, type) and f is _MovedModules for f in sys.meta_path):
-        sys.meta_path.append(_MovedModules)
-
-
-_install_aliases()
-
-__all__ = sorted(_LAZY)
+#: The names a notebook needs; everything else is imported from its module (``twin.reduced``,
+#: ``twin.studies.sweep``, ...). Each resolves through _LAZY on first use.
+__all__ = [
+    # the robot
+    "Twin", "GroundTruth", "DriveState", "load_twin", "TwinModel", "analytic_delta", "PlantParams", "DriveParams",
+    "Perturbation", "KobukiTwin", "KobukiProfile", "make_twin",
+    # the reduced model and the shared state
+    "Delta", "ReducedPlant", "PlanarState",
+    # the jobs
+    "load_scenario", "run_tracking", "identify_twin", "identify_data", "calibrate",
+    # the errors
+    "TwinError", "ConfigError", "PhysicsError", "IdentificationError",
+]
 
 
 def __getattr__(name: str):
@@ -104,3 +63,8 @@ def __getattr__(name: str):
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'twin' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # a notebook's completion lists the lazy names too
+    return sorted(set(globals()) | set(__all__))
