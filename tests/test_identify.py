@@ -7,8 +7,9 @@ from scipy.signal import lfilter
 from twin.errors import ConfigError
 from twin.reduced.firstorder import simulate
 from twin.reduced.identify import equation_error, fit_percent, identify, paper_starts, validate
-from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.reduced.model import Delta, ReducedPlant
 from twin.reduced.record import VelocityRecord
+from twin.state import PlanarState
 
 #: A twin-like delta: fast (0.18 s) and with a gain near 1, unlike the Pioneer's.
 TWIN_LIKE = Delta(0.21, 0.19, 1.17, 1.14)
@@ -80,7 +81,7 @@ def test_analytic_sensitivities_equal_finite_differences(measurement, even):
 
 
 def test_reduced_plant_velocities_are_the_zoh_solution():
-    plant = ReducedPlant(TWIN_LIKE, ReducedState())
+    plant = ReducedPlant(TWIN_LIKE, PlanarState())
     t = np.arange(0, 2.02, 0.02)
     v = [0.0]
     for _ in range(t.size - 1):
@@ -175,7 +176,7 @@ def test_validation_against_the_reduced_plant():
     t = np.arange(1501) * 0.02
     u = np.repeat(rng.uniform(-0.4, 0.4, 61), 25)[: t.size]
     w = np.repeat(rng.uniform(-1.5, 1.5, 61), 25)[: t.size]
-    plant = ReducedPlant(PIONEER, ReducedState(), substep_s=0.0005)
+    plant = ReducedPlant(PIONEER, PlanarState(), substep_s=0.0005)
     v, om = [0.0], [0.0]
     for k in range(t.size - 1):
         theta0, mean_v = plant.state.theta, 0.0

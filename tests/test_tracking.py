@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
-from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_errors
+from twin.control.laws import Klancar, inverse_dynamics, regressors, robot_frame_errors
 from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 from twin.io.scenario import load_scenario
-from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.reduced.model import Delta, ReducedPlant
 from twin.robot.sim import Twin
+from twin.state import PlanarState
 from twin.studies.tracking import run_tracking
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -58,7 +59,7 @@ def test_circle_is_the_one_the_text_describes():
 
 def test_klancar_on_the_reference_is_pure_feed_forward():
     ref = Circle().sample(3.0)
-    out = Klancar(0.9, 800)(ref, Measured(ref.x, ref.y, ref.theta, ref.v, ref.omega))
+    out = Klancar(0.9, 800)(ref, PlanarState(ref.x, ref.y, ref.theta, ref.v, ref.omega))
     assert (out.v, out.omega) == pytest.approx((ref.v, ref.omega), abs=1e-12)
     assert (out.v_dot, out.omega_dot) == pytest.approx((ref.v_dot, ref.omega_dot), abs=1e-12)
 
@@ -70,7 +71,7 @@ def test_kinematic_output_rate_is_its_true_derivative():
         # a robot on a known smooth path near the reference
         x, y = 0.05 * math.sin(t), -0.03 + 0.02 * t
         dx, dy = 0.05 * math.cos(t), 0.02
-        return Measured(
+        return PlanarState(
             x, y, math.atan2(dy, dx), math.hypot(dx, dy), (-0.05 * math.sin(t) * 0.02) / (dx * dx + dy * dy) * -1
         )
 
@@ -80,7 +81,7 @@ def test_kinematic_output_rate_is_its_true_derivative():
         # omega must be the heading rate of the measured path for the chain rule to hold
         def th(s):
             return at(s).theta
-        m = Measured(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
+        m = PlanarState(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
         out = law(curve.sample(t), m)
         plus, minus = law(curve.sample(t + h), at(t + h)), law(curve.sample(t - h), at(t - h))
         assert out.v_dot == pytest.approx((plus.v - minus.v) / (2 * h), rel=1e-4, abs=1e-7)
@@ -89,14 +90,13 @@ def test_kinematic_output_rate_is_its_true_derivative():
 
 def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
     delta = Delta(0.5, 0.3, 1.2, 1.1)
-    plant = ReducedPlant(delta, ReducedState(v=0.0, omega=0.0), substep_s=1e-4)
-    ctrl = InverseDynamics(delta, k_v=4.0, k_omega=4.0)
+    plant = ReducedPlant(delta, PlanarState(v=0.0, omega=0.0), substep_s=1e-4)
     from twin.control.laws import KinematicOutput
     target = KinematicOutput(0.2, 0.3, 0.0, 0.0)
     for _ in range(100):  # 1 ms control, 0.1 s
         s = plant.state
-        cmd = ctrl(target, Measured(s.x, s.y, s.theta, s.v, s.omega))
-        plant.advance(*cmd, 0.001)
+        m = PlanarState(s.x, s.y, s.theta, s.v, s.omega)
+        plant.advance(*inverse_dynamics(delta, *regressors(target, m, 4.0, 4.0), m), 0.001)
     s = plant.state
     # continuous-time prediction exp(-k t), sampled control adds O(k h) = 0.4 %
     assert 0.2 - s.v == pytest.approx(0.2 * math.exp(-0.4), rel=0.01)
@@ -105,7 +105,7 @@ def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
 
 def test_robot_frame_errors():
     ref = Circle().sample(0.0)
-    e1, e2, e3 = robot_frame_errors(ref, Measured(0.0, -0.05, 0.0, 0, 0))
+    e1, e2, e3 = robot_frame_errors(ref, PlanarState(0.0, -0.05, 0.0, 0, 0))
     assert (e1, e2, e3) == pytest.approx((0.0, 0.05, 0.0))
 
 

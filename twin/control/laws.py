@@ -36,11 +36,7 @@ def sign(x: float) -> float:
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
-Measured = PlanarState
-"""What the controller reads: the shared planar record (the old name is kept for callers)."""
-
-
-def robot_frame_errors(ref: Reference, m: Measured) -> tuple[float, float, float]:
+def robot_frame_errors(ref: Reference, m: PlanarState) -> tuple[float, float, float]:
     """Klancar's e1, e2, e3: the reference relative to the robot, in the robot's frame."""
     dx, dy = ref.x - m.x, ref.y - m.y
     c, s = math.cos(m.theta), math.sin(m.theta)
@@ -63,7 +59,7 @@ class Klancar:
     zeta: float
     b: float
 
-    def __call__(self, ref: Reference, m: Measured) -> KinematicOutput:
+    def __call__(self, ref: Reference, m: PlanarState) -> KinematicOutput:
         e1, e2, e3 = robot_frame_errors(ref, m)
         k1, k2, k3, k1d, k2d, k3d = _gains(ref, self.zeta, self.b)
         s = sign(ref.v)
@@ -91,7 +87,7 @@ class PaperAsPrinted:
     zeta: float
     b: float
 
-    def __call__(self, ref: Reference, m: Measured) -> KinematicOutput:
+    def __call__(self, ref: Reference, m: PlanarState) -> KinematicOutput:
         dx, dy = ref.x - m.x, ref.y - m.y
         c, s = math.cos(ref.theta), math.sin(ref.theta)
         ex, ey, eth = c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - m.theta)
@@ -111,31 +107,18 @@ KINEMATIC_MODES = {"klancar": Klancar, "paper": PaperAsPrinted}
 """The built-in kinematic laws by scenario name; each is constructed as law(zeta, b)."""
 
 
-def regressors(u: KinematicOutput, m: Measured, k_v: float, k_omega: float) -> tuple[float, float]:
+def regressors(u: KinematicOutput, m: PlanarState, k_v: float, k_omega: float) -> tuple[float, float]:
     """The theta terms of eq. (11): sigma = du_k/dt + k (u_k - measured)."""
     return u.v_dot + k_v * (u.v - m.v), u.omega_dot + k_omega * (u.omega - m.omega)
 
 
-def inverse_dynamics(delta: Delta, sigma_v: float, sigma_w: float, m: Measured) -> tuple[float, float]:
-    """Eq. (11): u_v = delta1 sigma_v + delta3 v, u_w = delta2 sigma_w + delta4 w."""
-    return delta.delta1 * sigma_v + delta.delta3 * m.v, delta.delta2 * sigma_w + delta.delta4 * m.omega
+def inverse_dynamics(delta: Delta, sigma_v: float, sigma_w: float, m: PlanarState) -> tuple[float, float]:
+    """Eq. (11): u_v = delta1 sigma_v + delta3 v, u_w = delta2 sigma_w + delta4 w.
 
-
-@dataclass(frozen=True)
-class InverseDynamics:
-    """Eq. (11): u_v = delta1 (du_kv/dt + k_v (u_kv - v)) + delta3 v, and likewise for w.
-
-    With the plant exactly delta1 dv/dt = -delta3 v + u_v, this makes
-    d(u_kv - v)/dt = -k_v (u_kv - v): the velocity follows the kinematic
-    controller's output with time constant 1/k_v.
+    With sigma from ``regressors`` and the plant exactly delta1 dv/dt = -delta3 v + u_v, this makes
+    d(u_kv - v)/dt = -k_v (u_kv - v): the velocity follows the kinematic law's output with time constant 1/k_v.
     """
-
-    delta: Delta
-    k_v: float
-    k_omega: float
-
-    def __call__(self, u: KinematicOutput, m: Measured) -> tuple[float, float]:
-        return inverse_dynamics(self.delta, *regressors(u, m, self.k_v, self.k_omega), m)
+    return delta.delta1 * sigma_v + delta.delta3 * m.v, delta.delta2 * sigma_w + delta.delta4 * m.omega
 
 
 @dataclass(frozen=True)

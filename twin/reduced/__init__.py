@@ -18,11 +18,10 @@ from twin.reduced.model import (
                                 PAPER_TABLE2_DELTA,
                                 Delta,
                                 ReducedPlant,
-                                ReducedState,
                                 arc_step,
                                 velocity_step,
                                 zoh_response,
 )
 
-__all__ = ["DELTA_KEYS", "PAPER_TABLE2_DELTA", "Delta", "ReducedPlant", "ReducedState", "arc_step", "velocity_step",
+__all__ = ["DELTA_KEYS", "PAPER_TABLE2_DELTA", "Delta", "ReducedPlant", "arc_step", "velocity_step",
            "zoh_response"]

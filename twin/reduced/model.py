@@ -144,10 +144,6 @@ def velocity_step(v: float, w: float, v_d: float, w_d: float, h: float, delta: D
             aw * w + (1.0 - aw) * w_d / delta.delta4)
 
 
-ReducedState = PlanarState
-"""The reduced plant's state is the shared planar record (the old name is kept for callers)."""
-
-
 class ReducedPlant:
     """Eqs. (3) + (5) as a plant: exact ZOH velocities, pose integrated on fine substeps.
 
