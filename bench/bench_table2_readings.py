@@ -22,7 +22,8 @@ import statistics
 
 import twin.reduced.identify as identify_module
 from twin.reduced.excitation import ExcitationSpec
-from twin.reduced.identify import fit_channel, identify, paper_starts
+from twin.reduced.firstorder import simulate
+from twin.reduced.identify import fit_problem, identify, paper_starts
 from twin.reduced.model import PAPER_TABLE2_DELTA, PAPER_TABLE2_STARTS, Delta
 from twin.robot.build import load_twin
 from twin.robot.kobuki import KobukiProfile
@@ -66,10 +67,14 @@ def part_table2() -> None:
 def stopped_row(pname: str, rname: str, record) -> str:
     """LM stopped early: the protocol refuses every start (none converged), so each start's stopped estimate is
     read off the channel fits themselves, as a tool that reports them anyway would."""
+    def channel(u, y, start):  # as identify() poses each channel: the record's grid, interval-mean measurements
+        return fit_problem(lambda tau, gain: simulate(record.t, u, tau, gain, float(y[0]), "mean",
+                                                      sensitivities=True), y[1:], start)
+
     estimates = []
     for start in paper_starts(4, 0):
-        v = fit_channel(record.t, record.v_cmd, record.v, (start.delta1, start.delta3))
-        w = fit_channel(record.t, record.omega_cmd, record.omega, (start.delta2, start.delta4))
+        v = channel(record.v_cmd, record.v, (start.delta1, start.delta3))
+        w = channel(record.omega_cmd, record.omega, (start.delta2, start.delta4))
         estimates.append(Delta(v.estimate[0], w.estimate[0], v.estimate[1], w.estimate[1]))
     mean = Delta(*(statistics.fmean(getattr(e, k) for e in estimates) for k in ("delta1", "delta2", "delta3",
                                                                                  "delta4")))

@@ -215,12 +215,6 @@ def fit_problem(sim, target: np.ndarray, start: tuple[float, float], tolerance: 
                       int(result.njev or 0), int(result.nfev), result)
 
 
-def fit_channel(t, u, y, start: tuple[float, float], measurement: str = "mean") -> ChannelFit:
-    """One channel of a record on one grid (commands and measurements at the same instants t)."""
-    y0 = float(y[0])
-    return fit_problem(lambda tau, gain: simulate(t, u, tau, gain, y0, measurement, sensitivities=True), y[1:], start)
-
-
 def _channel_covariance(fit: ChannelFit) -> tuple[np.ndarray, float, NoiseModel]:
     """Covariance of (delta_inertia, delta_gain), the residual std and the residuals' noise model."""
     residuals = fit.result.fun

@@ -77,10 +77,6 @@ class TwinModel:
         return float(self.mj.opt.timestep)
 
 
-def default_model_path() -> Path:
-    return DEFAULT_MODEL
-
-
 def _first_line(exc: Exception) -> str:
     """MuJoCo's errors run over several lines; the first says what went wrong."""
     text = str(exc).strip()
