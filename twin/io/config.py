@@ -118,10 +118,6 @@ class Section:
             return value
         return value
 
-    def positive(self, name: str, default: Any = ..., upper: float = math.inf) -> float:
-        """A number in (0, upper]."""
-        return self.number(name, default, 0.0, upper, low_open=True)
-
     def number(self, name: str, default: Any, low: float, high: float, *, low_open: bool = False,
                high_open: bool = False, kind: type = float) -> Any:
         """A number within [low, high] (or the open ends asked for); the error states the range."""
