@@ -55,6 +55,11 @@ def field_default(cls, name: str):
     return MISSING
 
 
+def field_units(cls) -> dict[str, str]:
+    """The unit declared on each of cls's :func:`param` fields, by field name ("-" for a ratio)."""
+    return {f.name: f.metadata["unit"] for f in dataclasses.fields(cls) if "unit" in f.metadata}
+
+
 def literal_choices(tp) -> tuple[str, ...] | None:
     if typing.get_origin(tp) is typing.Literal:
         return typing.get_args(tp)

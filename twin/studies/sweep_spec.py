@@ -20,6 +20,7 @@ from twin.reduced.excitation import KINDS
 from twin.reduced.model import DELTA_KEYS
 from twin.robot.build import DEFAULT_MODEL, _read_spec
 from twin.robot.perturb import Perturbation
+from twin.schema import field_units
 
 STUDIES = ("a_stale", "b_reidentified", "c_online")
 """The three tracking runs of every variant: (a) the nominal delta, (b) re-identified delta, (c) on-line."""
@@ -44,11 +45,8 @@ def columns(spec: SweepSpec) -> list[str]:
     return cols
 
 
-FIELD_UNITS = {
-    "payload_kg": "kg", "payload_x_m": "m", "payload_y_m": "m", "wheel_wear_left_mm": "mm",
-    "wheel_wear_right_mm": "mm", "tyre_friction": "-", "viscous_friction_N_m_s": "N m s/rad",
-    "torque_constant_scale": "-", "resistance_scale": "-", "battery_V": "V", "odometry_wheel_radius_m": "m",
-}
+FIELD_UNITS = field_units(Perturbation)
+"""Each perturbation field's unit, as declared on Perturbation's fields."""
 
 
 @dataclass(frozen=True)
