@@ -240,7 +240,7 @@ def test_payload_step_scenario():
     assert w["c_online"]["after"] < w["a_fixed"]["after"]
     online = study.runs["c_online"]
     t, est = online.t, online.plants["twin"].delta_estimates
-    before, after = est[(t >= 20) & (t < 30), 0].mean(), est[t >= 40, 0].mean()
+    before, after = est.delta1[(t >= 20) & (t < 30)].mean(), est.delta1[t >= 40].mean()
     assert abs(after / before - 1.0) < 0.25 * analytic
     assert study.convergence_s["0.01"] is None
 

@@ -64,11 +64,11 @@ def test_entities_present_with_one_sample_per_instant(recorded):
 def test_values_equal_the_in_memory_result(recorded):
     result, path, _ = recorded
     twin, reduced = result.plants["twin"], result.plants["reduced"]
-    assert np.array_equal(scalars(path, "/state/twin/x")[1], twin.pose[:, 0])
-    assert np.array_equal(scalars(path, "/state/reduced/theta")[1], reduced.pose[:, 2])
-    assert np.array_equal(scalars(path, "/errors/twin/e_theta")[1], twin.errors[:, 2])
-    assert np.array_equal(scalars(path, "/velocity/command/omega")[1], twin.command[:, 1])
-    assert np.array_equal(scalars(path, "/drive/right/voltage")[1], twin.drive[:, 1])
+    assert np.array_equal(scalars(path, "/state/twin/x")[1], twin.pose.x)
+    assert np.array_equal(scalars(path, "/state/reduced/theta")[1], reduced.pose.theta)
+    assert np.array_equal(scalars(path, "/errors/twin/e_theta")[1], twin.errors.e_theta_rad)
+    assert np.array_equal(scalars(path, "/velocity/command/omega")[1], twin.command.omega)
+    assert np.array_equal(scalars(path, "/drive/right/voltage")[1], twin.drive.voltage_right_V)
 
 
 def test_static_text_and_robot_geometry(recorded):

@@ -40,21 +40,21 @@ def test_reference_derivatives_are_consistent(curve):
     h = t[1] - t[0]
     s = curve.sample_many(t)
     inner = slice(1, -1)
-    np.testing.assert_allclose(np.gradient(s[:, 2], h)[inner], s[inner, 4], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 3], h)[inner], s[inner, 5], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 4], h)[inner], s[inner, 6], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 0], h)[inner], (s[:, 3] * np.cos(s[:, 2]))[inner], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 1], h)[inner], (s[:, 3] * np.sin(s[:, 2]))[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.theta, h)[inner], s.omega[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.v, h)[inner], s.v_dot[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.omega, h)[inner], s.omega_dot[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.x, h)[inner], (s.v * np.cos(s.theta))[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.y, h)[inner], (s.v * np.sin(s.theta))[inner], atol=2e-4)
     if curve.reverse:
-        assert np.all(s[:, 3] < 0)
+        assert np.all(s.v < 0)
 
 
 def test_circle_is_the_one_the_text_describes():
     ref = Circle(radius_m=1.0, omega_rad_s=0.1)
     pts = ref.sample_many(np.linspace(0, 62.8, 200))
-    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1] - 1.0), 1.0, atol=1e-12)
-    np.testing.assert_allclose(pts[:, 3], 0.1)
-    np.testing.assert_allclose(pts[:, 4], 0.1)
+    np.testing.assert_allclose(np.hypot(pts.x, pts.y - 1.0), 1.0, atol=1e-12)
+    np.testing.assert_allclose(pts.v, 0.1)
+    np.testing.assert_allclose(pts.omega, 0.1)
 
 
 def test_klancar_on_the_reference_is_pure_feed_forward():
@@ -166,9 +166,9 @@ def test_the_controllers_frame_tells_an_odometry_failure_from_a_control_failure(
 
 def test_backward_driving_tracks(calibrated_twin):
     r = _run("reverse", calibrated_twin)
-    assert np.all(r.reference[:, 3] < 0)
+    assert np.all(r.reference.v < 0)
     twin = r.plants["twin"]
-    assert np.all(twin.velocity[r.t > 5, 0] < 0)
+    assert np.all(twin.velocity.v[r.t > 5] < 0)
     assert twin.metrics["settled"]["max_position_error_m"] <= 0.004  # measured 1.45 mm
     assert r.plants["reduced"].metrics["settled"]["max_position_error_m"] < 1e-9
 
@@ -177,7 +177,7 @@ def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
     a = _run("figure8", calibrated_twin, duration=20.0)
     b = _run("figure8", Twin(calibrated_twin.model, odometry_radii_m="calibrated"), duration=20.0)
     assert json.dumps(a.results_dict()) == json.dumps(b.results_dict())
-    assert np.array_equal(a.plants["twin"].pose, b.plants["twin"].pose)
+    assert np.array_equal(a.plants["twin"].pose.array, b.plants["twin"].pose.array)
 
 
 def test_the_twin_alone_runs_as_in_the_full_run(calibrated_twin):
@@ -225,7 +225,7 @@ def test_cli_run_json(tmp_path):
     # the CLI is a shell over the API: the same run in-process gives the same numbers
     in_process = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), duration_s=10.0, record_bodies=False)
     assert json.loads(json.dumps(in_process.results_dict())) == doc["results"]
-    assert np.array_equal(run["twin/pose"], in_process.plants["twin"].pose)
+    assert np.array_equal(run["twin/pose"], in_process.plants["twin"].pose.array)
 
 
 # ------------------------------------------------------------------ bad input

@@ -35,8 +35,7 @@ class PlanarState(NamedTuple):
 class Signals:
     """Time series whose columns have names: ``s["x"]`` or ``s.x`` is a column, ``s.array`` the (n, k) block.
 
-    Numeric indexing passes through to the array (``s[-1]`` is the last row), so code that held a plain
-    array keeps working; new code names its columns.
+    Only names index a Signals; rows and numpy go through ``s.array`` (``s.array[-1]`` is the last row).
     """
 
     __slots__ = ("names", "array")
@@ -52,19 +51,21 @@ class Signals:
     def zeros(cls, names: tuple[str, ...], n: int) -> Signals:
         return cls(names, np.zeros((n, len(names))))
 
-    def __getitem__(self, key):
-        if isinstance(key, str):
-            try:
-                return self.array[:, self.names.index(key)]
-            except ValueError:
-                raise KeyError(f"no signal {key!r} (have: {', '.join(self.names)})") from None
-        return self.array[key]
+    def _column(self, key) -> int:
+        if not isinstance(key, str):
+            # without this, numpy and iteration would read a Signals as a sequence through __getitem__
+            raise TypeError(f"Signals are indexed by column name ({', '.join(self.names)}), got {key!r}: "
+                            f"use .array for rows")
+        try:
+            return self.names.index(key)
+        except ValueError:
+            raise KeyError(f"no signal {key!r} (have: {', '.join(self.names)})") from None
 
-    def __setitem__(self, key, value) -> None:
-        if isinstance(key, str):
-            self.array[:, self.names.index(key)] = value
-        else:
-            self.array[key] = value
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.array[:, self._column(key)]
+
+    def __setitem__(self, key: str, value) -> None:
+        self.array[:, self._column(key)] = value
 
     def __getattr__(self, name: str):
         if name in Signals.__slots__:
@@ -74,20 +75,10 @@ class Signals:
         except KeyError:
             raise AttributeError(name) from None
 
-    def __array__(self, dtype=None, copy=None):
-        return self.array if dtype is None else self.array.astype(dtype)
-
     def __len__(self) -> int:
         return self.array.shape[0]
 
-    def __iter__(self) -> Iterator[np.ndarray]:
-        return iter(self.array)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return self.array.shape
-
-    def items(self):
+    def items(self) -> Iterator[tuple[str, np.ndarray]]:
         return ((name, self[name]) for name in self.names)
 
     def __repr__(self) -> str:

@@ -50,12 +50,12 @@ def tracking_fingerprint(name: str, every: int = EVERY) -> dict:
 
     duration = None if name == "paper_circle" else SHORT_S
     result = run_tracking(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), duration_s=duration)
-    traces = {"reference": _sample(result.reference, every)}
+    traces = {"reference": _sample(result.reference.array, every)}
     for plant, trace in result.plants.items():
         for field in TRACE_FIELDS:
-            array = getattr(trace, field)
-            if array is not None:
-                traces[f"{plant}/{field}"] = _sample(np.asarray(array), every)
+            signals = getattr(trace, field)
+            if signals is not None:
+                traces[f"{plant}/{field}"] = _sample(signals.array, every)
     return {"duration_s": duration, "metrics": json.loads(json.dumps(result.results_dict())), "traces": traces}
 
 

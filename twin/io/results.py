@@ -33,7 +33,7 @@ def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
             series[f"{plant}/drive"] = trace.drive
     for body, poses in result.body_poses.items():
         series[f"body/{body}"] = poses
-    arrays = {"t": result.t, **{key: np.asarray(s) for key, s in series.items()}}
+    arrays = {"t": result.t, **{key: s.array if isinstance(s, Signals) else np.asarray(s) for key, s in series.items()}}
     meta = {
         "scenario": result.scenario.name,
         "scenario_file": str(result.scenario.path) if result.scenario.path else None,

@@ -78,7 +78,7 @@ class PayloadStudy:
             "online_delta_final": dict(
                 zip(
                     ("delta1", "delta2", "delta3", "delta4"),
-                    self.runs["c_online"].plants["twin"].delta_estimates[-1].tolist(),
+                    self.runs["c_online"].plants["twin"].delta_estimates.array[-1].tolist(),
                     strict=True,
                 )
             ),
@@ -138,7 +138,7 @@ def run_payload_study(scenario, *, duration_s: float | None = None, identificati
         windows[study] = {name: (float(np.max(err[sel])) if (sel := (t >= lo) & (t < hi)).any() else None)
                           for name, (lo, hi) in spans.items()}
     online = runs["c_online"]
-    est = online.plants["twin"].delta_estimates
+    est = online.plants["twin"].delta_estimates.array
     convergence = {f"{tol:g}": _convergence(online.t, est, after["delta"], step.time_s, tol) for tol in (0.05, 0.01)}
     return PayloadStudy(step.time_s, step.payload_kg, nominal, after["delta"], reidentified, runs, windows, convergence)
 
