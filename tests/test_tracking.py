@@ -13,7 +13,7 @@ from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 from twin.io.scenario import load_scenario
 from twin.reduced.model import Delta, ReducedPlant
 from twin.robot.sim import Twin
-from twin.state import PlanarState
+from twin.state import PlanarState, Signals
 from twin.studies.tracking import run_tracking
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -107,6 +107,21 @@ def test_robot_frame_errors():
     ref = Circle().sample(0.0)
     e1, e2, e3 = robot_frame_errors(ref, PlanarState(0.0, -0.05, 0.0, 0, 0))
     assert (e1, e2, e3) == pytest.approx((0.0, 0.05, 0.0))
+
+
+def test_signals_are_read_by_column_name_only():
+    """Named columns and .array; a row index or numpy's conversion is an error that points to .array, not a
+    silent read of a plain array."""
+    s = Signals(("x", "y"), np.arange(6.0).reshape(3, 2))
+    assert list(s.y) == [1.0, 3.0, 5.0] and list(s["x"]) == [0.0, 2.0, 4.0] and len(s) == 3
+    s["x"] = 7.0
+    assert list(s.array[:, 0]) == [7.0, 7.0, 7.0]
+    for read in (lambda: s[-1], lambda: s[:, 0], lambda: np.asarray(s), lambda: list(s)):
+        with pytest.raises(TypeError, match=r"use \.array"):
+            read()
+    assert not np.array_equal(s, s.array)  # numpy sees no array in it
+    with pytest.raises(KeyError, match="no signal 'z'"):
+        s["z"]
 
 
 def test_reduced_plant_converges_with_its_own_delta(calibrated_twin):
