@@ -24,6 +24,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -44,7 +45,9 @@ ODOM_TOPIC = "/odom"
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
-TIME_SOURCES = ("auto", "header", "receive")
+TimeSource = Literal["auto", "header", "receive"]
+"""Which stamps time a message: its header's, the recorder's (receive), or the header's where it has one."""
+TIME_SOURCES: tuple[TimeSource, ...] = get_args(TimeSource)
 #: Commands and odometry further apart than this (the end of one before the start of the other) are on two
 #: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
 CLOCK_GAP_S = 10.0
@@ -141,7 +144,7 @@ def _read_topic(reader, conn, stamped: bool, paths: tuple[str, str]) -> _Message
                      np.asarray(values[paths[1]], float), first)
 
 
-def _times(messages: _Messages, source: str, topic: str, path: Path) -> tuple[np.ndarray, str]:
+def _times(messages: _Messages, source: TimeSource, topic: str, path: Path) -> tuple[np.ndarray, TimeSource]:
     if source == "header" and messages.header_s is None:
         raise ConfigError(f"{path}: {topic} has no header stamps (a {TWIST}); use --time receive or auto")
     use = "header" if (source == "header" or (source == "auto" and messages.header_s is not None)) else "receive"
@@ -176,7 +179,7 @@ def command_timeout_text(timeout_s: float | None) -> str:
 
 
 def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str | None = None,
-             time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
+             time_source: TimeSource = "auto", start_s: float | None = None, end_s: float | None = None,
              command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> RobotLog:
     """A robot's commands and odometry from a CSV or a bag, each stream on its own clock.
 
@@ -221,7 +224,7 @@ def _log_from_csv(path: Path) -> RobotLog:
                     meta=meta)
 
 
-def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source) -> RobotLog:
+def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source: TimeSource) -> RobotLog:
     fmt = bag_format(path)
     ros1 = fmt == "ros1"
     try:

@@ -22,7 +22,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -32,6 +32,8 @@ from twin.io.atomic import write_text
 
 BOUND_KEYS = ("max", "min", "approx", "rel", "abs", "equals")
 PLANT_NAMES = ("twin", "reduced")
+MetricKind = Literal["number", "bool"]
+"""What a metric's value is, and so which bounds it takes."""
 
 
 def _metric_tree() -> dict:
@@ -82,7 +84,7 @@ class Bound:
         return (self.min is None or value >= self.min) and (self.max is None or value <= self.max)
 
 
-def parse_bound(data: Any, key: str, kind: str = "number") -> Bound:
+def parse_bound(data: Any, key: str, kind: MetricKind = "number") -> Bound:
     if not isinstance(data, dict) or not data:
         raise ConfigError(f"{key}: must be a bound such as {{max: 0.01}} (one of {', '.join(BOUND_KEYS)})")
     unknown = sorted(set(data) - set(BOUND_KEYS))
@@ -249,7 +251,9 @@ def write_junit(path: str | Path, suites: list[tuple[str, list[Outcome], str | N
 
 
 # ------------------------------------------------------------------ sweeps
-SWEEP_KINDS = ("every_variant", "monotonic", "less_than")
+SweepCheck = Literal["every_variant", "monotonic", "less_than"]
+SWEEP_KINDS: tuple[SweepCheck, ...] = get_args(SweepCheck)
+Direction = Literal["increasing", "decreasing"]
 
 
 def parse_sweep_expectations(data: Any, columns: list[str], swept: list[str], key: str = "expect") -> list[Expectation]:
@@ -278,7 +282,7 @@ def parse_sweep_expectations(data: Any, columns: list[str], swept: list[str], ke
                 field, direction = spec["with"], spec.get("direction", "increasing")
                 if field not in swept:
                     raise ConfigError(f"{where}.with: {field!r} is not a swept field (swept: {', '.join(swept)})")
-                if direction not in ("increasing", "decreasing"):
+                if direction not in get_args(Direction):
                     raise ConfigError(f"{where}.direction: must be increasing or decreasing, got {direction!r}")
                 out.append(Expectation((kind, column, field, direction), Bound(equals=True)))
             else:

@@ -24,9 +24,7 @@ import numpy as np
 
 from twin.errors import ConfigError
 from twin.limits import KOBUKI_COMMAND_TIMEOUT_S
-from twin.reduced.firstorder import ltv_first_order
-
-MEASUREMENTS = ("mean", "instant")
+from twin.reduced.firstorder import MEASUREMENTS, Measurement, ltv_first_order
 
 
 @dataclass(frozen=True)
@@ -121,7 +119,7 @@ def event_grid(t_meas: np.ndarray, breaks: np.ndarray, values: np.ndarray) -> Ev
     return EventGrid(np.diff(grid), u, np.searchsorted(grid, t_meas), t_meas)
 
 
-def simulate_events(grid: EventGrid, tau: float, gain: float, y0: float, measurement: str = "mean",
+def simulate_events(grid: EventGrid, tau: float, gain: float, y0: float, measurement: Measurement = "mean",
                     sensitivities: bool = False):
     """The channel's output at t_meas[1:] (the first measurement sets the state), and optionally dy/dtau
     and dy/dgain. ``y0`` is the instantaneous value at t_meas[0]."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 from scipy.signal import chirp, max_len_seq
@@ -18,13 +19,14 @@ from scipy.signal import chirp, max_len_seq
 from twin.errors import ConfigError
 from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 
-KINDS = ("steps", "prbs", "multisine", "chirp")
+ExcitationKind = Literal["steps", "prbs", "multisine", "chirp"]
+KINDS: tuple[ExcitationKind, ...] = get_args(ExcitationKind)
 V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = KOBUKI_V_MAX_M_S, KOBUKI_OMEGA_MAX_RAD_S
 
 
 @dataclass(frozen=True)
 class ExcitationSpec:
-    kind: str = "multisine"
+    kind: ExcitationKind = "multisine"
     duration_s: float = 60.0
     seed: int = 0
     rate_Hz: float = 50.0
@@ -52,7 +54,8 @@ class ExcitationSpec:
             raise ConfigError(f"excitation.band_Hz: must satisfy 0 < low < high <= rate/2, got {self.band_Hz}")
 
 
-def _unit(kind: str, t: np.ndarray, rng: np.random.Generator, band: tuple[float, float], rate: float) -> np.ndarray:
+def _unit(kind: ExcitationKind, t: np.ndarray, rng: np.random.Generator, band: tuple[float, float],
+          rate: float) -> np.ndarray:
     """A signal in [-1, 1]."""
     lo, hi = band
     if kind == "steps":

@@ -16,11 +16,13 @@ path loops in Python.
 from __future__ import annotations
 
 import math
+from typing import Literal, get_args
 
 import numpy as np
 from scipy.signal import lfilter
 
-MEASUREMENTS = ("mean", "instant")
+Measurement = Literal["mean", "instant"]
+MEASUREMENTS: tuple[Measurement, ...] = get_args(Measurement)
 _BLOCK_DECAY = 40.0  # e-folds per block in the uneven path: exp(40) keeps full double precision
 _MAX_BLOCKS = 64  # beyond this many blocks the Python loop costs more than a prefix scan
 #: Steps equal to this relative tolerance count as even sampling: np.arange and
@@ -91,7 +93,7 @@ def _steps(t: np.ndarray) -> np.ndarray:
 
 
 def simulate(t: np.ndarray, u: np.ndarray, tau: float, gain: float, y0: float,
-             measurement: str = "mean", sensitivities: bool = False):
+             measurement: Measurement = "mean", sensitivities: bool = False):
     """Outputs at t[1:] (the first sample only sets the initial state).
 
     Returns y (n-1,) and, with ``sensitivities``, dy/dtau and dy/dgain.

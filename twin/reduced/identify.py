@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares
@@ -42,7 +43,7 @@ from scipy.stats import truncnorm
 
 from twin.errors import ConfigError, IdentificationError
 from twin.reduced.covariance import CI_METHOD, NoiseModel, sandwich_covariance
-from twin.reduced.firstorder import simulate
+from twin.reduced.firstorder import Measurement, simulate
 from twin.reduced.model import DELTA_KEYS, Delta
 from twin.reduced.record import VelocityRecord
 
@@ -62,7 +63,8 @@ FIRST_STEP_E_FOLDS = 1.0
 _MINPACK_FACTOR = 100.0
 
 CHANNELS = (("v", "v_cmd", "v", ("delta1", "delta3")), ("omega", "omega_cmd", "omega", ("delta2", "delta4")))
-STATUSES = ("converged", "local_minimum", "diverged", "max_iterations")
+FitStatus = Literal["converged", "local_minimum", "diverged", "max_iterations"]
+STATUSES: tuple[FitStatus, ...] = get_args(FitStatus)
 """converged: LM met its tolerance at the best cost found; local_minimum: it met its tolerance at a
 higher cost; diverged: a delta left DELTA_RANGE or the cost became non-finite; max_iterations: LM
 was stopped after MAX_EVALUATIONS evaluations."""
@@ -74,7 +76,7 @@ class ChannelFit:
 
     estimate: tuple[float, float]
     cost: float
-    status: str
+    status: FitStatus
     iterations: int
     function_evaluations: int
     result: object
@@ -93,9 +95,9 @@ class StartResult:
     """Jacobian evaluations (LM iterations), both channels."""
     function_evaluations: int
     seconds: float
-    status: str = "converged"
+    status: FitStatus = "converged"
     """The worse of the two channels' statuses (STATUSES)."""
-    channel_status: dict[str, str] = field(default_factory=dict)
+    channel_status: dict[str, FitStatus] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"start": self.start.as_dict(), "identified": self.identified.as_dict(), "cost": self.cost,
@@ -117,7 +119,7 @@ class IdentificationResult:
     residual_std: dict[str, float]
     equation_error: Delta | None
     warnings: list[str] = field(default_factory=list)
-    measurement: str = "mean"
+    measurement: Measurement = "mean"
     n_samples: int = 0
     consensus: dict[str, int] = field(default_factory=dict)
     """Per channel, how many starts the consensus is the mean of."""
@@ -279,11 +281,11 @@ def _consensus(fits: list[ChannelFit]) -> list[int]:
     return same
 
 
-def _worst(statuses) -> str:
+def _worst(statuses) -> FitStatus:
     return max(statuses, key=STATUSES.index)
 
 
-def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurement: str = "mean",
+def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurement: Measurement = "mean",
              start_values: list[Delta] | None = None) -> IdentificationResult:
     """The paper's Table 2 protocol on one record, with uncertainty and diagnostics."""
     record.validate()
@@ -300,7 +302,7 @@ def identify(record: VelocityRecord, *, starts: int = 4, seed: int = 0, measurem
                         equation_error_delta=ee)
 
 
-def run_protocol(problems: dict, starts_list: list[Delta], source: str, *, measurement: str, n_samples: int,
+def run_protocol(problems: dict, starts_list: list[Delta], source: str, *, measurement: Measurement, n_samples: int,
                  equation_error_delta: Delta | None = None, covariance=None) -> IdentificationResult:
     """The Table 2 protocol over both channels' problems: ``problems[name] = (sim, target)`` with
     ``sim(tau, gain) -> (y, dy/dtau, dy/dgain)``. Fits every start, labels each, takes the consensus, and the
@@ -392,7 +394,7 @@ def _check_signs(ee: Delta, source: str) -> None:
 
 
 # ---------------------------------------------------------------- validation
-def predict(record: VelocityRecord, delta: Delta, measurement: str = "mean") -> tuple[np.ndarray, np.ndarray]:
+def predict(record: VelocityRecord, delta: Delta, measurement: Measurement = "mean") -> tuple[np.ndarray, np.ndarray]:
     """The reduced model's v and omega at t[1:], simulated from the record's commands."""
     v = simulate(record.t, record.v_cmd, delta.time_constant_v_s, 1.0 / delta.delta3, float(record.v[0]),
                  measurement)
@@ -420,7 +422,7 @@ class Validation:
         return {"fit_v_percent": self.fit_v_percent, "fit_omega_percent": self.fit_omega_percent}
 
 
-def validate(record: VelocityRecord, delta: Delta, measurement: str = "mean") -> Validation:
+def validate(record: VelocityRecord, delta: Delta, measurement: Measurement = "mean") -> Validation:
     v_hat, w_hat = predict(record, delta, measurement)
     return Validation(fit_percent(record.v[1:], v_hat), fit_percent(record.omega[1:], w_hat), v_hat, w_hat)
 

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from twin.errors import ConfigError
 from twin.reduced.covariance import sandwich_covariance
-from twin.reduced.events import MEASUREMENTS, EventGrid, RobotLog, event_grid, held_input, simulate_events
+from twin.reduced.events import MEASUREMENTS, EventGrid, Measurement, RobotLog, event_grid, held_input, simulate_events
 from twin.reduced.identify import (
     CHANNELS,
     ChannelFit,
@@ -37,7 +38,7 @@ from twin.reduced.identify import (
     paper_starts,
     run_protocol,
 )
-from twin.reduced.model import Delta
+from twin.reduced.model import Channel, Delta
 
 MAX_DEAD_TIME_S = 0.5
 """The dead-time grid's first span [s]: above the 50-250 ms that users report for real drive chains. It widens
@@ -62,6 +63,9 @@ SEARCH_SPAN_S = 180.0
 """How much of the fitted log the dead-time search uses [s]."""
 _WARM_START = (0.5, 0.5)
 
+DeadTime = Literal["auto"] | float
+"""A channel's dead time: "auto" searches it, a number [s] fixes it."""
+
 
 @dataclass(frozen=True)
 class Segment:
@@ -84,7 +88,7 @@ class LogIdentification:
     segments: list[Segment]
     gaps: list[tuple[str, float, float]]
     """(stream, start [s], length [s]) of each gap that split the log."""
-    measurement: str
+    measurement: Measurement
     measurement_evidence: dict[str, float] = field(default_factory=dict)
     """Residual sum of squares of both channels under each measurement model, at the fitted dead time."""
     cost_profile: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
@@ -120,7 +124,7 @@ def segments_of(log: RobotLog, start_s: float, end_s: float, gaps) -> list[Segme
 class ChannelData:
     """One channel of a log over some segments: the event grids for a dead time, and the simulation."""
 
-    def __init__(self, log: RobotLog, channel: str, segments: list[Segment], measurement: str):
+    def __init__(self, log: RobotLog, channel: Channel, segments: list[Segment], measurement: Measurement):
         self.log, self.channel, self.segments, self.measurement = log, channel, segments, measurement
         m = log.measurements
         self.parts = []
@@ -138,7 +142,7 @@ class ChannelData:
             self._grids = {key: [event_grid(t, breaks, values) for t, _ in self.parts]}
         return self._grids[key]
 
-    def simulator(self, delay_s: float, measurement: str | None = None):
+    def simulator(self, delay_s: float, measurement: Measurement | None = None):
         grids = self.grids(delay_s)
         measurement = measurement or self.measurement
         y0s = [float(y[0]) for _, y in self.parts]
@@ -150,7 +154,7 @@ class ChannelData:
 
         return sim
 
-    def fit(self, delay_s: float, start=_WARM_START, measurement: str | None = None,
+    def fit(self, delay_s: float, start=_WARM_START, measurement: Measurement | None = None,
             tolerance: float = 1e-12) -> ChannelFit:
         return fit_problem(self.simulator(delay_s, measurement), self.target, start, tolerance)
 
@@ -273,7 +277,7 @@ def _check_signs(log: RobotLog, fit_end_s: float) -> None:
                           f"follow its command with a positive gain (check the columns' or topics' signs){later}")
 
 
-def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float], measurement: str) -> dict:
+def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float], measurement: Measurement) -> dict:
     out = {}
     for name, _, _, keys in CHANNELS:
         data = ChannelData(log, name, segments, measurement)
@@ -283,8 +287,8 @@ def _validate(log: RobotLog, segments, delta: Delta, dead_time: dict[str, float]
     return out
 
 
-def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: str = "mean",
-                 dead_time: str | float = "auto", holdout_fraction: float = HOLDOUT_FRACTION,
+def identify_log(log: RobotLog, *, starts: int = 4, seed: int = 0, measurement: Measurement = "mean",
+                 dead_time: DeadTime = "auto", holdout_fraction: float = HOLDOUT_FRACTION,
                  gap_limit_s: float = GAP_LIMIT_S) -> LogIdentification:
     """delta (and the dead time) of a log; the last ``holdout_fraction`` of its measured time is held out."""
     if measurement not in MEASUREMENTS:

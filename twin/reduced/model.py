@@ -22,6 +22,8 @@ from twin.errors import ConfigError
 from twin.state import PlanarState
 
 DELTA_KEYS = ("delta1", "delta2", "delta3", "delta4")
+Channel = Literal["v", "omega"]
+"""The reduced model's two independent channels: forward speed and yaw rate."""
 
 Form = Literal["eq21", "eq5"]
 """How the four numbers are read. eq21 (the project's everywhere): delta2 dw/dt = -delta4 w + w_d, so the yaw

@@ -14,6 +14,7 @@ model, so it can only fit at least as well. Fitted by output error from several 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import get_args
 
 import numpy as np
 from scipy.linalg import expm
@@ -22,6 +23,7 @@ from scipy.signal import lfilter, ss2tf, tf2ss
 
 from twin.errors import ConfigError
 from twin.reduced.identify import fit_percent
+from twin.reduced.model import Channel
 from twin.reduced.record import VelocityRecord
 
 #: Starting points (T_1, T_2, T_z) [s]: a fast and a slow pole with a zero between them, two close poles,
@@ -33,7 +35,7 @@ _STARTS = ((0.03, 2.0, 1.0), (0.2, 0.6, 0.3), (0.15, 5.0, 0.1))
 class SecondOrderFit:
     """One channel's two-time-constant model and how well it predicts."""
 
-    channel: str
+    channel: Channel
     gain: float
     """K, the steady-state gain [-]."""
     t1_s: float
@@ -70,7 +72,7 @@ def discrete_mean_response(gain: float, t1_s: float, t2_s: float, tz_s: float, p
     return np.asarray(b[0]), np.asarray(a)
 
 
-def simulate_second_order(record: VelocityRecord, channel: str, gain: float, t1_s: float, t2_s: float,
+def simulate_second_order(record: VelocityRecord, channel: Channel, gain: float, t1_s: float, t2_s: float,
                           tz_s: float) -> np.ndarray:
     """The model's mean output at t[1:] for the record's commands, from rest."""
     u = record.v_cmd if channel == "v" else record.omega_cmd
@@ -79,10 +81,10 @@ def simulate_second_order(record: VelocityRecord, channel: str, gain: float, t1_
     return lfilter(b, a, u[:-1])
 
 
-def fit_second_order(record: VelocityRecord, channel: str, *, fit_on: VelocityRecord | None = None
+def fit_second_order(record: VelocityRecord, channel: Channel, *, fit_on: VelocityRecord | None = None
                      ) -> SecondOrderFit:
     """Fit the model to ``fit_on`` (default: ``record``) by output error; report its fit on ``record``."""
-    if channel not in ("v", "omega"):
+    if channel not in get_args(Channel):
         raise ConfigError(f"channel: must be v or omega, got {channel!r}")
     train = fit_on if fit_on is not None else record
     measured = (train.v if channel == "v" else train.omega)[1:]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from twin.errors import ConfigError, TwinError
 from twin.io.config import read_yaml
@@ -23,14 +24,14 @@ from twin.studies.sweep import run_sweep
 from twin.studies.sweep_spec import load_sweep
 
 SWEEP_KEYS = ("grid", "random")
+FileKind = Literal["scenario", "sweep"]
 
 
 @dataclass
 class CheckResult:
     file: str
     name: str
-    kind: str
-    """scenario or sweep"""
+    kind: FileKind
     outcomes: list[Outcome] = field(default_factory=list)
     error: str | None = None
     seconds: float = 0.0
@@ -58,12 +59,12 @@ def files_of(targets: list[str]) -> list[Path]:
     return out
 
 
-def kind_of(path: Path) -> str:
+def kind_of(path: Path) -> FileKind:
     data = read_yaml(path, "scenario or sweep")
     return "sweep" if isinstance(data, dict) and any(k in data for k in SWEEP_KEYS) else "scenario"
 
 
-def validate(paths: list[Path]) -> list[tuple[Path, str]]:
+def validate(paths: list[Path]) -> list[tuple[Path, FileKind]]:
     """Load every file first: a bad one stops the job before anything runs."""
     out = []
     for path in paths:
@@ -73,7 +74,7 @@ def validate(paths: list[Path]) -> list[tuple[Path, str]]:
     return out
 
 
-def check_one(path: str, kind: str, out_dir: str) -> CheckResult:
+def check_one(path: str, kind: FileKind, out_dir: str) -> CheckResult:
     tic = time.perf_counter()
     name = Path(path).stem
     result = CheckResult(str(path), name, kind)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ParameterError
-from twin.io.bags import command_timeout_text, read_log
+from twin.io.bags import TimeSource, command_timeout_text, read_log
 from twin.io.config import check_range
 from twin.limits import (
     KOBUKI_COMMAND_TIMEOUT_S,
@@ -24,7 +24,8 @@ from twin.limits import (
     MIN_IDENTIFICATION_DURATION_S,
 )
 from twin.reduced.events import RobotLog
-from twin.reduced.excitation import ExcitationSpec
+from twin.reduced.excitation import ExcitationKind, ExcitationSpec
+from twin.reduced.firstorder import Measurement
 from twin.reduced.identify import (
     CHANNELS,
     IdentificationResult,
@@ -34,7 +35,7 @@ from twin.reduced.identify import (
     relative_difference,
     validate,
 )
-from twin.reduced.logfit import ChannelData, LogIdentification, identify_log
+from twin.reduced.logfit import ChannelData, DeadTime, LogIdentification, identify_log
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta, Form
 from twin.reduced.record import VelocityRecord
 from twin.robot.sim import Twin
@@ -114,7 +115,8 @@ class IdentifyReport:
 
 
 def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s: float = 60.0,
-                  signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean",
+                  signal: ExcitationKind = "multisine", validation_signal: ExcitationKind = "steps",
+                  measurement: Measurement = "mean",
                   twin=None) -> IdentifyReport:
     """Excite the twin, identify from its odometry, validate on another signal and seed."""
     if signal == validation_signal:
@@ -222,14 +224,14 @@ class LogIdentifyReport(IdentifyReport):
         return out
 
 
-def default_measurement(log: RobotLog) -> str:
+def default_measurement(log: RobotLog) -> Measurement:
     """Interval means for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
     return "mean" if log.meta.get("kobuki_odometry") else "instant"
 
 
-def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str | None = None,
-                  dead_time: str | float = "auto", cmd_topic: str | None = None, odom_topic: str | None = None,
-                  time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
+def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: Measurement | None = None,
+                  dead_time: DeadTime = "auto", cmd_topic: str | None = None, odom_topic: str | None = None,
+                  time_source: TimeSource = "auto", start_s: float | None = None, end_s: float | None = None,
                   command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> LogIdentifyReport:
     """Identify delta and the dead time from a robot's log (CSV or bag); the last 30 % is held out."""
     check_range("starts", starts, 1, MAX_STARTS)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -48,7 +49,7 @@ class LogDrive:
                    fit_end_s - t0, float(m.t_s[-1]) - t0, physics_step_s, dead_time_s,
                    log.timeout_s is None)
 
-    def window(self, part: str) -> np.ndarray:
+    def window(self, part: Literal["fit", "holdout"]) -> np.ndarray:
         if part == "fit":
             return (self.meas_t >= BURN_IN_S) & (self.meas_t <= self.fit_end_s)
         return self.meas_t > self.fit_end_s

@@ -19,6 +19,7 @@ import time
 from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from twin.studies.sweep_spec import (
     RESULTS,
     SIDECAR,
     TRACE_DIR,
+    Adaptation,
     SweepSpec,
     columns,
 )
@@ -72,7 +74,7 @@ class VariantTask:
     scenario_path: str
     tracking_duration_s: float | None
     identification: dict
-    adaptation: str
+    adaptation: Adaptation
     nominal_delta: tuple[float, float, float, float]
     trace_path: str | None
     recording_dir: str | None = None
@@ -205,6 +207,10 @@ def _cell(value) -> str:
 
 
 # ------------------------------------------------------------------ backends
+Backend = Literal["local", "ray"]
+"""Where the variants run: a local process pool, or a Ray cluster."""
+
+
 def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
     """Fail fast, with a clear line, when nothing answers at a Ray address (host:port)."""
     target = address.split("://")[-1]
@@ -276,7 +282,7 @@ class SweepOutcome:
                 "rows": self.rows}
 
 
-def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: str = "local",
+def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
               ray_address: str | None = None, resume: bool = False, progress: bool = False,
               plots: bool = True, record: bool = True, model_path: str | Path | None = None) -> SweepOutcome:
     """Run every variant of ``spec``; ``model_path`` replaces the scenario's model (a calibrated robot, say)."""
@@ -286,7 +292,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         workers = os.cpu_count() or 1
     if not 1 <= workers <= MAX_WORKERS:
         raise ParameterError("workers", f"must be in [1, {MAX_WORKERS}], got {workers}")
-    if backend not in ("local", "ray"):
+    if backend not in get_args(Backend):
         raise ParameterError("backend", f"must be local or ray, got {backend!r}")
     if ray_address and backend != "ray":
         raise ParameterError("ray_address", "only with the ray backend")

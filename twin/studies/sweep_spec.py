@@ -7,7 +7,7 @@ import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -16,7 +16,7 @@ from twin.io.config import Section, read_yaml
 from twin.io.expectations import parse_sweep_expectations
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MAX_SWEEP_VARIANTS, MIN_IDENTIFICATION_DURATION_S
-from twin.reduced.excitation import KINDS
+from twin.reduced.excitation import KINDS, ExcitationKind
 from twin.reduced.model import DELTA_KEYS
 from twin.robot.build import DEFAULT_MODEL, _read_spec
 from twin.robot.perturb import Perturbation
@@ -27,6 +27,8 @@ STUDIES = ("a_stale", "b_reidentified", "c_online")
 RESULTS = "results.csv"
 SIDECAR = "sweep.json"
 TRACE_DIR = "traces"
+Adaptation = Literal["rls", "martins"]
+"""Run (c)'s on-line estimator: recursive least squares or Martins' adaptive law (twin/reduced/adaptive.py)."""
 
 METRIC_COLUMNS = ("max_position_error_m", "mean_position_error_m", "max_e_theta_rad", "rms_e_v_m_s")
 
@@ -51,8 +53,8 @@ FIELD_UNITS = field_units(Perturbation)
 
 @dataclass(frozen=True)
 class IdentificationSettings:
-    signal: str = "multisine"
-    validation_signal: str = "steps"
+    signal: ExcitationKind = "multisine"
+    validation_signal: ExcitationKind = "steps"
     duration_s: float = 30.0
     starts: int = 2
     seed: int = 0
@@ -65,7 +67,7 @@ class SweepSpec:
     scenario_path: Path
     tracking_duration_s: float | None
     identification: IdentificationSettings
-    adaptation: str
+    adaptation: Adaptation
     variants: list[dict]
     """Each: the perturbation fields of one variant (fixed fields included)."""
     swept_fields: list[str]
@@ -124,7 +126,7 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
     if settings.signal == settings.validation_signal:
         raise ConfigError("identification.validation_signal: must differ from identification.signal")
     ident.done()
-    adaptation = root.choice("adaptation", ("rls", "martins"), "rls")
+    adaptation = root.choice("adaptation", get_args(Adaptation), "rls")
     fixed_raw = root.get("fixed", {}, kind=dict) or {}
     if not isinstance(fixed_raw, dict):
         raise ConfigError("fixed: must be a mapping of perturbation fields")

@@ -28,7 +28,7 @@ from twin.control.metrics import plant_metrics, tracking_errors
 from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
 from twin.io.config import check_range
-from twin.io.scenario import Scenario
+from twin.io.scenario import PoseSource, Scenario
 from twin.limits import MAX_DURATION_S
 from twin.reduced.adaptive import FixedDelta
 from twin.reduced.model import Delta, ReducedPlant
@@ -64,7 +64,7 @@ class TwinPlant:
     its ground truth. With a command latency the twin acts on each command that much later (a whole number
     of physics steps): the transport and firmware delay of a real base."""
 
-    def __init__(self, twin: Twin, pose_source: str, latency_s: float = 0.0):
+    def __init__(self, twin: Twin, pose_source: PoseSource, latency_s: float = 0.0):
         self.twin = twin
         self.pose_source = pose_source
         self.latency_s = latency_s
