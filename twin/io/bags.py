@@ -51,7 +51,8 @@ TIME_SOURCES: tuple[TimeSource, ...] = get_args(TimeSource)
 #: Commands and odometry further apart than this (the end of one before the start of the other) are on two
 #: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
 CLOCK_GAP_S = 10.0
-FORMATS = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
+BagFormat = Literal["ros1", "mcap", "sqlite3", "ros2-folder"]
+FORMATS: dict[str, BagFormat] = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
 #: The Kobuki driver's frames and joints (kobuki_node defaults).
 ODOM_FRAME, BASE_FRAME, TRUTH_FRAME = "odom", "base_footprint", "base_footprint_ground_truth"
 JOINTS = ("wheel_left_joint", "wheel_right_joint")
@@ -74,7 +75,7 @@ def _typestore(ros1: bool):
 
 
 # ------------------------------------------------------------------ reading
-def bag_format(path: Path) -> str:
+def bag_format(path: Path) -> BagFormat:
     """ros1, mcap, sqlite3 or ros2-folder; a ConfigError naming the path otherwise."""
     if path.is_dir():
         if not (path / "metadata.yaml").is_file():
