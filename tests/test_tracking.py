@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
-from twin.control.laws import InverseDynamics, Klancar, Measured, robot_frame_errors
+from twin.control.laws import Klancar, inverse_dynamics, regressors, robot_frame_errors
 from twin.control.trajectory import Circle, Eq12, FigureEight, Line
 from twin.errors import ConfigError
 from twin.io.scenario import load_scenario
-from twin.reduced.model import Delta, ReducedPlant, ReducedState
+from twin.reduced.model import Delta, ReducedPlant
 from twin.robot.sim import Twin, build_twin
+from twin.state import PlanarState, Signals
 from twin.studies.tracking import run_tracking
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -40,26 +41,26 @@ def test_reference_derivatives_are_consistent(curve):
     h = t[1] - t[0]
     s = curve.sample_many(t)
     inner = slice(1, -1)
-    np.testing.assert_allclose(np.gradient(s[:, 2], h)[inner], s[inner, 4], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 3], h)[inner], s[inner, 5], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 4], h)[inner], s[inner, 6], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 0], h)[inner], (s[:, 3] * np.cos(s[:, 2]))[inner], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(s[:, 1], h)[inner], (s[:, 3] * np.sin(s[:, 2]))[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.theta, h)[inner], s.omega[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.v, h)[inner], s.v_dot[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.omega, h)[inner], s.omega_dot[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.x, h)[inner], (s.v * np.cos(s.theta))[inner], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(s.y, h)[inner], (s.v * np.sin(s.theta))[inner], atol=2e-4)
     if curve.reverse:
-        assert np.all(s[:, 3] < 0)
+        assert np.all(s.v < 0)
 
 
 def test_circle_is_the_one_the_text_describes():
     ref = Circle(radius_m=1.0, omega_rad_s=0.1)
     pts = ref.sample_many(np.linspace(0, 62.8, 200))
-    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1] - 1.0), 1.0, atol=1e-12)
-    np.testing.assert_allclose(pts[:, 3], 0.1)
-    np.testing.assert_allclose(pts[:, 4], 0.1)
+    np.testing.assert_allclose(np.hypot(pts.x, pts.y - 1.0), 1.0, atol=1e-12)
+    np.testing.assert_allclose(pts.v, 0.1)
+    np.testing.assert_allclose(pts.omega, 0.1)
 
 
 def test_klancar_on_the_reference_is_pure_feed_forward():
     ref = Circle().sample(3.0)
-    out = Klancar(0.9, 800)(ref, Measured(ref.x, ref.y, ref.theta, ref.v, ref.omega))
+    out = Klancar(0.9, 800)(ref, PlanarState(ref.x, ref.y, ref.theta, ref.v, ref.omega))
     assert (out.v, out.omega) == pytest.approx((ref.v, ref.omega), abs=1e-12)
     assert (out.v_dot, out.omega_dot) == pytest.approx((ref.v_dot, ref.omega_dot), abs=1e-12)
 
@@ -71,7 +72,7 @@ def test_kinematic_output_rate_is_its_true_derivative():
         # a robot on a known smooth path near the reference
         x, y = 0.05 * math.sin(t), -0.03 + 0.02 * t
         dx, dy = 0.05 * math.cos(t), 0.02
-        return Measured(
+        return PlanarState(
             x, y, math.atan2(dy, dx), math.hypot(dx, dy), (-0.05 * math.sin(t) * 0.02) / (dx * dx + dy * dy) * -1
         )
 
@@ -81,7 +82,7 @@ def test_kinematic_output_rate_is_its_true_derivative():
         # omega must be the heading rate of the measured path for the chain rule to hold
         def th(s):
             return at(s).theta
-        m = Measured(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
+        m = PlanarState(m.x, m.y, m.theta, m.v, (th(t + h) - th(t - h)) / (2 * h))
         out = law(curve.sample(t), m)
         plus, minus = law(curve.sample(t + h), at(t + h)), law(curve.sample(t - h), at(t - h))
         assert out.v_dot == pytest.approx((plus.v - minus.v) / (2 * h), rel=1e-4, abs=1e-7)
@@ -90,14 +91,13 @@ def test_kinematic_output_rate_is_its_true_derivative():
 
 def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
     delta = Delta(0.5, 0.3, 1.2, 1.1)
-    plant = ReducedPlant(delta, ReducedState(v=0.0, omega=0.0), substep_s=1e-4)
-    ctrl = InverseDynamics(delta, k_v=4.0, k_omega=4.0)
+    plant = ReducedPlant(delta, PlanarState(v=0.0, omega=0.0), substep_s=1e-4)
     from twin.control.laws import KinematicOutput
     target = KinematicOutput(0.2, 0.3, 0.0, 0.0)
     for _ in range(100):  # 1 ms control, 0.1 s
         s = plant.state
-        cmd = ctrl(target, Measured(s.x, s.y, s.theta, s.v, s.omega))
-        plant.advance(*cmd, 0.001)
+        m = PlanarState(s.x, s.y, s.theta, s.v, s.omega)
+        plant.advance(*inverse_dynamics(delta, *regressors(target, m, 4.0, 4.0), m), 0.001)
     s = plant.state
     # continuous-time prediction exp(-k t), sampled control adds O(k h) = 0.4 %
     assert 0.2 - s.v == pytest.approx(0.2 * math.exp(-0.4), rel=0.01)
@@ -106,8 +106,23 @@ def test_inverse_dynamics_makes_the_velocity_error_decay_at_k():
 
 def test_robot_frame_errors():
     ref = Circle().sample(0.0)
-    e1, e2, e3 = robot_frame_errors(ref, Measured(0.0, -0.05, 0.0, 0, 0))
+    e1, e2, e3 = robot_frame_errors(ref, PlanarState(0.0, -0.05, 0.0, 0, 0))
     assert (e1, e2, e3) == pytest.approx((0.0, 0.05, 0.0))
+
+
+def test_signals_are_read_by_column_name_only():
+    """Named columns and .array; a row index or numpy's conversion is an error that points to .array, not a
+    silent read of a plain array."""
+    s = Signals(("x", "y"), np.arange(6.0).reshape(3, 2))
+    assert list(s.y) == [1.0, 3.0, 5.0] and list(s["x"]) == [0.0, 2.0, 4.0] and len(s) == 3
+    s["x"] = 7.0
+    assert list(s.array[:, 0]) == [7.0, 7.0, 7.0]
+    for read in (lambda: s[-1], lambda: s[:, 0], lambda: np.asarray(s), lambda: list(s)):
+        with pytest.raises(TypeError, match=r"use \.array"):
+            read()
+    assert not np.array_equal(s, s.array)  # numpy sees no array in it
+    with pytest.raises(KeyError, match="no signal 'z'"):
+        s["z"]
 
 
 def test_reduced_plant_converges_with_its_own_delta(calibrated_twin):
@@ -167,9 +182,9 @@ def test_the_controllers_frame_tells_an_odometry_failure_from_a_control_failure(
 
 def test_backward_driving_tracks(calibrated_twin):
     r = _run("reverse", calibrated_twin)
-    assert np.all(r.reference[:, 3] < 0)
+    assert np.all(r.reference.v < 0)
     twin = r.plants["twin"]
-    assert np.all(twin.velocity[r.t > 5, 0] < 0)
+    assert np.all(twin.velocity.v[r.t > 5] < 0)
     assert twin.metrics["settled"]["max_position_error_m"] <= 0.004  # measured 1.45 mm
     assert r.plants["reduced"].metrics["settled"]["max_position_error_m"] < 1e-9
 
@@ -178,7 +193,7 @@ def test_same_scenario_same_metrics_bit_for_bit(calibrated_twin):
     a = _run("figure8", calibrated_twin, duration=20.0)
     b = _run("figure8", build_twin(calibrated_twin.model, odometry_radii_m="calibrated"), duration=20.0)
     assert json.dumps(a.results_dict()) == json.dumps(b.results_dict())
-    assert np.array_equal(a.plants["twin"].pose, b.plants["twin"].pose)
+    assert np.array_equal(a.plants["twin"].pose.array, b.plants["twin"].pose.array)
 
 
 def test_the_twin_alone_runs_as_in_the_full_run(calibrated_twin):
@@ -226,7 +241,7 @@ def test_cli_run_json(tmp_path):
     # the CLI is a shell over the API: the same run in-process gives the same numbers
     in_process = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), duration_s=10.0, record_bodies=False)
     assert json.loads(json.dumps(in_process.results_dict())) == doc["results"]
-    assert np.array_equal(run["twin/pose"], in_process.plants["twin"].pose)
+    assert np.array_equal(run["twin/pose"], in_process.plants["twin"].pose.array)
 
 
 # ------------------------------------------------------------------ bad input

@@ -22,6 +22,8 @@ from twin.errors import ConfigError
 from twin.state import PlanarState
 
 DELTA_KEYS = ("delta1", "delta2", "delta3", "delta4")
+Channel = Literal["v", "omega"]
+"""The reduced model's two independent channels: forward speed and yaw rate."""
 
 Form = Literal["eq21", "eq5"]
 """How the four numbers are read. eq21 (the project's everywhere): delta2 dw/dt = -delta4 w + w_d, so the yaw
@@ -142,10 +144,6 @@ def velocity_step(v: float, w: float, v_d: float, w_d: float, h: float, delta: D
     aw = math.exp(-delta.delta4 * h / delta.delta2)
     return (av * v + (1.0 - av) * v_d / delta.delta3,
             aw * w + (1.0 - aw) * w_d / delta.delta4)
-
-
-ReducedState = PlanarState
-"""The reduced plant's state is the shared planar record (the old name is kept for callers)."""
 
 
 class ReducedPlant:

@@ -29,6 +29,7 @@ from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
 from twin.io.config import check_range
 from twin.io.scenario import Scenario
+from twin.io.scenario_schema import PoseSource
 from twin.limits import MAX_DURATION_S
 from twin.reduced.adaptive import FixedDelta
 from twin.reduced.model import Delta, ReducedPlant
@@ -65,7 +66,7 @@ class TwinPlant:
     """The MuJoCo twin as a :class:`~twin.control.interfaces.Plant`: the controller reads its odometry or
     its ground truth. A command's latency is the twin's own (its command channel, twin/robot/channel.py)."""
 
-    def __init__(self, twin: Twin, pose_source: str):
+    def __init__(self, twin: Twin, pose_source: PoseSource):
         self.twin = twin
         self.pose_source = pose_source
 
