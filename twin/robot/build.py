@@ -87,7 +87,7 @@ def _first_line(exc: Exception) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def _read_spec(path: Path) -> mujoco.MjSpec:
+def read_spec(path: Path) -> mujoco.MjSpec:
     if not path.is_file():
         raise ConfigError(f"{path}: model file not found")
     try:
@@ -275,7 +275,7 @@ def load_twin(path: str | Path | None = None, *, drive: DriveParams | None = Non
     quantity, the analytic delta included, follows from what is compiled.
     """
     path = Path(path) if path is not None else DEFAULT_MODEL
-    spec = _read_spec(path)
+    spec = read_spec(path)
     remove_drive(spec)
     _require(spec, path)
     firmware_radius = float(np.mean([spec.geom(name).size[0] for name in WHEELS]))

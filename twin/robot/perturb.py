@@ -16,7 +16,7 @@ from pathlib import Path
 import mujoco
 
 from twin.errors import ConfigError
-from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, _read_spec, load_twin, read_drive
+from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, load_twin, read_drive, read_spec
 from twin.schema import param
 
 #: Kobuki payload limit on a hard floor [kg] (specifications.rst).
@@ -157,7 +157,7 @@ def perturbed_twin_model(perturbation: Perturbation, model_path=None) -> TwinMod
     """Compile the twin with a perturbation; its analytic delta follows from the compiled physics."""
     perturbation.validate()
     path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-    base_drive = read_drive(_read_spec(path), path)
+    base_drive = read_drive(read_spec(path), path)
     return load_twin(
         path, edit=perturbation.edit_spec, drive_overrides=perturbation.drive_overrides(base_drive) or None
     )

@@ -42,7 +42,7 @@ from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
 from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
 from twin.reduced.model import Delta
-from twin.robot.build import DEFAULT_MODEL, _read_spec, load_twin, remove_drive
+from twin.robot.build import DEFAULT_MODEL, load_twin, read_spec, remove_drive
 from twin.robot.sim import Twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
@@ -579,7 +579,7 @@ def _provenance(log: RobotLog, values: dict[str, float]) -> str:
 def write_calibrated_model(model_path: Path, values: dict[str, float], nominal_model, target: Path,
                            comment: str = "") -> Path:
     """The source MJCF with the calibrated values, as one self-contained file (atomically)."""
-    spec = _read_spec(Path(model_path))
+    spec = read_spec(Path(model_path))
     remove_drive(spec)
     spec_edit(values, nominal_model)(spec)
     spec.compile()

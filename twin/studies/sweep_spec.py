@@ -18,7 +18,7 @@ from twin.io.scenario import load_scenario
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MAX_SWEEP_VARIANTS, MIN_IDENTIFICATION_DURATION_S
 from twin.reduced.excitation import KINDS
 from twin.reduced.model import DELTA_KEYS
-from twin.robot.build import DEFAULT_MODEL, _read_spec
+from twin.robot.build import DEFAULT_MODEL, read_spec
 from twin.robot.perturb import Perturbation
 
 STUDIES = ("a_stale", "b_reidentified", "c_online")
@@ -178,7 +178,7 @@ def parse_sweep(data: Any, *, path: Path | None = None) -> SweepSpec:
         for _ in range(samples):
             variants.append({**fixed_raw, **{n: float(rng.uniform(*bounds[n])) for n in names}})
     model = load_scenario(scenario_path).model or DEFAULT_MODEL
-    robot = _read_spec(Path(model))
+    robot = read_spec(Path(model))
     for i, v in enumerate(variants):
         Perturbation.from_mapping(v, where=f"variant {i}").check_model(robot, where=f"variant {i}")
     record_variants = root.get("record_variants", False, kind=bool)
