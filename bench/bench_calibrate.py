@@ -69,7 +69,7 @@ def part_speed(nominal) -> None:
     builds = []
     for i in range(5):
         tic = time.perf_counter()
-        model_for(str(nominal.path), {"kDT": 20.0 + i})
+        model_for(nominal, {"kDT": 20.0 + i})
         builds.append(time.perf_counter() - tic)
     print("| what | seconds | against bare mj_step |")
     print("|---|---|---|")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from mrclam_data import MRCLAM
 
-from twin.io.bags import write_log_bag
+from twin.io.bags import LogSource, write_log_bag
 from twin.io.mrclam import read_mrclam
 from twin.studies.identification import identify_data
 
@@ -37,7 +37,7 @@ def main() -> None:
             log = read_mrclam(MRCLAM, robot, start_s=60.0, duration_s=420.0)
             bag = write_log_bag(log, Path(tmp) / f"robot{robot}.bag", child_frame="vicon")
             for timeout in (0.6, None):
-                doc = identify_data(bag, command_timeout_s=timeout).as_dict()
+                doc = identify_data(LogSource(bag, command_timeout_s=timeout)).as_dict()
                 rows.append({"robot": robot, "command_timeout_s": timeout, "dead_time_s": doc["dead_time_s"],
                              "fit": doc["validation"], "fit_without_dead_time": doc["validation_without_dead_time"]})
                 print(f"robot {robot}, timeout {timeout}: done", file=sys.stderr, flush=True)

@@ -126,7 +126,7 @@ def test_each_channel_is_weighed_by_its_own_spread(nominal_model):
 
     drive = LogDrive.from_log(_robot_log(nominal_model), 0.0, nominal_model.timestep_s, 40.0)
     nominal = read_values(nominal_model, ("kDT",))
-    r = residuals(Problem(str(nominal_model.path), ("kDT",), (nominal["kDT"],), {}, drive), np.zeros(1))
+    r = residuals(Problem(nominal_model, ("kDT",), (nominal["kDT"],), {}, drive), np.zeros(1))
     fit = drive.window("fit")
     v, w = predict(Twin(nominal_model), drive, drive.fit_end_s)
     n = int(fit.sum())
@@ -255,6 +255,27 @@ def test_a_log_too_short(nominal_model, tmp_path):
     short = RobotLog(log.commands.window(0.0, 5.0), log.measurements.window(0.0, 5.0), "five seconds")
     bag = write_log_bag(short, tmp_path / "short.bag", child_frame="base_footprint")
     assert_one_line_error(run_cli("calibrate", str(bag), "--out", str(tmp_path / "o")), "too short to calibrate")
+
+
+def test_a_worker_gets_the_problem_by_the_models_path(nominal_model):
+    """A Problem travels to a worker process with its model's path, not the compiled model (5 MB pickled), and
+    the worker's copy, compiled again from the file, gives the same residuals bit for bit."""
+    import pickle
+
+    import numpy as np
+
+    from twin.robot.tunable import read_values
+    from twin.studies.calibration import Problem, residuals
+    from twin.studies.log_replay import LogDrive
+
+    drive = LogDrive.from_log(_robot_log(nominal_model), 0.0, nominal_model.timestep_s, 20.0)
+    problem = Problem(nominal_model, ("kDT",), (read_values(nominal_model, ("kDT",))["kDT"],), {}, drive)
+    blob = pickle.dumps(problem)
+    assert len(blob) < len(pickle.dumps(nominal_model.mj)) / 10
+    copy = pickle.loads(blob)
+    assert copy.nominal_model is not nominal_model and copy.nominal_model.path == nominal_model.path
+    x = np.array([0.1])
+    np.testing.assert_array_equal(residuals(copy, x), residuals(problem, x))
 
 
 def test_an_output_folder_that_cannot_be_written(robot_bag, tmp_path):

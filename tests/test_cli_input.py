@@ -46,6 +46,11 @@ CASES = [
      "--command-timeout: must be a number"),
     ("identify", "--start", ["identify", "--start", "-1"], "--start: must be in [0, 1e+06]"),
     ("identify", "--end", ["identify", "--end", "0"], "--end: must be in (0, 1e+06]"),
+    ("identify", "--end", ["identify", "--data", CSV, "--start", "5", "--end", "3"],
+     "--end: 3 s is not after the window's start (5 s)"),
+    ("identify", "--cmd-topic", ["identify", "--data", CSV, "--cmd-topic", "/cmd_vel"],
+     "--cmd-topic: a CSV log has no topics"),
+    ("identify", "--time", ["identify", "--data", CSV, "--time", "receive"], "--time: a CSV log has no topics"),
     ("identify", "--dead-time", ["identify", "--dead-time", "soon"], "--dead-time: must be a number"),
     ("identify", "--dead-time", ["identify", "--dead-time", "2"], "--dead-time: must be in [0, 1]"),
     ("identify", "--dead-time", ["identify", "--dead-time", "0.2", "--save", "{tmp}/d.yaml"],
@@ -179,3 +184,36 @@ def test_the_cli_states_the_library_limits():
         limits.MAX_DURATION_S, limits.MIN_IDENTIFICATION_DURATION_S, limits.MAX_SEED, limits.MAX_STARTS,
         limits.MAX_WORKERS)
     assert tuple(cli.SIGNALS) == KINDS
+
+
+def test_the_flag_table_names_the_parsers_flags():
+    """cli.FLAGS is the one map from the library's parameter names to flags: each flag in it is one the parser
+    has, and each field of twin.io.bags.LogSource is in it and is the dest of an option of `identify` and of
+    `calibrate` (the CLI builds the record from those dests)."""
+    import dataclasses
+
+    from twin.io.bags import LogSource
+
+    parser = cli._parser()
+    assert set(cli.FLAGS.values()) <= {option for _, option in _options(parser)}
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    fields = {f.name for f in dataclasses.fields(LogSource)} - {"path"}
+    assert fields <= set(cli.FLAGS)
+    assert fields <= {a.dest for a in sub.choices["identify"]._actions}
+    assert fields <= set(vars(sub.choices["calibrate"].parse_args([CSV])))
+
+
+def test_the_library_names_its_parameters_and_the_cli_its_flags():
+    from twin.errors import ParameterError
+    from twin.io.bags import LogSource
+    from twin.robot.build import load_twin
+    from twin.studies.calibration import check_params
+
+    with pytest.raises(ParameterError) as raised:
+        LogSource(CSV, odom_topic="/odom")
+    assert str(raised.value).startswith("odom_topic: a CSV log has no topics")
+    assert cli._message(raised.value).startswith("--odom-topic: a CSV log has no topics")
+    with pytest.raises(ParameterError) as raised:
+        check_params(("kDT", "foo"), load_twin())
+    assert str(raised.value).startswith("params: foo: unknown parameter")
+    assert cli._message(raised.value).startswith("--params: foo: unknown parameter")

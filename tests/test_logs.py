@@ -220,8 +220,8 @@ def test_a_robot_that_holds_its_commands_for_ever(tmp_path):
     (measured held-out v fit 56 %); --command-timeout none gives delta back (within 0.5 %; 99 %)."""
     log = _delayed_log(sparse=True, timeout_s=None, duration=60.0)
     path = bags.write_log_bag(log, tmp_path / "held.mcap")
-    kobuki = identify_data(path, starts=2, command_timeout_s=0.6)
-    held = identify_data(path, starts=2, command_timeout_s=None)
+    kobuki = identify_data(bags.LogSource(path, command_timeout_s=0.6), starts=2)
+    held = identify_data(bags.LogSource(path, command_timeout_s=None), starts=2)
     np.testing.assert_allclose(held.result.delta.as_array(), PIONEER.as_array(), rtol=5e-3)
     assert held.validation.fit_v_percent > kobuki.validation.fit_v_percent + 10.0
     assert held.as_dict()["data"]["command_timeout_s"] is None and "--command-timeout none" in held.tables()
@@ -267,13 +267,13 @@ def test_bad_values_and_stamps_are_named_for_what_they_are(tmp_path):
         topics[1].columns.update(bags._stamp_columns(np.zeros(t.size)))
 
     assert_one_line_error(run_cli("identify", "--data", bag("zero.mcap", zero)), "/odom",
-                          "every header stamp is zero", "--time receive")
+                          "--time: ", "every header stamp is zero", "use receive")
 
     def apart(topics):
         topics[1].columns.update(bags._stamp_columns(t + 1.7e9))
 
     assert_one_line_error(run_cli("identify", "--data", bag("apart.mcap", apart)),
-                          "do not overlap", "different clocks", "--time receive")
+                          "--time: ", "do not overlap", "different clocks", "try receive")
     assert_one_line_error(run_cli("identify", "--data", bag("apart.mcap", apart), "--command-timeout", "0"),
                           "--command-timeout", "must be in (0, 3600]")
 
@@ -366,10 +366,10 @@ def test_bad_logs(tmp_path):
         bags._Topic("/b", bags.TWIST, t, bags._twist(store), {"linear.x": t})], "two.mcap")
     assert_one_line_error(run_cli("identify", "--data", str(two)), "2 velocity command topics", "/a, /b",
                           "--cmd-topic")
-    assert_one_line_error(run_cli("identify", "--data", str(two), "--cmd-topic", "/c"), "--cmd-topic /c",
+    assert_one_line_error(run_cli("identify", "--data", str(two), "--cmd-topic", "/c"), "--cmd-topic: /c",
                           "no such topic", "/a, /b")
     assert_one_line_error(run_cli("identify", "--data", str(two), "--cmd-topic", "/a", "--odom-topic", "/a"),
-                          "--odom-topic /a is a")
+                          "--odom-topic: /a is a")
     good = _bag(tmp_path, _cmd_and_odom(store, False, t), "good.mcap")
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])

@@ -133,66 +133,126 @@ def _output_folder(text: str) -> str:
     return text
 
 
+# ------------------------------------------------------------------ options shared by several commands
+MODEL_HELP = "MJCF scene (default: models/scene.xml)"
+
+
+def _model_option(p, help: str = MODEL_HELP) -> None:
+    p.add_argument("--model", metavar="PATH", type=_existing_file, help=help)
+
+
+def _json_option(p, then: str) -> None:
+    """``then``: what follows "print one JSON object" in the help (" instead of the table")."""
+    p.add_argument("--json", action="store_true", help=f"print one JSON object{then}")
+
+
+def _out_folder_option(p, default: str) -> None:
+    p.add_argument("--out", metavar="DIR", type=_output_folder, help=f"output folder (default {default})")
+
+
+def _no_record_option(p) -> None:
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+
+
+def _junit_option(p, help: str = "write the expectations' results as a JUnit XML report") -> None:
+    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output, help=help)
+
+
+def _expectation_options(p, what: str) -> None:
+    """`twin run` and `twin sweep`: skip the file's expect: block, or report it as JUnit."""
+    p.add_argument("--no-expect", action="store_true", help=f"run without checking the {what}'s expect: block")
+    _junit_option(p)
+
+
+def _seed_option(p, of: str) -> None:
+    p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
+                   help=f"seed of {of}, 0 to {MAX_SEED}")
+
+
+def _workers_option(p, default: int | None, help: str) -> None:
+    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=default, metavar="N", help=help)
+
+
+def _dead_time_option(p, help: str) -> None:
+    p.add_argument("--dead-time", type=_dead_time, metavar="auto|SECONDS", help=help)
+
+
+def _log_source_options(p, title: str, *, window: bool) -> None:
+    """What names a robot's log: the fields of twin.io.bags.LogSource, each in the dest of its own name
+    (_log_source builds the record from them). Without ``window`` the log is read whole."""
+    g = p.add_argument_group(title)
+    g.add_argument("--cmd-topic", metavar="TOPIC",
+                   help="the Twist or TwistStamped topic (default /mobile_base/commands/velocity, else /cmd_vel, "
+                        "else the only one)")
+    g.add_argument("--odom-topic", metavar="TOPIC",
+                   help="the nav_msgs/Odometry topic (default /odom, else the only one)")
+    g.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
+                   help="header stamps or the bag's receive times (default: header where a message has one)")
+    g.add_argument("--command-timeout", dest="command_timeout_s", type=_timeout, default=KOBUKI_COMMAND_TIMEOUT_S,
+                   metavar="SECONDS|none",
+                   help="how long the robot holds a command without a new one (default %(default)s s, the "
+                        "Kobuki's; none: until the next, as a robot without a timeout)")
+    if window:
+        g.add_argument("--start", dest="start_s", type=_number(0.0, 1e6), metavar="SECONDS",
+                       help="start of the window (seconds into the log)")
+        g.add_argument("--end", dest="end_s", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
+                       help="end of the window (seconds into the log)")
+    else:
+        p.set_defaults(start_s=None, end_s=None)
+
+
+# ------------------------------------------------------------------ one function per command
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="twin",
         description="MuJoCo digital twin of the TurtleBot 2: physics, identification of the "
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (_model_parser, _identify_parser, _calibrate_parser, _run_parser, _sweep_parser, _check_parser,
+                _ros_parser, _view_parser, _snapshot_parser, _figures_parser):
+        add(sub)
+    return parser
 
+
+def _model_parser(sub) -> None:
     p = sub.add_parser("model", help="print the physical parameters and the analytic delta",
                        description="Print the twin's physical parameters (SI, as seen at the wheel) and "
                                    "the delta1..delta4 that its physics implies.")
-    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    _model_option(p)
+    _json_option(p, " instead of a table")
     p.set_defaults(handler=_cmd_model)
 
+
+def _identify_parser(sub) -> None:
     p = sub.add_parser("identify", help="identify delta1..delta4 by Levenberg-Marquardt (the paper's Table 2)",
                        description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
                                    "random starts, from an excitation run on the twin or from a robot's log "
                                    "(--data: a ROS 1 or ROS 2 bag, or a CSV with columns t,v_cmd,omega_cmd,v,omega "
                                    "in s, m/s, rad/s).")
-    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
+    _model_option(p)
     p.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="excite the twin this scenario describes: its model, odometry and drive profile "
                         "(drive.profile: kobuki identifies the real base's command path)")
     p.add_argument("--data", metavar="LOG", type=_existing_log,
                    help="identify from a robot's log instead of the twin: a ROS 1 .bag, a ROS 2 bag (a folder with "
                         "metadata.yaml, or one .mcap or .db3 file) or a CSV with t,v_cmd,omega_cmd,v,omega")
-    p.add_argument("--cmd-topic", metavar="TOPIC",
-                   help="with --data: the Twist or TwistStamped topic (default /mobile_base/commands/velocity, "
-                        "else /cmd_vel, else the only one)")
-    p.add_argument("--odom-topic", metavar="TOPIC",
-                   help="with --data: the nav_msgs/Odometry topic (default /odom, else the only one)")
-    p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
-                   help="with --data: header stamps or the bag's receive times "
-                        "(default: header where a message has one)")
     p.add_argument("--form", choices=["eq21", "eq5"], default="eq21",
                    help="how to print delta beside the paper's Table 2: eq21, delta2 dw/dt = -delta4 w + w_d (the "
                         "project's), or eq5 as the paper prints it, dw/dt = -delta4 w + w_d/delta2 (docs/model.md)")
-    p.add_argument("--command-timeout", type=_timeout, default=KOBUKI_COMMAND_TIMEOUT_S, metavar="SECONDS|none",
-                   help="with --data: how long the robot holds a command without a new one (default %(default)s s, the "
-                        "Kobuki's; none: until the next, as a robot without a timeout)")
-    p.add_argument("--start", type=_number(0.0, 1e6), metavar="SECONDS", help="with --data: start of the window")
-    p.add_argument("--end", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
-                   help="with --data: end of the window (seconds into the log)")
-    p.add_argument("--dead-time", type=_dead_time, metavar="auto|SECONDS",
-                   help=f"input delay of the model: 'auto' searches 0 to 0.5 s (the default with --data); a number "
-                        f"(0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it; the twin has none (default 0 without --data)")
+    _dead_time_option(p, f"input delay of the model: 'auto' searches 0 to 0.5 s (the default with --data); a number "
+                         f"(0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it; the twin has none (default 0 without --data)")
     p.add_argument("--bag", metavar="PATH", type=_bag_output,
                    help="also write the fitted excitation as a bag (.mcap, .db3 or .bag by extension), and the "
                         "held-out one beside it with a -validation suffix")
     p.add_argument("--starts", type=_number(1, MAX_STARTS, integer=True), default=4, metavar="N",
                    help=f"random starts, 1 to {MAX_STARTS} (default 4, as in the paper)")
-    p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
-                   help=f"seed of the starts and the excitation, 0 to {MAX_SEED}")
+    _seed_option(p, "the starts and the excitation")
     p.add_argument("--duration", type=_number(MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S), default=60.0,
                    metavar="SECONDS",
                    help=f"length of each twin excitation, {MIN_IDENTIFICATION_DURATION_S:g} to {MAX_DURATION_S:g} s "
                         f"(default 60)")
     # twin.reduced.excitation.KINDS, written out: importing it (scipy) would slow `twin --help`.
-    p.add_argument("--signal", default="multisine", choices=SIGNALS,
-                   help="excitation to fit on (default multisine)")
+    p.add_argument("--signal", default="multisine", choices=SIGNALS, help="excitation to fit on (default multisine)")
     p.add_argument("--validation-signal", default="steps", choices=SIGNALS,
                    help="held-out excitation, with seed S+1 (default steps)")
     p.add_argument("--measurement", default=None, choices=["mean", "instant"],
@@ -201,10 +261,13 @@ def _parser() -> argparse.ArgumentParser:
                         "'instant' (the default for other logs)")
     p.add_argument("--save", metavar="PATH.yaml", type=_output_file,
                    help="write the identified delta here (default recordings/identified_delta.yaml)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+    _json_option(p, " instead of tables")
+    _no_record_option(p)
+    _log_source_options(p, "reading the log (with --data)", window=True)
     p.set_defaults(handler=_cmd_identify)
 
+
+def _calibrate_parser(sub) -> None:
     p = sub.add_parser("calibrate", help="fit the twin's physical parameters to a robot's log",
                        description="Fit physical parameters of the MJCF and the firmware (the keys of twin model "
                                    "--json) so that the full MuJoCo twin, driven by the log's commands, reproduces "
@@ -215,94 +278,86 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="NAME,...",
                    help="parameters to fit (default kDT,viscous_friction_N_m_s, what a command-plus-odometry log "
                         "identifies); also kPT, kPR, battery_V, resistance_ohm, mass_kg, yaw_inertia_kg_m2")
-    p.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF to start from (default models/scene.xml)")
-    p.add_argument("--out", metavar="DIR", type=_output_folder,
-                   help="output folder (default recordings/calibration)")
-    p.add_argument("--dead-time", type=_dead_time, metavar="auto|SECONDS",
-                   help=f"the commands' delay: 'auto' (default) takes the reduced model's search on the log; a "
-                        f"number (0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it")
+    _model_option(p, "MJCF to start from (default models/scene.xml)")
+    _out_folder_option(p, "recordings/calibration")
+    _dead_time_option(p, f"the commands' delay: 'auto' (default) takes the reduced model's search on the log; a "
+                         f"number (0 to {MAX_FIXED_DEAD_TIME_S:g} s) fixes it")
     p.add_argument("--starts", type=_number(1, 20, integer=True), default=3, metavar="N",
                    help="fits from N starts: the log's delta, the nominal robot, random ones (1 to 20, default 3)")
-    p.add_argument("--seed", type=_number(0, MAX_SEED, integer=True), default=0, metavar="S",
-                   help=f"seed of the random starts, 0 to {MAX_SEED}")
-    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=2, metavar="N",
-                   help=f"processes for the Jacobian's rollouts, 1 to {MAX_WORKERS} (default 2)")
-    p.add_argument("--cmd-topic", metavar="TOPIC", help="the Twist or TwistStamped topic (as twin identify --data)")
-    p.add_argument("--odom-topic", metavar="TOPIC", help="the nav_msgs/Odometry topic (as twin identify --data)")
-    p.add_argument("--time", dest="time_source", choices=["auto", "header", "receive"], default="auto",
-                   help="header stamps or the bag's receive times (default: header where a message has one)")
-    p.add_argument("--command-timeout", type=_timeout, default=KOBUKI_COMMAND_TIMEOUT_S, metavar="SECONDS|none",
-                   help="how long the robot holds a command without a new one (default %(default)s s, the "
-                        "Kobuki's; none: until the next)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+    _seed_option(p, "the random starts")
+    _workers_option(p, 2, f"processes for the Jacobian's rollouts, 1 to {MAX_WORKERS} (default 2)")
+    _json_option(p, " instead of the report")
+    _no_record_option(p)
+    _log_source_options(p, "reading the log", window=False)
     p.set_defaults(handler=_cmd_calibrate)
 
+
+def _run_parser(sub) -> None:
     p = sub.add_parser("run", help="run a tracking scenario on the twin and the reduced model",
                        description="Run a scenario (scenarios/*.yaml): the paper's kinematic and dynamic "
                                    "controllers drive the MuJoCo twin and the reduced model in the same run. "
                                    "Prints both plants' tracking metrics beside the paper's.")
     p.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
-    p.add_argument("--model", metavar="PATH", type=_existing_file,
-                   help="MJCF instead of the scenario's model (a `twin calibrate` model, say)")
-    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/)")
-    p.add_argument(
-        "--duration",
-        type=_number(0.0, MAX_DURATION_S, low_open=True),
-        metavar="SECONDS",
-        help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control period",
-    )
+    _model_option(p, "MJCF instead of the scenario's model (a `twin calibrate` model, say)")
+    _out_folder_option(p, "recordings/")
+    p.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
+                   help=f"override the scenario's duration_s, (0, {MAX_DURATION_S:g}] s and at least one control "
+                        f"period")
     p.add_argument("--bag", metavar="PATH", type=_bag_output,
                    help="also write the run as a bag (.mcap, .db3 or .bag by extension): commands, /odom, /tf, "
                         "/joint_states, /ground_truth, /reference, /clock")
-    p.add_argument("--no-expect", action="store_true", help="run without checking the scenario's expect: block")
-    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output,
-                   help="write the expectations' results as a JUnit XML report")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+    _expectation_options(p, "scenario")
+    _json_option(p, " instead of the table")
+    _no_record_option(p)
     p.set_defaults(handler=_cmd_run)
 
+
+def _sweep_parser(sub) -> None:
     p = sub.add_parser("sweep", help="perturbation sweep: delta and tracking against payload, wear, motors...",
                        description="Run a perturbation sweep (scenarios/sweeps/*.yaml): for each variant, the "
                                    "analytic and re-identified delta, and tracking with (a) the nominal delta, "
                                    "(b) re-identified delta, (c) on-line adaptation. Resumable.")
     p.add_argument("sweep", metavar="SWEEP.yaml", type=_existing_file)
-    p.add_argument("--model", metavar="PATH", type=_existing_file,
-                   help="MJCF every variant perturbs, instead of the scenario's model (a `twin calibrate` model, say)")
-    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), metavar="N",
-                   help=f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
+    _model_option(p, "MJCF every variant perturbs, instead of the scenario's model (a `twin calibrate` model, say)")
+    _workers_option(p, None, f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local process pool (default) or a Ray cluster")
     p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
-    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/sweeps/<name>)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
-    p.add_argument("--no-expect", action="store_true", help="run without checking the sweep's expect: block")
-    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output,
-                   help="write the expectations' results as a JUnit XML report")
+    _out_folder_option(p, "recordings/sweeps/<name>")
+    _json_option(p, " (no progress bar)")
+    _expectation_options(p, "sweep")
     p.set_defaults(handler=_cmd_sweep)
 
+
+def _check_parser(sub) -> None:
     p = sub.add_parser("check", help="run scenarios and sweeps as CI checks: expectations, exit codes, JUnit",
                        description="Run every scenario and sweep file named (and those directly inside the folders "
                                    "named), check each file's expect: block, print a summary and write one JUnit "
                                    "report. Exit code 0 when every expectation holds, 1 when one fails or a run "
                                    "breaks, 2 for bad input (every file is validated before anything runs).")
     p.add_argument("targets", nargs="+", metavar="DIR|FILE", type=_existing_target)
-    p.add_argument("--out", metavar="DIR", type=_output_folder, help="output folder (default recordings/check)")
-    p.add_argument("--junit", metavar="PATH.xml", type=_junit_output, help="write one JUnit XML report")
-    p.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=1, metavar="N",
-                   help=f"files run in parallel, 1 to {MAX_WORKERS} (default 1)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    _out_folder_option(p, "recordings/check")
+    _junit_option(p, "write one JUnit XML report")
+    _workers_option(p, 1, f"files run in parallel, 1 to {MAX_WORKERS} (default 1)")
+    _json_option(p, " instead of the summary")
     p.set_defaults(handler=_cmd_check)
 
+
+def _ros_parser(sub) -> None:
     p = sub.add_parser("ros", help="ROS 1: the twin as the Kobuki base on a live master, the controller as a node",
                        description="ROS 1 nodes (rospy: Debian's /usr/bin/python3, see the README's ROS 1 section).")
     ros = p.add_subparsers(dest="ros_command", required=True, metavar="NODE")
+    _ros_base_parser(ros)
+    _ros_controller_parser(ros)
+
+
+def _ros_base_parser(ros) -> None:
     q = ros.add_parser("base", help="the twin as the mobile_base node (kobuki_node's topics)",
                        description="Run the twin as the ROS 1 node mobile_base: it takes Twist commands on "
                                    "/mobile_base/commands/velocity and /cmd_vel and publishes /odom, /tf, "
                                    "/joint_states, /mobile_base/sensors/imu_data and /ground_truth at 50 Hz.")
-    q.add_argument("--model", metavar="PATH", type=_existing_file, help="MJCF scene (default: models/scene.xml)")
+    _model_option(q)
     q.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="take the initial pose, the model and the command latency from this scenario")
     q.add_argument("--real-time-factor", type=_number(0.0, MAX_REAL_TIME_FACTOR, low_open=True), default=1.0,
@@ -314,6 +369,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--record", metavar="PATH.rrd", type=_output_file,
                    help="write a Rerun recording of the session when the node ends")
     q.set_defaults(handler=_cmd_ros_base)
+
+
+def _ros_controller_parser(ros) -> None:
     q = ros.add_parser("controller", help="the paper's controller stack as a node (for the twin or a robot)",
                        description="Track a scenario's reference over ROS: subscribe to /odom, publish "
                                    "/mobile_base/commands/velocity at the controller rate, with the scenario's "
@@ -323,17 +381,20 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
     q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
                    help="override the scenario's duration_s")
-    q.add_argument("--model", metavar="PATH", type=_existing_file,
-                   help="the model whose analytic delta a scenario with delta source analytic uses")
-    q.add_argument("--json", action="store_true", help="print one JSON object, as twin run --json")
+    _model_option(q, "the model whose analytic delta a scenario with delta source analytic uses")
+    _json_option(q, ", as twin run --json")
     q.set_defaults(handler=_cmd_ros_controller)
 
+
+def _view_parser(sub) -> None:
     p = sub.add_parser("view", help="open a recording in the Rerun viewer",
                        description="Open a recording (.rrd) in the Rerun viewer: the latest in recordings/ by default.")
     p.add_argument("recording", nargs="?", metavar="RECORDING", type=_existing_file,
                    help="a .rrd file (default: the newest in recordings/)")
     p.set_defaults(handler=_cmd_view)
 
+
+def _snapshot_parser(sub) -> None:
     p = sub.add_parser("snapshot", help="render a recording to a PNG, headless, in Rerun's own viewer",
                        description="Render a recording's default layout to a PNG with Rerun's viewer running headless "
                                    "on software Vulkan (Debian: mesa-vulkan-drivers), bound to 127.0.0.1.")
@@ -343,13 +404,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="PNG", type=_output_file)
     p.set_defaults(handler=_cmd_snapshot)
 
+
+def _figures_parser(sub) -> None:
     p = sub.add_parser("figures", help="paper-style figures (PNG) of a run, with matplotlib",
                        description="Write the paths, pose errors and velocity errors of a saved run (.npz from "
                                    "`twin run`) as PNG figures like the paper's Figs. 5-6.")
     p.add_argument("result", metavar="RESULT.npz", type=_existing_file)
     p.add_argument("--out", required=True, metavar="DIR", type=_output_folder)
     p.set_defaults(handler=_cmd_figures)
-    return parser
 
 
 def _cmd_model(args) -> int:
@@ -361,42 +423,57 @@ def _cmd_model(args) -> int:
     return 0
 
 
-def _cmd_identify(args) -> int:
+def _log_source(args, path: str):
+    """The twin.io.bags.LogSource that the log-source options name (their dests are its fields)."""
+    import dataclasses
+
+    from twin.io.bags import LogSource
+
+    return LogSource(path, **{f.name: getattr(args, f.name) for f in dataclasses.fields(LogSource)
+                              if f.name != "path"})
+
+
+def _identify_log(args):
     from twin.errors import ConfigError
-    from twin.io.datafiles import save_delta
-    from twin.studies.identification import identify_data, identify_twin
+    from twin.studies.identification import identify_data
 
-    data_only = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
-                                          ("--start", args.start), ("--end", args.end),
-                                          ("--time", None if args.time_source == "auto" else args.time_source),
-                                          ("--command-timeout",
-                                           None if args.command_timeout == KOBUKI_COMMAND_TIMEOUT_S else "given"))
-                 if value is not None]
-    if data_only and not args.data:
-        raise ConfigError(f"{data_only[0]}: only with --data")
-    if args.scenario and args.data:
+    if args.scenario:
         raise ConfigError("--scenario: describes a twin to excite; with --data the log is identified instead")
-    if args.data:
-        if args.bag:
-            raise ConfigError("--bag: writes the twin's excitation; with --data there is none to write")
-        report = identify_data(args.data, starts=args.starts, seed=args.seed, measurement=args.measurement,
-                               dead_time=args.dead_time or "auto", cmd_topic=args.cmd_topic,
-                               odom_topic=args.odom_topic, time_source=args.time_source, start_s=args.start,
-                               end_s=args.end, command_timeout_s=args.command_timeout)
-    else:
-        if args.dead_time not in (None, 0.0):
-            raise ConfigError("--dead-time: the twin has no transport delay; only with --data")
-        twin = None
-        if args.scenario:
-            from twin.io.scenario import load_scenario
-            from twin.robot.build import load_twin
-            from twin.studies.tracking import scenario_twin
+    if args.bag:
+        raise ConfigError("--bag: writes the twin's excitation; with --data there is none to write")
+    return identify_data(_log_source(args, args.data), starts=args.starts, seed=args.seed,
+                         measurement=args.measurement, dead_time=args.dead_time or "auto")
 
-            scenario = load_scenario(args.scenario)
-            twin = scenario_twin(scenario, load_twin(args.model or scenario.model))
-        report = identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
-                               signal=args.signal, validation_signal=args.validation_signal,
-                               measurement=args.measurement or "mean", twin=twin)
+
+def _identify_twin(args):
+    import dataclasses
+
+    from twin.errors import ConfigError
+    from twin.io.bags import LogSource
+    from twin.studies.identification import identify_twin
+
+    given = [f.name for f in dataclasses.fields(LogSource) if f.name != "path" and getattr(args, f.name) != f.default]
+    if given:
+        raise ConfigError(f"{FLAGS[given[0]]}: only with --data")
+    if args.dead_time not in (None, 0.0):
+        raise ConfigError("--dead-time: the twin has no transport delay; only with --data")
+    twin = None
+    if args.scenario:
+        from twin.io.scenario import load_scenario
+        from twin.robot.build import load_twin
+        from twin.studies.tracking import scenario_twin
+
+        scenario = load_scenario(args.scenario)
+        twin = scenario_twin(scenario, load_twin(args.model or scenario.model))
+    return identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
+                         signal=args.signal, validation_signal=args.validation_signal,
+                         measurement=args.measurement or "mean", twin=twin)
+
+
+def _cmd_identify(args) -> int:
+    from twin.io.datafiles import save_delta
+
+    report = _identify_log(args) if args.data else _identify_twin(args)
     report.form = args.form  # a way of printing: the saved delta stays eq21, the form every scenario reads
     save = args.save or "recordings/identified_delta.yaml"
     path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
@@ -431,22 +508,13 @@ def _outcome_dict(o) -> dict:
 
 
 def _cmd_calibrate(args) -> int:
-    from twin.errors import ConfigError
     from twin.studies.calibration import calibrate, parse_params
     from twin.studies.calibration_result import format_report
 
-    params = parse_params(args.params)
-    if Path(args.log).suffix.lower() == ".csv":
-        given = [flag for flag, value in (("--cmd-topic", args.cmd_topic), ("--odom-topic", args.odom_topic),
-                                          ("--time", None if args.time_source == "auto" else args.time_source))
-                 if value is not None]
-        if given:
-            raise ConfigError(f"{given[0]}: a CSV log has no topics or stamps to choose; only with a bag")
     out = Path(args.out or "recordings/calibration")
-    result = calibrate(args.log, params=params, model_path=args.model, out_dir=out, starts=args.starts,
-                       seed=args.seed, dead_time=args.dead_time or "auto", workers=args.workers,
-                       cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, time_source=args.time_source,
-                       command_timeout_s=args.command_timeout)
+    result = calibrate(_log_source(args, args.log), params=parse_params(args.params), model_path=args.model,
+                       out_dir=out, starts=args.starts, seed=args.seed, dead_time=args.dead_time or "auto",
+                       workers=args.workers)
     outputs = [result.model_path]
     if not args.no_record:
         from twin.io.recording import write_calibration_recording
@@ -478,8 +546,9 @@ def _cmd_run(args) -> int:
     from twin.io.scenario import load_scenario
     from twin.studies.run import run_scenario
 
-    if load_scenario(args.scenario).payload_step is not None:
-        return _run_payload_study(args)
+    scenario = load_scenario(args.scenario)
+    if scenario.payload_step is not None:
+        return _run_payload_study(args, scenario)
 
     recorders = ()
     if not args.no_record:
@@ -490,7 +559,7 @@ def _cmd_run(args) -> int:
         from twin.io.bags import write_run_bag
 
         recorders = (*recorders, lambda result, stem: [write_run_bag(result, args.bag)])
-    outputs = run_scenario(args.scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders,
+    outputs = run_scenario(scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders,
                            model=args.model)
     r = outputs.result
     outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
@@ -605,15 +674,11 @@ def _cmd_check(args) -> int:
     return 0 if all(r.passed for r in results) else EXIT_EXPECTATION_FAILED
 
 
-def _run_payload_study(args) -> int:
-    from pathlib import Path
-
+def _run_payload_study(args, scenario) -> int:
     from twin.io.atomic import write_text
-    from twin.io.scenario import load_scenario
     from twin.studies.payload_step import format_payload_study, run_payload_study
     from twin.studies.run import utc_stamp
 
-    scenario = load_scenario(args.scenario)
     study = run_payload_study(scenario, duration_s=args.duration)
     out = Path(args.out or "recordings") / f"{scenario.name}-{utc_stamp()}.json"
     doc = {"scenario": scenario.name, "payload_study": study.as_dict(), "outputs": [str(out)]}
@@ -649,10 +714,14 @@ def _cmd_figures(args) -> int:
     return 0
 
 
-#: The Python API's parameter names and the flags that set them.
+#: The Python API's parameter names and the flags that set them: the one place where a library error's
+#: parameter (twin.errors.ParameterError) becomes the flag the user typed. The library never names a flag.
 FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "workers": "--workers",
          "at_s": "--at", "ray_address": "--ray-address", "backend": "--backend", "out_dir": "--out",
-         "validation_signal": "--validation-signal"}
+         "validation_signal": "--validation-signal", "params": "--params", "dead_time_s": "--dead-time",
+         # twin.io.bags.LogSource's fields
+         "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
+         "end_s": "--end", "command_timeout_s": "--command-timeout"}
 
 
 def _message(exc) -> str:

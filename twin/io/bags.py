@@ -1,10 +1,10 @@
 """Robot logs in and out: ROS 1 .bag and ROS 2 bags (a folder with metadata.yaml, or one .mcap or .db3 file).
 
-Reading (``read_log``): the velocity commands (geometry_msgs/Twist or TwistStamped) and the odometry
-(nav_msgs/Odometry, whose twist is the measurement) become a :class:`~twin.reduced.events.RobotLog`, each
-stream on its own clock: header stamps where a message has them, the bag's receive time otherwise
-(``time_source`` overrides). Nothing is resampled. The CSV of earlier versions
-(t, v_cmd, omega_cmd, v, omega) is read too.
+Reading (``read_log`` of a :class:`LogSource`): the velocity commands (geometry_msgs/Twist or TwistStamped)
+and the odometry (nav_msgs/Odometry, whose twist is the measurement) become a
+:class:`~twin.reduced.events.RobotLog`, each stream on its own clock: header stamps where a message has them,
+the bag's receive time otherwise (``LogSource.time_source`` overrides). Nothing is resampled. The CSV of earlier
+versions (t, v_cmd, omega_cmd, v, omega) is read too.
 
 Writing (``write_run_bag``, ``write_excitation_bag``): what the Kobuki's ROS driver would publish, stamped
 in simulated time: the commands, /odom from the encoders, /tf, /joint_states, and what a real robot has
@@ -24,6 +24,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -44,7 +45,8 @@ ODOM_TOPIC = "/odom"
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
-TIME_SOURCES = ("auto", "header", "receive")
+TimeSource = Literal["auto", "header", "receive"]
+TIME_SOURCES: tuple[str, ...] = get_args(TimeSource)
 #: Commands and odometry further apart than this (the end of one before the start of the other) are on two
 #: clocks; closer, they are one short log (commands sent just before the odometry starts, say).
 CLOCK_GAP_S = 10.0
@@ -83,14 +85,15 @@ def bag_format(path: Path) -> str:
 
 
 def _choose(topics: dict[str, str], wanted: str | None, kinds: tuple[str, ...], defaults: tuple[str, ...],
-            what: str, option: str, path: Path) -> str:
+            what: str, parameter: str, path: Path) -> str:
+    """The topic named by LogSource's ``parameter`` (cmd_topic, odom_topic), or the default one."""
     candidates = sorted(t for t, k in topics.items() if k in kinds)
     if wanted is not None:
         if wanted not in topics:
-            raise ConfigError(f"{path}: {option} {wanted}: no such topic (topics of type {', '.join(kinds)}: "
-                              f"{', '.join(candidates) or 'none'})")
+            raise ParameterError(parameter, f"{wanted}: no such topic in {path} (topics of type {', '.join(kinds)}: "
+                                            f"{', '.join(candidates) or 'none'})")
         if topics[wanted] not in kinds:
-            raise ConfigError(f"{path}: {option} {wanted} is a {topics[wanted]}, not {' or '.join(kinds)}")
+            raise ParameterError(parameter, f"{wanted} is a {topics[wanted]} in {path}, not {' or '.join(kinds)}")
         return wanted
     for name in defaults:
         if name in candidates:
@@ -98,7 +101,7 @@ def _choose(topics: dict[str, str], wanted: str | None, kinds: tuple[str, ...], 
     if not candidates:
         raise ConfigError(f"{path}: no {what} topic ({' or '.join(kinds)}) in the bag")
     if len(candidates) > 1:
-        raise ConfigError(f"{path}: {len(candidates)} {what} topics, name one with {option}: {', '.join(candidates)}")
+        raise ParameterError(parameter, f"{path}: {len(candidates)} {what} topics, name one: {', '.join(candidates)}")
     return candidates[0]
 
 
@@ -143,12 +146,12 @@ def _read_topic(reader, conn, stamped: bool, paths: tuple[str, str]) -> _Message
 
 def _times(messages: _Messages, source: str, topic: str, path: Path) -> tuple[np.ndarray, str]:
     if source == "header" and messages.header_s is None:
-        raise ConfigError(f"{path}: {topic} has no header stamps (a {TWIST}); use --time receive or auto")
+        raise ParameterError("time_source", f"{path}: {topic} has no header stamps (a {TWIST}); use receive or auto")
     use = "header" if (source == "header" or (source == "auto" and messages.header_s is not None)) else "receive"
     t = messages.header_s if use == "header" else messages.receive_s
     if use == "header" and t.size > 1 and not np.any(t):
-        raise ConfigError(f"{path}: {topic}: every header stamp is zero (the publisher never set them); use "
-                          f"--time receive")
+        raise ParameterError("time_source", f"{path}: {topic}: every header stamp is zero (the publisher never set "
+                                            f"them); use receive")
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = int(back[0]) + 1
@@ -163,9 +166,9 @@ def _check_clocks(path: Path, *streams: tuple[str, np.ndarray, str]) -> None:
     (a, ta, sa), (b, tb, sb) = streams
     gap = max(float(ta[0]) - float(tb[-1]), float(tb[0]) - float(ta[-1]))
     if gap > CLOCK_GAP_S:
-        raise ConfigError(f"{path}: {a} ({sa} stamps {ta[0]:.3f}..{ta[-1]:.3f} s) and {b} ({sb} stamps "
-                          f"{tb[0]:.3f}..{tb[-1]:.3f} s) do not overlap ({gap:.4g} s apart): the two streams are on "
-                          f"different clocks; try --time receive, or fix the stamps")
+        raise ParameterError("time_source", f"{path}: {a} ({sa} stamps {ta[0]:.3f}..{ta[-1]:.3f} s) and {b} ({sb} "
+                                            f"stamps {tb[0]:.3f}..{tb[-1]:.3f} s) do not overlap ({gap:.4g} s apart): "
+                                            f"the two streams are on different clocks; try receive, or fix the stamps")
 
 
 def command_timeout_text(timeout_s: float | None) -> str:
@@ -175,41 +178,84 @@ def command_timeout_text(timeout_s: float | None) -> str:
     return f"commands held until a {timeout_s:g} s timeout (the Kobuki's; --command-timeout to change)"
 
 
-def read_log(path: str | Path, *, cmd_topic: str | None = None, odom_topic: str | None = None,
-             time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
-             command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> RobotLog:
+@dataclass(frozen=True)
+class LogSource:
+    """What names a robot's log and how to read it (``read_log``): the file or ROS 2 bag folder, the two topics,
+    the clock, a window and how long the robot held a command. Checked when made: an error names the field."""
+
+    path: Path
+    """A ROS 1 .bag, a ROS 2 bag (a folder with metadata.yaml, or one .mcap or .db3 file) or a CSV with
+    t,v_cmd,omega_cmd,v,omega."""
+    cmd_topic: str | None = None
+    """The Twist or TwistStamped topic; None: /mobile_base/commands/velocity, else /cmd_vel, else the only one."""
+    odom_topic: str | None = None
+    """The nav_msgs/Odometry topic; None: /odom, else the only one."""
+    time_source: TimeSource = "auto"
+    """Header stamps or the bag's receive times; auto: the header where a message has one."""
+    start_s: float | None = None
+    """Start of the window, in seconds from the first message of either stream; None: the log's start."""
+    end_s: float | None = None
+    """End of the window, in the same seconds; None: the log's end."""
+    command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S
+    """How long the robot holds a command without a new one (the Kobuki's 0.6 s); None: for ever, until the
+    next (as the MRCLAM Creates)."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "path", Path(self.path))
+        timeout = self.command_timeout_s
+        if timeout is not None and not (math.isfinite(timeout) and 0.0 < timeout <= MAX_COMMAND_TIMEOUT_S):
+            raise ParameterError("command_timeout_s", f"must be above 0 and at most {MAX_COMMAND_TIMEOUT_S:g} s, or "
+                                                      f"None, got {timeout!r}")
+        if self.time_source not in TIME_SOURCES:
+            raise ParameterError("time_source", f"must be one of {', '.join(TIME_SOURCES)}, got {self.time_source!r}")
+        for name in ("start_s", "end_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(name, f"must be a finite number of seconds, at least 0, got {value!r}")
+        if self.end_s is not None and not self.end_s > (self.start_s or 0.0):
+            raise ParameterError("end_s", f"{self.end_s:g} s is not after the window's start "
+                                          f"({self.start_s or 0.0:g} s)")
+        if self.is_csv:
+            given = [n for n, v in (("cmd_topic", self.cmd_topic), ("odom_topic", self.odom_topic),
+                                    ("time_source", None if self.time_source == "auto" else self.time_source))
+                     if v is not None]
+            if given:
+                raise ParameterError(given[0], "a CSV log has no topics or stamps to choose; only with a bag")
+
+    @property
+    def is_csv(self) -> bool:
+        return self.path.suffix == ".csv"
+
+    @classmethod
+    def of(cls, source: LogSource | str | Path) -> LogSource:
+        """A LogSource as given, or a path's with every default."""
+        return source if isinstance(source, LogSource) else cls(Path(source))
+
+
+def read_log(source: LogSource | str | Path) -> RobotLog:
     """A robot's commands and odometry from a CSV or a bag, each stream on its own clock.
 
-    Times are seconds from the first message of either stream. ``start_s``/``end_s`` select a window in
-    those seconds. ``command_timeout_s`` is how long the robot holds a command without a new one (the Kobuki's
-    0.6 s; None: for ever, as the MRCLAM Creates). ``meta`` records the format, topics, time source, counts,
-    the command timeout and the odometry's frames."""
-    path = Path(path)
-    if command_timeout_s is not None and not (math.isfinite(command_timeout_s)
-                                              and 0.0 < command_timeout_s <= MAX_COMMAND_TIMEOUT_S):
-        raise ParameterError("command_timeout_s", f"must be above 0 and at most {MAX_COMMAND_TIMEOUT_S:g} s, or None, "
-                                                  f"got {command_timeout_s!r}")
-    if time_source not in TIME_SOURCES:
-        raise ConfigError(f"time_source: must be one of {', '.join(TIME_SOURCES)}, got {time_source!r}")
+    Times are seconds from the first message of either stream; the source's window selects in those seconds.
+    ``meta`` records the format, topics, time source, counts, the command timeout and the odometry's frames."""
+    source = LogSource.of(source)
+    path = source.path
     if not path.exists():
         raise ConfigError(f"{path}: log file not found")
-    if path.suffix == ".csv" and path.is_file():
+    if source.is_csv and path.is_file():
         log = _log_from_csv(path)
     else:
-        log = _log_from_bag(path, cmd_topic, odom_topic, time_source)
-    if start_s is not None or end_s is not None:
-        lo = 0.0 if start_s is None else start_s
-        hi = math.inf if end_s is None else end_s
-        if not lo < hi:
-            raise ConfigError(f"{path}: the window's start ({lo:g} s) must be before its end ({hi:g} s)")
+        log = _log_from_bag(path, source.cmd_topic, source.odom_topic, source.time_source)
+    if source.start_s is not None or source.end_s is not None:
+        lo = 0.0 if source.start_s is None else source.start_s
+        hi = math.inf if source.end_s is None else source.end_s
         windowed = log.window(lo, hi)
         if windowed.measurements.n < 2:
             raise ConfigError(f"{path}: the window {lo:g}..{hi:g} s holds no measurements "
                               f"(the log spans 0..{log.duration_s:g} s)")
         windowed.meta.update(window_s=[lo, None if hi == math.inf else hi])
         log = windowed
-    log.meta["command_timeout_s"] = command_timeout_s
-    return dataclasses.replace(log, timeout_s=command_timeout_s)
+    log.meta["command_timeout_s"] = source.command_timeout_s
+    return dataclasses.replace(log, timeout_s=source.command_timeout_s)
 
 
 def _log_from_csv(path: Path) -> RobotLog:
@@ -228,8 +274,8 @@ def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source) -> RobotLog:
         with AnyReader([path], default_typestore=_typestore(ros1)) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
             cmd = _choose(topics, cmd_topic, (TWIST, TWIST_STAMPED), CMD_TOPICS, "velocity command",
-                          "--cmd-topic", path)
-            odom = _choose(topics, odom_topic, (ODOMETRY,), (ODOM_TOPIC,), "odometry", "--odom-topic", path)
+                          "cmd_topic", path)
+            odom = _choose(topics, odom_topic, (ODOMETRY,), (ODOM_TOPIC,), "odometry", "odom_topic", path)
             conns = {c.topic: c for c in reader.connections}
             stamped = topics[cmd] == TWIST_STAMPED
             prefix = "twist." if stamped else ""

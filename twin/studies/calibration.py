@@ -22,6 +22,7 @@ and the expected value is what a model should predict; it also keeps the cost sm
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -34,15 +35,15 @@ from scipy.optimize import least_squares, minimize_scalar
 
 from twin.errors import ConfigError, IdentificationError, ParameterError, PhysicsError
 from twin.io.atomic import write_text
-from twin.io.bags import read_log
+from twin.io.bags import LogSource, read_log
 from twin.io.config import check_range
-from twin.limits import KOBUKI_COMMAND_TIMEOUT_S, MAX_SEED, MAX_STARTS, MAX_WORKERS
+from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
 from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
 from twin.reduced.model import Delta
-from twin.robot.build import DEFAULT_MODEL, load_twin, read_spec, remove_drive
+from twin.robot.build import DEFAULT_MODEL, TwinModel, load_twin, read_spec, remove_drive
 from twin.robot.sim import Twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
@@ -67,9 +68,10 @@ MIN_LOG_S = 10.0
 # ------------------------------------------------------------------ one evaluation (also in worker processes)
 @dataclass(frozen=True)
 class Problem:
-    """Everything an evaluation needs; small enough to send to a worker."""
+    """Everything an evaluation needs: the model the fit starts from, the parameters it fits (their names and
+    nominal values), those it holds, and the log's drive."""
 
-    model_path: str
+    nominal_model: TwinModel
     names: tuple[str, ...]
     nominal: tuple[float, ...]
     fixed: dict
@@ -80,25 +82,25 @@ class Problem:
         out.update({n: v0 * math.exp(float(xi)) for n, v0, xi in zip(self.names, self.nominal, x, strict=True)})
         return out
 
-
-_NOMINAL_CACHE: dict[str, object] = {}
-
-
-def _nominal_model(path: str):
-    if path not in _NOMINAL_CACHE:
-        _NOMINAL_CACHE[path] = load_twin(path)
-    return _NOMINAL_CACHE[path]
+    def __reduce__(self):
+        # A worker gets the model's path, not the compiled model: pickled, that is 5 MB (the floor's texture),
+        # which takes as long to send and unpickle as compiling the file again there.
+        return (_problem_at, (str(self.nominal_model.path), self.names, self.nominal, self.fixed, self.drive))
 
 
-def model_for(path: str, values: dict[str, float]):
-    nominal = _nominal_model(path)
-    return load_twin(path, edit=spec_edit(values, nominal))
+def _problem_at(model_path: str, names, nominal, fixed, drive) -> Problem:
+    return Problem(load_twin(model_path), names, nominal, fixed, drive)
+
+
+def model_for(nominal_model: TwinModel, values: dict[str, float]) -> TwinModel:
+    """The nominal model's file compiled with the named parameters set to ``values``."""
+    return load_twin(nominal_model.path, edit=spec_edit(values, nominal_model))
 
 
 def residuals(problem: Problem, x: np.ndarray) -> np.ndarray:
     """Scaled output errors of v and omega over the fit window."""
     try:
-        twin = Twin(model_for(problem.model_path, problem.values(x)))
+        twin = Twin(model_for(problem.nominal_model, problem.values(x)))
         v, w = predict(twin, problem.drive, problem.drive.fit_end_s)
     except (ConfigError, PhysicsError):
         # an edit the physics refuses (an unstable loop, a negative mass), or one that diverges: no fit at all
@@ -141,32 +143,34 @@ class _Evaluator:
         return np.column_stack([(c - r0) / FD_STEP for c in columns])
 
 
-# ------------------------------------------------------------------ results
 # ------------------------------------------------------------------ the job
 def parse_params(text: str | None) -> tuple[str, ...]:
-    """``--params a,b``: names of twin model --json, each calibratable, none twice."""
+    """Parameter names separated by commas (``"kDT,mass_kg"``); None: the default set. ``calibrate`` checks
+    them against the model."""
     if text is None:
         return DEFAULT_PARAMS
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     if not names:
-        raise ParameterError("--params", "names no parameter")
-    known = set(_model_keys())
-    for name in names:
-        if name not in known:
-            raise ParameterError("--params", f"{name}: unknown parameter (the keys of `twin model --json`; "
-                                             f"calibratable: {', '.join(TUNABLE)})")
-        if name in TIED:
-            raise ParameterError("--params", f"{name}: {TIED[name]}")
-        if name not in TUNABLE:
-            raise ParameterError("--params", f"{name}: the model has no calibratable parameter of that name "
-                                             f"(calibratable: {', '.join(TUNABLE)})")
-    if len(set(names)) != len(names):
-        raise ParameterError("--params", "names a parameter twice")
+        raise ParameterError("params", "names no parameter")
     return names
 
 
-def _model_keys() -> tuple[str, ...]:
-    return tuple(model_summary(_nominal_model(str(DEFAULT_MODEL)))["params"])
+def check_params(names: tuple[str, ...], model: TwinModel) -> None:
+    """Each name a key of the model's summary (``twin model --json``), calibratable, none twice."""
+    known = set(model_summary(model)["params"])
+    for name in names:
+        if name not in known:
+            raise ParameterError("params", f"{name}: unknown parameter (the keys of `twin model --json`; "
+                                           f"calibratable: {', '.join(TUNABLE)})")
+        if name in TIED:
+            raise ParameterError("params", f"{name}: {TIED[name]}")
+        if name not in TUNABLE:
+            raise ParameterError("params", f"{name}: the model has no calibratable parameter of that name "
+                                           f"(calibratable: {', '.join(TUNABLE)})")
+    if not names:
+        raise ParameterError("params", "names no parameter")
+    if len(set(names)) != len(names):
+        raise ParameterError("params", "names a parameter twice")
 
 
 def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
@@ -188,12 +192,13 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
     return least_squares(deltas, np.zeros(len(names)), bounds=(-3.0, 3.0), method="trf").x
 
 
-def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS, model_path: str | Path | None = None,
-              out_dir: str | Path | None = None, starts: int = 3, seed: int = 0, dead_time: str | float = "auto",
-              workers: int = 2, cmd_topic: str | None = None, odom_topic: str | None = None,
-              time_source: str = "auto", log: RobotLog | None = None,
-              command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> CalibrationResult:
-    """Fit ``params`` of the model at ``model_path`` to the log; write the calibrated model into ``out_dir``."""
+def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str, ...] = DEFAULT_PARAMS,
+              model_path: str | Path | None = None, out_dir: str | Path | None = None, starts: int = 3, seed: int = 0,
+              dead_time: str | float = "auto", workers: int = 2, log: RobotLog | None = None) -> CalibrationResult:
+    """Fit ``params`` of the model at ``model_path`` to a robot's log; write the calibrated model into ``out_dir``.
+
+    The log is ``log`` when given (already read), else read from ``source`` (a path reads it with LogSource's
+    defaults)."""
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
     check_range("workers", workers, 1, MAX_WORKERS)
@@ -203,84 +208,136 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
     if out_dir is not None:
         check_output_folder(out_dir)
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
-    nominal_model = _nominal_model(str(model_path))
-    if log is None:
-        log = read_log(log_path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source,
-                       command_timeout_s=command_timeout_s)
-    if log.duration_s < MIN_LOG_S:
-        raise ConfigError(f"{log.source}: {log.duration_s:.3g} s of odometry is too short to calibrate (at least "
-                          f"{MIN_LOG_S:g} s; 60 s or more to pin the friction)")
-    found: LogIdentification | None = None
-    reduced_note = ""
-    try:
-        found = identify_log(log, starts=2, seed=seed, measurement="mean", dead_time=dead_time,
-                             holdout_fraction=HOLDOUT_FRACTION)
-    except (ConfigError, IdentificationError) as exc:
-        # A log the first-order model cannot fit (a robot driven into saturation, say) can still be calibrated:
-        # without the dead-time search and without the start from its delta.
-        reduced_note = f"the reduced model was not identified on this log ({exc}); no delta start"
+    nominal_model = load_twin(model_path)
+    check_params(params, nominal_model)
+    log = _read(source, log)
+    reduced = _reduced_fit(log, seed, dead_time, nominal_model.timestep_s)
     t_identify = time.perf_counter() - tic
-    if found is not None:
-        # One dead time for both channels, the twin's commands carry both: the mean of the two searched ones.
-        delay = float(np.mean(list(found.dead_time_s.values())))
-        fit_end = found.fit_end_s
-    else:
-        delay = 0.0 if dead_time == "auto" else float(dead_time)
-        m = log.measurements
-        fit_end = float(m.t_s[0]) + (1.0 - HOLDOUT_FRACTION) * (float(m.t_s[-1]) - float(m.t_s[0]))
-    delay = round(delay / nominal_model.timestep_s) * nominal_model.timestep_s
-    drive = LogDrive.from_log(log, delay, nominal_model.timestep_s, fit_end)
+    drive = LogDrive.from_log(log, reduced.delay_s, nominal_model.timestep_s, reduced.fit_end_s)
     nominal = read_values(nominal_model, params)
-    identified = found.result.delta if found else None
+    identified = reduced.found.result.delta if reduced.found else None
     with process_pool(workers, preload=["twin.studies.calibration"]) if workers > 1 and len(params) > 1 \
             else _no_pool() as pool:
         def fit(active: list[str], fixed: list[dict]) -> _Fit:
             # Each fit draws its random starts from the seed and the set it fits, so neither the order the
             # parameters were named in nor the order of the trial fits changes any fit.
             rng = np.random.default_rng([seed, zlib.crc32(",".join(active).encode())])
-            return _fit(model_path, nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng)
+            return _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng)
 
-        fixed: list[dict] = []
-        active = sorted(params)  # one canonical order: the report's, the starts', the candidates'
-        outcome: _Fit | None = None
-        # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the
-        # same directions cannot be told apart whatever the log, so one of them is fixed at its nominal value.
-        while (candidates := structurally_tangled(active, nominal_model)):
-            outcome, fixed = _fix_one(fit, active, fixed, candidates, nominal,
-                                      "not separable by odometry: the others move delta1..delta4 exactly as it "
-                                      "does")
-            active = [n for n in active if n != fixed[-1]["name"]]
-        if outcome is None:  # the choice above already fitted what is left
-            outcome = fit(active, fixed)
-        while (tangled := least_separable(outcome.corr, active)) is not None:
-            drop, partner, rho, multiple = tangled
-            outcome, fixed = _fix_one(fit, active, fixed, [(drop, partner, rho), (partner, drop, rho)], nominal,
-                                      f"not separable by this log (correlation {rho:+.3f}, multiple correlation "
-                                      f"{multiple:.3f})")
-            active = [n for n in active if n != fixed[-1]["name"]]
-        best, runs, sigma, corr, evaluator, problem = (outcome.best, outcome.runs, outcome.sigma, outcome.corr,
-                                                       outcome.evaluator, outcome.problem)
-        for i, name in enumerate(active):
-            if not 1.96 * sigma[i] <= math.log(UNIDENTIFIABLE_FACTOR):
-                spread = math.exp(min(1.96 * sigma[i], 50.0)) if math.isfinite(sigma[i]) else math.inf
-                raise ConfigError(f"--params: {name}: this log does not identify it (its 95 % interval spans a "
-                                  f"factor {spread:.3g} either way); excite what it acts on, or leave it out")
-        dead_time_shift = _dead_time_shift(log, found, delay, fit_end, nominal_model.timestep_s, problem, best.x,
-                                           pool)
-    values = problem.values(best.x)
-    calibrated_model = model_for(str(model_path), values)
+        outcome, active, fixed = _fit_separable(fit, params, nominal_model, nominal)
+        _check_identified(outcome.sigma, active)
+        shift = _dead_time_shift(log, reduced.found, reduced.delay_s, reduced.fit_end_s, nominal_model.timestep_s,
+                                 outcome.problem, outcome.best.x, pool)
+    values = outcome.problem.values(outcome.best.x)
+    calibrated_model = model_for(nominal_model, values)
+    estimates = _estimates(active, values, nominal, outcome.sigma, shift)
+    t_fit = time.perf_counter() - tic - t_identify
+    validation, series = _held_out(drive, calibrated_model, nominal_model, reduced.found)
+    checks = calibration_checks(estimates, calibrated_model.delta, reduced.found, validation)
+    model_file = _write_model(out_dir, checks_pass(checks), model_path, values, nominal_model, log)
+    corr = outcome.corr
+    return CalibrationResult(
+        parameters=estimates, fixed=fixed, validation=validation,
+        correlation={a: {b: float(corr[i, j]) for j, b in enumerate(active)} for i, a in enumerate(active)},
+        dead_time_s=_dead_time_report(reduced, dead_time, shift), model_path=model_file,
+        delta_calibrated=calibrated_model.delta, delta_identified=identified,
+        notes=[reduced.note] if reduced.note else [], seconds=time.perf_counter() - tic,
+        starts=[{"start": label, "cost": float(sol.cost), "evaluations": int(sol.nfev), "status": int(sol.status),
+                 "estimate": {n: float(nominal[n] * math.exp(xi)) for n, xi in zip(active, sol.x, strict=True)}}
+                for label, _, sol in outcome.runs],
+        costs=outcome.evaluator.costs, series=series,
+        timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
+        source={"log": str(LogSource.of(source).path) if source is not None else log.source,
+                "model": str(model_path), "params": list(params), "command_timeout_s": log.timeout_s},
+        checks=checks)
+
+
+def _read(source: LogSource | str | Path | None, log: RobotLog | None) -> RobotLog:
+    if log is None:
+        if source is None:
+            raise ParameterError("source", "names no log (a LogSource, a path, or log= a log already read)")
+        log = read_log(source)
+    if log.duration_s < MIN_LOG_S:
+        raise ConfigError(f"{log.source}: {log.duration_s:.3g} s of odometry is too short to calibrate (at least "
+                          f"{MIN_LOG_S:g} s; 60 s or more to pin the friction)")
+    return log
+
+
+@dataclass(frozen=True)
+class _Reduced:
+    """The reduced model's fit of the log (twin/reduced/logfit.py), or None, and what the twin's fit takes from
+    it: the dead time its commands are shifted by (whole physics steps) and the end of the fitted window."""
+
+    found: LogIdentification | None
+    delay_s: float
+    fit_end_s: float
+    note: str
+
+
+def _reduced_fit(log: RobotLog, seed: int, dead_time: str | float, step_s: float) -> _Reduced:
+    try:
+        found = identify_log(log, starts=2, seed=seed, measurement="mean", dead_time=dead_time,
+                             holdout_fraction=HOLDOUT_FRACTION)
+    except (ConfigError, IdentificationError) as exc:
+        # A log the first-order model cannot fit (a robot driven into saturation, say) can still be calibrated:
+        # without the dead-time search and without the start from its delta.
+        delay = 0.0 if dead_time == "auto" else float(dead_time)
+        m = log.measurements
+        fit_end = float(m.t_s[0]) + (1.0 - HOLDOUT_FRACTION) * (float(m.t_s[-1]) - float(m.t_s[0]))
+        return _Reduced(None, round(delay / step_s) * step_s, fit_end,
+                        f"the reduced model was not identified on this log ({exc}); no delta start")
+    # One dead time for both channels, the twin's commands carry both: the mean of the two searched ones.
+    delay = float(np.mean(list(found.dead_time_s.values())))
+    return _Reduced(found, round(delay / step_s) * step_s, found.fit_end_s, "")
+
+
+def _fit_separable(fit, params, nominal_model, nominal) -> tuple[_Fit, list[str], list[dict]]:
+    """The fit of ``params`` with one of each set that cannot be told apart fixed at its nominal value: the
+    active parameters and the fixed ones."""
+    fixed: list[dict] = []
+    active = sorted(params)  # one canonical order: the report's, the starts', the candidates'
+    outcome: _Fit | None = None
+    # Structure first: odometry sees the physics mostly through delta; parameters that move delta along the
+    # same directions cannot be told apart whatever the log, so one of them is fixed at its nominal value.
+    while (candidates := structurally_tangled(active, nominal_model)):
+        outcome, fixed = _fix_one(fit, active, fixed, candidates, nominal,
+                                  "not separable by odometry: the others move delta1..delta4 exactly as it does")
+        active = [n for n in active if n != fixed[-1]["name"]]
+    if outcome is None:  # the choice above already fitted what is left
+        outcome = fit(active, fixed)
+    while (tangled := least_separable(outcome.corr, active)) is not None:
+        drop, partner, rho, multiple = tangled
+        outcome, fixed = _fix_one(fit, active, fixed, [(drop, partner, rho), (partner, drop, rho)], nominal,
+                                  f"not separable by this log (correlation {rho:+.3f}, multiple correlation "
+                                  f"{multiple:.3f})")
+        active = [n for n in active if n != fixed[-1]["name"]]
+    return outcome, active, fixed
+
+
+def _check_identified(sigma: np.ndarray, active: list[str]) -> None:
+    for i, name in enumerate(active):
+        if not 1.96 * sigma[i] <= math.log(UNIDENTIFIABLE_FACTOR):
+            spread = math.exp(min(1.96 * sigma[i], 50.0)) if math.isfinite(sigma[i]) else math.inf
+            raise ParameterError("params", f"{name}: this log does not identify it (its 95 % interval spans a "
+                                           f"factor {spread:.3g} either way); excite what it acts on, or leave it out")
+
+
+def _estimates(active, values, nominal, sigma, shift: dict | None) -> dict[str, ParameterEstimate]:
+    """Each fitted parameter with its 95 % interval: the statistical one, widened by the held dead time's."""
     estimates = {}
     for i, name in enumerate(active):
         statistical = 1.96 * sigma[i]
-        shift = dead_time_shift["half_spread_log"][name] if dead_time_shift else 0.0
-        half = math.hypot(statistical, shift)
+        half = math.hypot(statistical, shift["half_spread_log"][name] if shift else 0.0)
         value = values[name]
         estimates[name] = ParameterEstimate(nominal[name], value, (value * math.exp(-half), value * math.exp(half)),
                                             TUNABLE[name].unit,
                                             (value * math.exp(-statistical), value * math.exp(statistical)))
-    correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(active)} for i, a in enumerate(active)}
-    t_fit = time.perf_counter() - tic - t_identify
-    # held-out: the calibrated and the nominal twin over the whole log, and the log's own delta
+    return estimates
+
+
+def _held_out(drive: LogDrive, calibrated_model, nominal_model, found) -> tuple[dict[str, float], dict]:
+    """The calibrated and the nominal twin over the whole log: their fits of the held-out part beside the log's
+    own delta's, and the velocity series of the three."""
     v_cal, w_cal = predict(Twin(calibrated_model), drive, drive.end_s)
     v_nom, w_nom = predict(Twin(nominal_model), drive, drive.end_s)
     hold = drive.window("holdout") & np.isfinite(v_cal) & np.isfinite(v_nom)
@@ -293,40 +350,32 @@ def calibrate(log_path: str | Path, *, params: tuple[str, ...] = DEFAULT_PARAMS,
         "identified_delta_fit_omega_percent": (found.validation.get("fit_omega_percent", math.nan) if found
                                                else math.nan),
     }
-    checks = calibration_checks(estimates, calibrated_model.delta, found, validation)
-    model_file = None
-    passed = checks_pass(checks)
-    if out_dir is not None and not passed:
-        # no model of an earlier run may stand beside this run's failed report
-        (Path(out_dir) / "calibrated_model.xml").unlink(missing_ok=True)
-    if out_dir is not None and passed:
-        model_file = write_calibrated_model(model_path, values, nominal_model, Path(out_dir) / "calibrated_model.xml",
-                                            comment=_provenance(log, values))
     t = drive.meas_t + drive.t0_s
     series = {"velocity/log/v": (t, drive.meas_v), "velocity/log/omega": (t, drive.meas_w),
               "velocity/nominal/v": (t, v_nom), "velocity/nominal/omega": (t, w_nom),
               "velocity/calibrated/v": (t, v_cal), "velocity/calibrated/omega": (t, w_cal)}
-    return CalibrationResult(
-        parameters=estimates, fixed=fixed, correlation=correlation, validation=validation,
-        dead_time_s={"estimate": delay, "per_channel": found.dead_time_s if found else None,
-                     "ci95": ({k: (list(v) if v else None) for k, v in found.dead_time_ci95.items()} if found
-                              else None),
-                     "source": ("given" if dead_time != "auto" else
-                                "the reduced model's search on the same log" if found else "none (see notes)"),
-                     "propagated": (None if dead_time_shift is None else
-                                    {"ends_s": dead_time_shift["ends_s"],
-                                     "factor": {n: math.exp(h) for n, h in
-                                                dead_time_shift["half_spread_log"].items()}})},
-        model_path=model_file, delta_calibrated=calibrated_model.delta,
-        delta_identified=found.result.delta if found else None, notes=[reduced_note] if reduced_note else [],
-        seconds=time.perf_counter() - tic,
-        starts=[{"start": label, "cost": float(sol.cost), "evaluations": int(sol.nfev), "status": int(sol.status),
-                 "estimate": {n: float(nominal[n] * math.exp(xi)) for n, xi in zip(active, sol.x, strict=True)}}
-                for label, _, sol in runs],
-        costs=evaluator.costs, series=series,
-        timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
-        source={"log": str(log_path) if log_path is not None else log.source, "model": str(model_path),
-                "params": list(params), "command_timeout_s": log.timeout_s}, checks=checks)
+    return validation, series
+
+
+def _write_model(out_dir, passed: bool, model_path: Path, values, nominal_model, log: RobotLog) -> Path | None:
+    if out_dir is None:
+        return None
+    target = Path(out_dir) / "calibrated_model.xml"
+    if not passed:
+        target.unlink(missing_ok=True)  # no model of an earlier run may stand beside this run's failed report
+        return None
+    return write_calibrated_model(model_path, values, nominal_model, target, comment=_provenance(log, values))
+
+
+def _dead_time_report(reduced: _Reduced, dead_time: str | float, shift: dict | None) -> dict:
+    found = reduced.found
+    return {"estimate": reduced.delay_s, "per_channel": found.dead_time_s if found else None,
+            "ci95": ({k: (list(v) if v else None) for k, v in found.dead_time_ci95.items()} if found else None),
+            "source": ("given" if dead_time != "auto" else
+                       "the reduced model's search on the same log" if found else "none (see notes)"),
+            "propagated": (None if shift is None else
+                           {"ends_s": shift["ends_s"],
+                            "factor": {n: math.exp(h) for n, h in shift["half_spread_log"].items()}})}
 
 
 #: An estimate within this factor of an end of its range is "at the bound": the fit wanted to go further.
@@ -410,8 +459,8 @@ def _bounds(active, nominal) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def _fit(model_path, nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng) -> _Fit:
-    problem = Problem(str(model_path), tuple(active), tuple(nominal[n] for n in active),
+def _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng) -> _Fit:
+    problem = Problem(nominal_model, tuple(active), tuple(nominal[n] for n in active),
                       {f["name"]: f["value"] for f in fixed}, drive)
     evaluator = _Evaluator(problem, pool)
     x_starts = _starts(active, nominal_model, identified, starts, rng)
@@ -453,8 +502,8 @@ def _fix_one(fit, active, fixed, candidates, nominal, why: str) -> tuple[_Fit, l
         prior = float(np.sum(np.asarray(outcome.best.x) ** 2))
         trials.append((outcome.cost, prior, name, entry, outcome))
     if not trials:
-        raise ConfigError(f"--params: {', '.join(c[0] for c in candidates)}: {why}, and fixing any one of them "
-                          f"leaves a set this log does not identify; leave them out")
+        raise ParameterError("params", f"{', '.join(c[0] for c in candidates)}: {why}, and fixing any one of "
+                                       f"them leaves a set this log does not identify; leave them out")
     lowest = min(t[0] for t in trials)
     tied = [t for t in trials if t[0] <= lowest * (1 + TIE_COST)]
     cost, prior, name, entry, outcome = min(tied, key=lambda t: (t[1], t[2]))
@@ -487,8 +536,7 @@ def _dead_time_shift(log, found, delay, fit_end, step_s, problem, x_best, pool) 
         if abs(end - delay) < 0.5 * step_s:
             moved.append(np.asarray(x_best, dtype=float))
             continue
-        shifted = Problem(problem.model_path, problem.names, problem.nominal, problem.fixed,
-                          LogDrive.from_log(log, max(end, 0.0), step_s, fit_end))
+        shifted = dataclasses.replace(problem, drive=LogDrive.from_log(log, max(end, 0.0), step_s, fit_end))
         ev = _Evaluator(shifted, pool)
         sol = least_squares(ev.fun, np.clip(x_best, low + 1e-9, high - 1e-9), jac=ev.jac, bounds=(low, high),
                             method="trf", max_nfev=MAX_EVALUATIONS // 2, xtol=1e-6, ftol=1e-9)
@@ -510,8 +558,8 @@ def _check_columns(J: np.ndarray, r: np.ndarray, names) -> None:
     for i, name in enumerate(names):
         # a 1 % change that moves no prediction by more than rounding: the log cannot see it
         if np.linalg.norm(J[:, i]) * FD_STEP < 1e-9 * scale:
-            raise ConfigError(f"--params: {name}: this log does not identify it (a {100 * FD_STEP:g} % change in it "
-                              f"changes no prediction{_why_blind(name)}); leave it out")
+            raise ParameterError("params", f"{name}: this log does not identify it (a {100 * FD_STEP:g} % change "
+                                           f"in it changes no prediction{_why_blind(name)}); leave it out")
 
 
 def _check_sensitivity(evaluator: _Evaluator, names, x0: np.ndarray) -> None:
@@ -603,6 +651,6 @@ def check_output_folder(out_dir: str | Path) -> Path:
         if created:
             out.rmdir()  # made again when the results are written: a failed fit leaves nothing behind
     except OSError as exc:
-        raise ParameterError("--out", f"{out}: cannot be written ({exc.strerror or exc})") from None
+        raise ParameterError("out_dir", f"{out}: cannot be written ({exc.strerror or exc})") from None
     return out
 

@@ -90,7 +90,7 @@ def check_one(path: str, kind: str, out_dir: str) -> CheckResult:
             if scenario.payload_step is not None:
                 run_payload_study(scenario)
             else:
-                outputs = run_scenario(path, out_dir=out_dir)
+                outputs = run_scenario(scenario, out_dir=out_dir)
                 result.outcomes = evaluate(scenario.expectations, outputs.result.results_dict())
                 result.outputs = [str(p) for p in outputs.paths]
     except TwinError as exc:

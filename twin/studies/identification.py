@@ -14,15 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ParameterError
-from twin.io.bags import command_timeout_text, read_log
+from twin.io.bags import LogSource, command_timeout_text, read_log
 from twin.io.config import check_range
-from twin.limits import (
-    KOBUKI_COMMAND_TIMEOUT_S,
-    MAX_DURATION_S,
-    MAX_SEED,
-    MAX_STARTS,
-    MIN_IDENTIFICATION_DURATION_S,
-)
+from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
 from twin.reduced.events import RobotLog
 from twin.reduced.excitation import ExcitationSpec
 from twin.reduced.identify import (
@@ -227,25 +221,24 @@ def default_measurement(log: RobotLog) -> str:
     return "mean" if log.meta.get("kobuki_odometry") else "instant"
 
 
-def identify_data(path: str | Path, *, starts: int = 4, seed: int = 0, measurement: str | None = None,
-                  dead_time: str | float = "auto", cmd_topic: str | None = None, odom_topic: str | None = None,
-                  time_source: str = "auto", start_s: float | None = None, end_s: float | None = None,
-                  command_timeout_s: float | None = KOBUKI_COMMAND_TIMEOUT_S) -> LogIdentifyReport:
-    """Identify delta and the dead time from a robot's log (CSV or bag); the last 30 % is held out."""
+def identify_data(source: LogSource | str | Path, *, starts: int = 4, seed: int = 0,
+                  measurement: str | None = None, dead_time: str | float = "auto") -> LogIdentifyReport:
+    """Identify delta and the dead time from a robot's log (CSV or bag; a path reads it with LogSource's
+    defaults); the last 30 % is held out."""
+    source = LogSource.of(source)
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
     if dead_time != "auto":
         check_range("dead_time_s", float(dead_time), 0.0, MAX_FIXED_DEAD_TIME_S)
     tic = time.perf_counter()
-    log = read_log(path, cmd_topic=cmd_topic, odom_topic=odom_topic, time_source=time_source, start_s=start_s,
-                   end_s=end_s, command_timeout_s=command_timeout_s)
+    log = read_log(source)
     t_read = time.perf_counter() - tic
     chosen = measurement or default_measurement(log)
     found = identify_log(log, starts=starts, seed=seed, measurement=chosen, dead_time=dead_time,
                          holdout_fraction=HOLDOUT_FRACTION)
     validation = LogValidation(found.validation.get("fit_v_percent", float("nan")),
                                found.validation.get("fit_omega_percent", float("nan")))
-    source = {"kind": "identified", "data": str(path), "seed": seed, "measurement": chosen,
+    source = {"kind": "identified", "data": str(source.path), "seed": seed, "measurement": chosen,
               "measurement_chosen": "given" if measurement else "default for this odometry",
               "dead_time": "searched" if dead_time == "auto" else "given", "dead_time_s": found.dead_time_s}
     total = time.perf_counter() - tic

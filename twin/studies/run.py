@@ -1,4 +1,4 @@
-"""The ``twin run`` job as a Python API: load a scenario, run both plants, write the outputs."""
+"""The ``twin run`` job as a Python API: run a loaded scenario on both plants, write the outputs."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 from twin.io.atomic import write_text
 from twin.io.results import save_npz
-from twin.io.scenario import load_scenario
+from twin.io.scenario import Scenario
 from twin.studies.tracking import TrackingResult, run_tracking
 
 DEFAULT_OUT = Path("recordings")
@@ -37,17 +37,16 @@ def utc_stamp() -> str:
     return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
 
 
-def run_scenario(path: str | Path, *, out_dir: str | Path | None = None, duration_s: float | None = None,
+def run_scenario(scenario: Scenario, *, out_dir: str | Path | None = None, duration_s: float | None = None,
                  write: bool = True, recorders=(), model: str | Path | None = None) -> RunOutputs:
-    """Run the scenario at ``path``. Writes ``<out>/<scenario>-<UTC>.npz`` and ``.json`` unless ``write`` is False.
-    ``model`` replaces the scenario's MJCF (a calibrated robot, say).
+    """Run a scenario (``twin.io.scenario.load_scenario``'s). Writes ``<out>/<scenario>-<UTC>.npz`` and ``.json``
+    unless ``write`` is False. ``model`` replaces the scenario's MJCF (a calibrated robot, say).
 
     ``recorders`` are callables (result, stem) -> list of paths, run after the
     arrays are written (the Rerun recording is one).
     """
     import json
 
-    scenario = load_scenario(path)
     if model is not None:
         scenario = dataclasses.replace(scenario, model=Path(model))
     result = run_tracking(scenario, duration_s=duration_s)
