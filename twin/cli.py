@@ -7,6 +7,7 @@ Bad input ends with one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -425,8 +426,6 @@ def _cmd_model(args) -> int:
 
 def _log_source(args, path: str):
     """The twin.io.bags.LogSource that the log-source options name (their dests are its fields)."""
-    import dataclasses
-
     from twin.io.bags import LogSource
 
     return LogSource(path, **{f.name: getattr(args, f.name) for f in dataclasses.fields(LogSource)
@@ -446,8 +445,6 @@ def _identify_log(args):
 
 
 def _identify_twin(args):
-    import dataclasses
-
     from twin.errors import ConfigError
     from twin.io.bags import LogSource
     from twin.studies.identification import identify_twin
