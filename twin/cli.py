@@ -716,6 +716,7 @@ def _cmd_figures(args) -> int:
 FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "workers": "--workers",
          "at_s": "--at", "ray_address": "--ray-address", "backend": "--backend", "out_dir": "--out",
          "validation_signal": "--validation-signal", "params": "--params", "dead_time_s": "--dead-time",
+         "resume": "--resume",
          # twin.io.bags.LogSource's fields
          "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
          "end_s": "--end", "command_timeout_s": "--command-timeout"}

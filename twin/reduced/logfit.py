@@ -198,7 +198,7 @@ def search_dead_time(data: ChannelData) -> tuple[float, list[tuple[float, float]
         if top >= DEAD_TIME_CAP_S - 1e-9:
             raise ConfigError(f"{data.log.source}: the {data.channel} channel's dead time would be beyond "
                               f"{DEAD_TIME_CAP_S:g} s, the search's end: no robot's command path is that slow; the "
-                              f"command and odometry stamps are likely offset (give --dead-time, or fix the stamps)")
+                              f"command and odometry stamps are likely offset (give the dead time, or fix the stamps)")
         first, top = top + DEAD_TIME_GRID_S, min(top + MAX_DEAD_TIME_S, DEAD_TIME_CAP_S)
     _, center = best
     lo, hi = max(center - DEAD_TIME_GRID_S, 0.0), min(center + DEAD_TIME_GRID_S, top)
@@ -272,7 +272,7 @@ def _check_signs(log: RobotLog, fit_end_s: float) -> None:
         delays = np.arange(0.0, SIGN_SCAN_S + 1e-9, DEAD_TIME_GRID_S)
         best = float(delays[int(np.argmax([correlation(name, float(d)) for d in delays]))])
         later = (f"; it follows its command best {best:.2f} s later: if the stamps are offset by that much, fix "
-                 f"them or give --dead-time" if best > MAX_DEAD_TIME_S and correlation(name, best) > 0.0 else "")
+                 f"them or give the dead time" if best > MAX_DEAD_TIME_S and correlation(name, best) > 0.0 else "")
         raise ConfigError(f"{log.source}: {keys[1]} would come out non-positive: the measured {name} does not "
                           f"follow its command with a positive gain (check the columns' or topics' signs){later}")
 

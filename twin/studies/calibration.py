@@ -41,7 +41,7 @@ from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
 from twin.reduced.identify import fit_percent
-from twin.reduced.logfit import HOLDOUT_FRACTION, LogIdentification, identify_log
+from twin.reduced.logfit import HOLDOUT_FRACTION, DeadTime, LogIdentification, identify_log
 from twin.reduced.model import Delta
 from twin.robot.build import DEFAULT_MODEL, TwinModel, load_twin, read_spec, remove_drive
 from twin.robot.sim import build_twin
@@ -194,7 +194,7 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
 
 def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str, ...] = DEFAULT_PARAMS,
               model_path: str | Path | None = None, out_dir: str | Path | None = None, starts: int = 3, seed: int = 0,
-              dead_time: str | float = "auto", workers: int = 2, log: RobotLog | None = None) -> CalibrationResult:
+              dead_time: DeadTime = "auto", workers: int = 2, log: RobotLog | None = None) -> CalibrationResult:
     """Fit ``params`` of the model at ``model_path`` to a robot's log; write the calibrated model into ``out_dir``.
 
     The log is ``log`` when given (already read), else read from ``source`` (a path reads it with LogSource's
@@ -274,7 +274,7 @@ class _Reduced:
     note: str
 
 
-def _reduced_fit(log: RobotLog, seed: int, dead_time: str | float, step_s: float) -> _Reduced:
+def _reduced_fit(log: RobotLog, seed: int, dead_time: DeadTime, step_s: float) -> _Reduced:
     try:
         found = identify_log(log, starts=2, seed=seed, measurement="mean", dead_time=dead_time,
                              holdout_fraction=HOLDOUT_FRACTION)
@@ -367,7 +367,7 @@ def _write_model(out_dir, passed: bool, model_path: Path, values, nominal_model,
     return write_calibrated_model(model_path, values, nominal_model, target, comment=_provenance(log, values))
 
 
-def _dead_time_report(reduced: _Reduced, dead_time: str | float, shift: dict | None) -> dict:
+def _dead_time_report(reduced: _Reduced, dead_time: DeadTime, shift: dict | None) -> dict:
     found = reduced.found
     return {"estimate": reduced.delay_s, "per_channel": found.dead_time_s if found else None,
             "ci95": ({k: (list(v) if v else None) for k, v in found.dead_time_ci95.items()} if found else None),

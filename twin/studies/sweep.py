@@ -301,10 +301,8 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     cols = columns(spec)
     table = ResultsTable(out / RESULTS, cols)
     if (out / RESULTS).exists() and not resume:
-        raise ParameterError(
-            "out_dir",
-            f"{out / RESULTS} exists: pass --resume (resume=True) to continue that sweep, or choose another folder",
-        )
+        raise ParameterError("resume", f"{out / RESULTS} exists: resume to continue that sweep, or choose another "
+                                       f"output folder")
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
     if model_path is None:
