@@ -89,7 +89,10 @@ def timed(fn) -> float:
 
 def part_variant(repeats: int) -> dict:
     from twin.robot.perturb import Perturbation, perturbed_twin_model
-    from twin.robot.sim import build_twin
+    try:
+        from twin.robot.sim import build_twin
+    except ImportError:  # a commit before issue #23, measured by bench_history.py: the constructor built it
+        from twin.robot.sim import Twin as build_twin
     from twin.studies.sweep import VariantTask, run_variant
     from twin.studies.sweep_spec import load_sweep
 

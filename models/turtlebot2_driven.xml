@@ -6,7 +6,7 @@
   Controls: loop_forward is v_d [m/s], loop_turn is w_d [rad/s] (the PD loop of the paper's
   eqs. 15-17); voltage_left/right are terminal voltages [V], for driving the motors directly
   (leave the loop's controls at 0 then). The voltage limit is not enforced by MuJoCo here;
-  the twin (twin/robot/sim.py) saturates each wheel at the battery exactly.
+  the twin (twin/robot/paper_drive.py) saturates each wheel at the battery exactly.
   Derivation: twin/robot/build.py and docs/model.md; the parameters: models/README.md.
 -->
 <mujoco model="turtlebot2 (driven)">

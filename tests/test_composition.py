@@ -3,11 +3,13 @@ no physics, models that are not shared, and a sensor added as one class and one 
 
 import copy
 import dataclasses
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import pytest
 
+from twin.io.scenario import load_scenario
 from twin.robot import sensors as sensor_list
 from twin.robot.assemble import make_channel, make_drive, make_physics, packet_steps, settle
 from twin.robot.channel import CommandChannel
@@ -15,6 +17,9 @@ from twin.robot.kobuki import KobukiProfile, SmootherSpec, VelocitySmoother
 from twin.robot.sensors import SensorContext, make_sensors
 from twin.robot.sim import Twin, build_twin
 from twin.state import PlanarState
+from twin.studies.tracking import run_tracking
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 # ------------------------------------------------------------------ the channel
@@ -141,7 +146,7 @@ def test_a_new_sensor_is_one_class_and_one_line(nominal_model, monkeypatch):
         truth[step] = twin.physics.wheel_speeds()
         held = twin.read("wheel_speeds")
         due = [s for s in twin.sensors["wheel_speeds"].samples if s + 3 <= step]
-        assert held == (WheelSpeeds(*truth[due[-1]]) if due else None), step
+        assert held == (WheelSpeeds(*truth[due[-1]]) if due else WheelSpeeds(0.0, 0.0)), step  # reset's until due
     assert twin.sensors["wheel_speeds"].samples == list(range(7, 120, 7))
     # the same sampling when stepped in long calls (chunks end on its samples, not only on the 50 Hz packets)
     twin.reset()
@@ -149,3 +154,10 @@ def test_a_new_sensor_is_one_class_and_one_line(nominal_model, monkeypatch):
     twin.step(119)
     assert twin.sensors["wheel_speeds"].samples == list(range(7, 120, 7))
     np.testing.assert_allclose(twin.read("wheel_speeds"), truth[112], rtol=0, atol=1e-12)  # sampled at 112
+    # and through a run: in the trace, the recording and a bag (no topic: left out of the bag)
+    result = run_tracking(load_scenario(SCENARIOS / "paper_circle.yaml"), duration_s=1.0, twin=twin,
+                          record_bodies=False)
+    trace = result.plants["twin"].sensors["wheel_speeds"]
+    assert trace.reading is WheelSpeeds and trace.signals.array.shape == (result.t.size, 2)
+    assert trace.signals.left_rad_s[0] == 0.0 != trace.signals.left_rad_s[1]  # sampled at 7, due at 10
+    assert trace.signals.left_rad_s[-1] != 0.0

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
+from twin.errors import ParameterError
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.firstorder import simulate
 from twin.reduced.model import Delta
@@ -218,8 +219,10 @@ def test_killed_sweep_resumes_with_every_variant_exactly_once(tmp_path):
 
 
 def test_rerun_without_resume_refuses_to_overwrite(payload_rows):
-    with pytest.raises(Exception, match="--resume"):
+    """The library names its parameter (the CLI shows it as --resume)."""
+    with pytest.raises(ParameterError, match="exists: resume") as refused:
         run_sweep(payload_rows.spec, payload_rows.out_dir, workers=1)
+    assert refused.value.parameter == "resume"
 
 
 def test_payload_step_scenario():

@@ -22,7 +22,7 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class Physics:
-    """One twin's model and data. Makes no physics run: :func:`twin.robot.assemble.build_twin` settles it."""
+    """One twin's model and data. Runs no physics when made: :func:`twin.robot.sim.build_twin` settles it."""
 
     def __init__(self, model: TwinModel):
         mj = copy.deepcopy(model.mj)

@@ -84,8 +84,10 @@ class Twin:
         pose = PlanarState(x, y, theta)
         for sensor in self.sensors.values():
             sensor.reset(physics, pose)
-        for held in self._held.values():
+        for name, held in self._held.items():
+            # until its first delayed report is due, a sensor reads what it reported at reset
             held.clear()
+            held.append((0, self.sensors[name].read()))
 
     @property
     def time_s(self) -> float:
@@ -157,8 +159,6 @@ class Twin:
         held = self._held[name]
         while len(held) > 1 and held[1][0] <= self.step_count:
             held.popleft()
-        if not held or held[0][0] > self.step_count:
-            return None
         return held[0][1]
 
     def readings(self) -> dict[str, object]:
