@@ -99,8 +99,8 @@ MUTATIONS = {
     ),
     "heading-read-unwrap": (
         "twin/robot/sim.py",
-        "            physics.check()\n            physics.track_turns()\n",
-        "            physics.check()\n",
+        "                physics.check()\n                physics.track_turns()\n",
+        "                physics.check()\n",
         "count yaw turns only when ground truth is read",
     ),
     "d-gain-mapping": (

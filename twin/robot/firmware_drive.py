@@ -17,6 +17,9 @@ from twin.robot.drive import DriveState, drive_state, solve_saturation
 from twin.robot.kobuki import PidSI, WheelPid
 from twin.robot.physics import Physics
 
+#: No wheel saturated: where each step's saturation search starts (solve_saturation does not change it).
+_NONE_SATURATED = np.zeros(2, dtype=bool)
+
 
 class FirmwarePid:
     """The drive of the kobuki profile: see the module docstring. ``gains`` in SI, ``loop_steps`` the
@@ -85,22 +88,23 @@ class FirmwarePid:
         physics = self.physics
         m, d = physics.mj, physics.data
         limit = self._battery_V
-        dofs = self._wheel_dofs
         v_pi = self._v_pi
-
-        def volts_for(saturated: np.ndarray) -> np.ndarray:
-            m.dof_armature[dofs] = self._rotor_armature + np.where(saturated, 0.0, self._d_armature)
-            d.ctrl[self._voltage_acts] = np.where(saturated, np.sign(v_pi) * limit, v_pi)
-            mujoco.mj_forward(m, d)
-            return v_pi - self.gains.kd_V_s2_per_m * self._radius_m * d.qacc[dofs]
-
-        volts, saturated = solve_saturation(volts_for, np.zeros(2, dtype=bool), limit)
+        volts, saturated = solve_saturation(self._volts_for, _NONE_SATURATED, limit)
         volts = np.where(saturated, np.sign(v_pi) * limit, volts)
         physics.check_acc()
         mujoco.mj_implicit(m, d)
         self._voltage = (float(volts[0]), float(volts[1]))
         self._saturated = bool(saturated.any())
         self.saturated_steps += int(self._saturated)
+
+    def _volts_for(self, saturated: np.ndarray) -> np.ndarray:
+        """Configure the step for this saturated set, run mj_forward, and return the voltages the PID asks for
+        (P + I held, D on the step's acceleration)."""
+        m, d, dofs, v_pi = self.physics.mj, self.physics.data, self._wheel_dofs, self._v_pi
+        m.dof_armature[dofs] = self._rotor_armature + np.where(saturated, 0.0, self._d_armature)
+        d.ctrl[self._voltage_acts] = np.where(saturated, np.sign(v_pi) * self._battery_V, v_pi)
+        mujoco.mj_forward(m, d)
+        return v_pi - self.gains.kd_V_s2_per_m * self._radius_m * d.qacc[dofs]
 
     def state(self) -> DriveState:
         return drive_state(self._voltage, self.physics.wheel_speeds(), self._battery_V, self._ka_over_R,

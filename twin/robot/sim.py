@@ -126,15 +126,19 @@ class Twin:
             for period in periods:
                 if period - now % period < chunk:
                     chunk = period - now % period
-            event = channel.next_event(now)
-            if event is not None and event - now < chunk:
-                chunk = event - now
+            if chunk > 1:  # a chunk of one step ends on every event anyway
+                event = channel.next_event(now)
+                if event is not None and event - now < chunk:
+                    chunk = event - now
             drive.run(chunk)
             now += chunk
             self.step_count = now
             n -= chunk
-            physics.check()
-            physics.track_turns()
+            # Checked and the yaw's turns counted at least every packet and when the call ends, as a chunk of
+            # the paper's native steps is: a drive that steps one at a time need not pay for them per step.
+            if chunk > 1 or n == 0 or now % self.steps_per_odometry == 0:
+                physics.check()
+                physics.track_turns()
             self._sample(now)
 
     def _sample(self, now: int) -> None:
