@@ -59,23 +59,31 @@ class DelayLine:
     def reset(self, value: Pair = (0.0, 0.0)) -> None:
         self._queues: tuple[collections.deque, collections.deque] = (collections.deque(), collections.deque())
         self.value = list(value)
+        self._arrived = False
 
     @property
     def immediate(self) -> bool:
         return self.delay[0] == 0 and self.delay[1] == 0
 
     def send(self, now, value: Pair) -> None:
+        if self.delay[0] == 0 and self.delay[1] == 0:  # no delay: it is there now (no queue, at every tick)
+            self.value = [value[0], value[1]]
+            self._arrived = True
+            return
         for queue, delay, component in zip(self._queues, self.delay, value, strict=True):
             queue.append((now + delay, component))
 
     def next_arrival(self):
         """The earliest pending arrival, or None."""
-        heads = [q[0][0] for q in self._queues if q]
-        return min(heads) if heads else None
+        first = None
+        for queue in self._queues:
+            if queue and (first is None or queue[0][0] < first):
+                first = queue[0][0]
+        return first
 
     def receive(self, now) -> bool:
         """Take in everything due by ``now`` (the latest of each component wins); whether anything arrived."""
-        arrived = False
+        arrived, self._arrived = self._arrived, False
         for i, queue in enumerate(self._queues):
             while queue and queue[0][0] <= now + self.slack:
                 self.value[i] = queue.popleft()[1]
@@ -143,16 +151,19 @@ class CommandChannel:
     # ------------------------------------------------------------ time
     def next_event(self, now):
         """The earliest instant after ``now`` at which the channel must run (:meth:`update`), or None."""
-        events = []
+        after = now + self.line.slack
+        first = None
         if self.timeout is not None and self._last_command is not None:
-            events.append(self._last_command + self.timeout)
+            timeout = self._last_command + self.timeout
+            if timeout > after:
+                first = timeout
         if self.smoother is not None:
-            events.append((now // self.smoother_period + 1) * self.smoother_period)
+            tick = (now // self.smoother_period + 1) * self.smoother_period
+            first = tick if first is None or tick < first else first
         arrival = self.line.next_arrival()
-        if arrival is not None:
-            events.append(arrival)
-        later = [e for e in events if e > now + self.line.slack]
-        return min(later) if later else None
+        if arrival is not None and arrival > after and (first is None or arrival < first):
+            first = arrival
+        return first
 
     def update(self, now) -> bool:
         """What falls due at ``now``, in the driver's order: the timeout, a smoother tick, then arrivals.
