@@ -129,8 +129,8 @@ MUTATIONS = {
     ),
     "packet-wait-skipped": (
         "twin/robot/channel.py",
-        "        self._host = (v, omega)\n        if not self.forward_on_packet:\n            self._send(now)\n",
-        "        self._host = (v, omega)\n        self._send(now)\n",
+        "        self._host = (v, omega)\n        if self.forward_on_packet:\n            return False\n",
+        "        self._host = (v, omega)\n",
         "forward commands to the firmware at once instead of on the next sensor packet",
     ),
     "calibration-dead-time-sign": (

@@ -30,10 +30,8 @@ def _arrivals(channel: CommandChannel, until: int, packets: int | None = None, s
     for now in range(start, until):
         if channel.update(now):
             seen.append((now, tuple(channel.target[:2])))
-        if packets and now % packets == 0:
-            channel.packet(now)
-            if channel.line.immediate and channel.receive(now):
-                seen.append((now, tuple(channel.target[:2])))
+        if packets and now % packets == 0 and channel.packet(now):
+            seen.append((now, tuple(channel.target[:2])))
     return seen
 
 

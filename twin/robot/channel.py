@@ -84,6 +84,8 @@ class DelayLine:
     def receive(self, now) -> bool:
         """Take in everything due by ``now`` (the latest of each component wins); whether anything arrived."""
         arrived, self._arrived = self._arrived, False
+        if not (self._queues[0] or self._queues[1]):  # nothing in transit: the common case, every tick
+            return arrived
         for i, queue in enumerate(self._queues):
             while queue and queue[0][0] <= now + self.slack:
                 self.value[i] = queue.popleft()[1]
@@ -133,20 +135,26 @@ class CommandChannel:
         self.target = Target(0.0, 0.0, (0.0, 0.0) if self.encode is not None else None)
 
     # ------------------------------------------------------------ inputs
-    def command(self, now, v: float, omega: float) -> None:
-        """A command reaching the channel at ``now``."""
+    def command(self, now, v: float, omega: float) -> bool:
+        """A command reaching the channel at ``now``; whether the firmware's target changed at once (no delay,
+        sent when heard)."""
         self._last_command = now
         if self.smoother is not None:  # the smoother takes it; the driver hears the smoother, at its own rate
             self._smoother_in = (v, omega)
-            return
+            return False
         self._host = (v, omega)
-        if not self.forward_on_packet:
-            self._send(now)
-
-    def packet(self, now) -> None:
-        """A sensor packet at ``now``: a driver that forwards on packets sends its latest command."""
         if self.forward_on_packet:
-            self._send(now)
+            return False
+        self._send(now)
+        return self.line.immediate and self.receive(now)
+
+    def packet(self, now) -> bool:
+        """A sensor packet at ``now``: a driver that forwards on packets sends its latest command. Whether the
+        firmware's target changed at once (no delay)."""
+        if not self.forward_on_packet:
+            return False
+        self._send(now)
+        return self.line.immediate and self.receive(now)
 
     # ------------------------------------------------------------ time
     def next_event(self, now):

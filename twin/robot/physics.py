@@ -153,6 +153,15 @@ class Physics:
         x, y = qpos[adr:adr + 2].tolist()
         return PlanarState(x, y, theta, v, r20 * wx + r21 * wy + r22 * wz, time_s)
 
+    def heading_and_yaw_rate(self) -> tuple[float, float]:
+        """Ground truth's theta and omega alone (what a perfect IMU reports), as :meth:`ground_truth` has them."""
+        qpos, adr = self.qpos, self.qpos_adr
+        qw, qx, qy, qz = qpos[adr + 3:adr + 7].tolist()
+        _, _, _, wx, wy, wz = self.qvel[self.root_dof:self.root_dof + 6].tolist()
+        theta = yaw_of_quaternion(qw, qx, qy, qz) + 2.0 * math.pi * self._yaw_turns
+        r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        return theta, r20 * wx + r21 * wy + r22 * wz
+
     def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """World positions (nbody, 3) and quaternions wxyz (nbody, 4) of every body at the current state.
 

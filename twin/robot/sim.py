@@ -59,7 +59,6 @@ class Twin:
         self._sampled = [(s, s.period_steps) for s in sensors.values()]
         # Every chunk ends on the next sample of any sensor and on the next packet.
         self._periods = tuple(sorted({packet_steps} | {p for _, p in self._sampled}))
-        self._immediate = channel.line.immediate
         self._held: dict[str, collections.deque] = {s.name: collections.deque() for s in sensors.values()
                                                     if s.delay_steps > 0}
         self.step_count = 0
@@ -98,9 +97,7 @@ class Twin:
         """A cmd_vel message arriving now: held until the next one, or until the timeout."""
         if not (math.isfinite(v_m_s) and math.isfinite(omega_rad_s)):
             raise ConfigError(f"command: v and omega must be finite, got ({v_m_s}, {omega_rad_s})")
-        now = self.step_count
-        self.channel.command(now, float(v_m_s), float(omega_rad_s))
-        if self._immediate and self.channel.receive(now):
+        if self.channel.command(self.step_count, float(v_m_s), float(omega_rad_s)):
             self.drive.act_on(self.channel.target)
 
     @property
@@ -149,10 +146,8 @@ class Twin:
                 sensor.sample(self.physics, time_s)
                 if sensor.delay_steps:
                     self._held[sensor.name].append((now + sensor.delay_steps, sensor.read()))
-        if now % self.steps_per_odometry == 0:
-            self.channel.packet(now)
-            if self._immediate and self.channel.receive(now):
-                self.drive.act_on(self.channel.target)
+        if now % self.steps_per_odometry == 0 and self.channel.packet(now):
+            self.drive.act_on(self.channel.target)
 
     # ------------------------------------------------------------ readout
     def read(self, name: str):

@@ -105,8 +105,6 @@ class ReducedModelPlant:
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
         self.channel.command(self._now, v_m_s, omega_rad_s)
-        if self.channel.line.immediate:
-            self.channel.receive(self._now)
 
     def advance(self, duration_s: float) -> None:
         channel, slack = self.channel, self.SLACK_S

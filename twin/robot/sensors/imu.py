@@ -33,8 +33,7 @@ class TruthImu:
         self._reading = ImuReading(pose.theta, 0.0)
 
     def sample(self, physics: Physics, time_s: float) -> None:
-        truth = physics.ground_truth(time_s)
-        self._reading = ImuReading(truth.theta, truth.omega)
+        self._reading = ImuReading(*physics.heading_and_yaw_rate())
 
     def read(self) -> ImuReading:
         return self._reading
