@@ -52,7 +52,7 @@ def test_the_timeout_zeroes_the_command_that_long_after_the_last():
 
 def test_a_driver_on_the_sensor_clock_sends_on_the_next_packet():
     channel = CommandChannel(forward_on_packet=True, encode=lambda v, w: (v - w, v + w), bias_m=2.0)
-    channel.command(3, 0.4, 0.1)
+    assert not channel.command(3, 0.4, 0.1) and channel.target[:2] == (0.0, 0.0)  # heard, not yet sent
     seen = _arrivals(channel, 12, packets=5, start=3)
     assert seen[0][0] == 5  # waited for the packet at 5, not sent at 3
     assert seen[0][1] == pytest.approx((0.4, 0.1))  # wheel speeds back to (v, omega) through the separation
