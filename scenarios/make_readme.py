@@ -10,6 +10,7 @@ tests/test_tracking.py fails when the README is stale.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 from pathlib import Path
@@ -96,7 +97,18 @@ def write_readme(folder: Path) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    folder = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parent
+    parser = argparse.ArgumentParser(description="Regenerate the schema tables of a scenarios folder's README.md.")
+    parser.add_argument("folder", nargs="?", type=Path, default=Path(__file__).resolve().parent,
+                        help="the folder whose README.md to update (default: this script's, scenarios/)")
+    folder = parser.parse_args(argv[1:]).folder
+    readme = folder / "README.md"
+    if not readme.is_file():
+        print(f"make_readme.py: {readme}: no such file (give the scenarios folder)", file=sys.stderr)
+        return 2
+    if BEGIN not in (text := readme.read_text(encoding="utf-8")) or END not in text.split(BEGIN, 1)[1]:
+        print(f"make_readme.py: {readme}: has no generated part between {BEGIN.strip()} and {END.strip()}",
+              file=sys.stderr)
+        return 2
     print(write_readme(folder))
     return 0
 
