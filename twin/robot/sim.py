@@ -42,8 +42,13 @@ class Twin:
     >>> twin.ground_truth().v   # about 0.2 / delta3
     """
 
-    def __init__(self, physics: Physics, drive: Drive, channel: CommandChannel, sensors: dict[str, Sensor], *,
-                 packet_steps: int, odometry_radii_m: tuple[float, float], profile: KobukiProfile | None = None):
+    def __init__(self, physics: Physics, drive: Drive | None = None, channel: CommandChannel | None = None,
+                 sensors: dict[str, Sensor] | None = None, *, packet_steps: int = 0,
+                 odometry_radii_m: tuple[float, float] = (0.0, 0.0), profile: KobukiProfile | None = None):
+        # Every part is required; the defaults only let Twin(model), the constructor of an older version, say so.
+        if not isinstance(physics, Physics) or drive is None or channel is None or sensors is None or packet_steps < 1:
+            raise TypeError(f"Twin() holds a twin's parts, got a {type(physics).__name__}: build a twin of a model "
+                            f"with build_twin(model) (twin.robot.sim), or Twin.load()")
         self.physics = physics
         self.model = physics.model
         self.mj = physics.mj
