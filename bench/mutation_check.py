@@ -63,8 +63,8 @@ MUTATIONS = {
     ),
     "instant-odometry": (
         "twin/studies/identification.py",
-        'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "mean"',
-        'signal: str = "multisine", validation_signal: str = "steps", measurement: str = "instant"',
+        '                  measurement: Measurement = "mean",\n',
+        '                  measurement: Measurement = "instant",\n',
         "identify the twin's odometry as instantaneous instead of interval-mean velocity",
     ),
     "no-payload": (
