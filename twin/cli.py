@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -210,7 +211,7 @@ def _parser() -> argparse.ArgumentParser:
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_model_parser, _identify_parser, _calibrate_parser, _run_parser, _sweep_parser, _check_parser,
-                _ros_parser, _view_parser, _snapshot_parser, _figures_parser):
+                _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
         add(sub)
     return parser
 
@@ -351,44 +352,84 @@ def _ros_parser(sub) -> None:
     p = sub.add_parser("ros", help="ROS 1: the twin as the Kobuki base on a live master, the controller as a node",
                        description="ROS 1 nodes (rospy: Debian's /usr/bin/python3, see the README's ROS 1 section).")
     ros = p.add_subparsers(dest="ros_command", required=True, metavar="NODE")
-    _ros_base_parser(ros)
-    _ros_controller_parser(ros)
+    _ros_base_parser(ros, 1)
+    _ros_controller_parser(ros, 1)
 
 
-def _ros_base_parser(ros) -> None:
-    q = ros.add_parser("base", help="the twin as the mobile_base node (kobuki_node's topics)",
-                       description="Run the twin as the ROS 1 node mobile_base: it takes Twist commands on "
-                                   "/mobile_base/commands/velocity and /cmd_vel and publishes /odom, /tf, "
-                                   "/tf_static, /joint_states, /mobile_base/sensors/imu_data and /ground_truth "
-                                   "at 50 Hz, and with a scenario's sensors the Kobuki's bumper, cliff and "
-                                   "wheel-drop events, /mobile_base/sensors/core and /scan.")
+def _ros2_parser(sub) -> None:
+    p = sub.add_parser("ros2", help="ROS 2 over DDS: the twin as kobuki_ros's node, the controller as a node",
+                       description="ROS 2 nodes spoken over DDS with the cyclonedds binding, no ROS 2 install "
+                                   "needed (pip install 'twin[ros2]'; docs/ros2.md).")
+    ros = p.add_subparsers(dest="ros_command", required=True, metavar="NODE")
+    _ros_base_parser(ros, 2)
+    _ros_controller_parser(ros, 2)
+
+
+def _dds_options(q) -> None:
+    q.add_argument("--domain-id", type=_number(0, 232, integer=True), metavar="N",
+                   help="the DDS domain (default: ROS_DOMAIN_ID, else 0)")
+    q.add_argument("--namespace", metavar="NS", default="", help="the node's namespace (default: none, /)")
+    q.add_argument("--distro", choices=("humble", "jazzy"), default="jazzy",
+                   help="the ROS 2 distribution's wire conventions: its GID size and type hashes (default jazzy)")
+
+
+def _ros_base_parser(ros, version: int) -> None:
+    if version == 1:
+        q = ros.add_parser("base", help="the twin as the mobile_base node (kobuki_node's topics)",
+                           description="Run the twin as the ROS 1 node mobile_base: it takes Twist commands on "
+                                       "/mobile_base/commands/velocity and /cmd_vel and publishes /odom, /tf, "
+                                       "/tf_static, /joint_states, /mobile_base/sensors/imu_data and /ground_truth "
+                                       "at 50 Hz, and with a scenario's sensors the Kobuki's bumper, cliff and "
+                                       "wheel-drop events, /mobile_base/sensors/core and /scan. Services "
+                                       "~pause_physics, ~unpause_physics, ~reset_simulation, ~step.")
+    else:
+        q = ros.add_parser("base", help="the twin as kobuki_ros's node (its topics, QoS and parameters)",
+                           description="Run the twin as kobuki_ros's ROS 2 node over DDS: it takes Twist "
+                                       "commands on commands/velocity and cmd_vel and publishes odom, tf, "
+                                       "tf_static, joint_states, sensors/imu_data, ground_truth and, with a "
+                                       "scenario's sensors, the Kobuki's events, sensors/core and scan. Services "
+                                       "~/pause_physics, ~/unpause_physics, ~/reset_simulation, ~/step.")
+        _dds_options(q)
     _model_option(q)
     q.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="take the initial pose, the model and the command latency from this scenario")
-    q.add_argument("--real-time-factor", type=_number(0.0, MAX_REAL_TIME_FACTOR, low_open=True), default=1.0,
+    q.add_argument("--real-time-factor", type=_number(0.0, MAX_REAL_TIME_FACTOR, low_open=True), default=None,
                    metavar="F", help=f"with --sim-time: run F times faster than real time (0 to "
-                                     f"{MAX_REAL_TIME_FACTOR:g}; default 1)")
-    q.add_argument("--sim-time", action="store_true", help="publish /clock and step physics in lock-step with it")
+                                     f"{MAX_REAL_TIME_FACTOR:g}; default 1); with --lockstep: at most F times "
+                                     f"(default: as fast as the controllers answer)")
+    q.add_argument("--sim-time", action="store_true", help="publish /clock and stamp messages in simulated time")
+    q.add_argument("--lockstep", action="store_true",
+                   help="advance a period only when every controller has answered the last odometry (implies "
+                        "--sim-time)")
+    q.add_argument("--lockstep-timeout", type=_number(0.0, 60.0, low_open=True), default=1.0, metavar="SECONDS",
+                   help="with --lockstep: wall-clock time to wait for an answer, then go on and count a timeout "
+                        "(default 1)")
+    q.add_argument("--paused", action="store_true", help="start paused (unpause or step it through the services)")
     q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
                    help="stop after this much simulated time (default: until SIGINT or SIGTERM)")
     q.add_argument("--record", metavar="PATH.rrd", type=_output_file,
                    help="write a Rerun recording of the session when the node ends")
-    q.set_defaults(handler=_cmd_ros_base)
+    q.set_defaults(handler=functools.partial(_cmd_ros_base, version=version))
 
 
-def _ros_controller_parser(ros) -> None:
+def _ros_controller_parser(ros, version: int) -> None:
+    topic = "/mobile_base/commands/velocity" if version == 1 else "commands/velocity"
     q = ros.add_parser("controller", help="the paper's controller stack as a node (for the twin or a robot)",
-                       description="Track a scenario's reference over ROS: subscribe to /odom, publish "
-                                   "/mobile_base/commands/velocity at the controller rate, with the scenario's "
+                       description=f"Track a scenario's reference over ROS {version}: subscribe to odometry, "
+                                   f"publish {topic} at the controller rate, with the scenario's "
                                    f"laws, gains and delta. Limits every command to the Kobuki's "
                                    f"{KOBUKI_V_MAX_M_S:g} m/s and {KOBUKI_OMEGA_MAX_RAD_S:.3g} rad/s and stops on "
                                    "lost odometry. Prints the paper-style metrics at the end.")
     q.add_argument("scenario", metavar="SCENARIO.yaml", type=_existing_file)
     q.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
                    help="override the scenario's duration_s")
+    q.add_argument("--lockstep", action="store_true",
+                   help="answer every odometry message (for a base run with --lockstep)")
+    if version == 2:
+        _dds_options(q)
     _model_option(q, "the model whose analytic delta a scenario with delta source analytic uses")
     _json_option(q, ", as twin run --json")
-    q.set_defaults(handler=_cmd_ros_controller)
+    q.set_defaults(handler=functools.partial(_cmd_ros_controller, version=version))
 
 
 def _view_parser(sub) -> None:
@@ -615,47 +656,69 @@ def _report_checked_run(args, name: str, outcomes, as_dict, text: list[str], pat
     return EXIT_EXPECTATION_FAILED if any(not o.passed for o in outcomes) else 0
 
 
-def _cmd_ros_base(args) -> int:
+def _cmd_ros_base(args, version: int) -> int:
     from twin.errors import ConfigError
     from twin.io.scenario import load_scenario
-    from twin.ros.runtime import require_rospy
+    from twin.ros.session import LockStep, base_from_scenario, write_session_recording
 
-    # The user's input is checked before rospy is looked for, so a typo reads the same everywhere.
-    if args.real_time_factor != 1.0 and not args.sim_time:
-        raise ConfigError("--real-time-factor: only with --sim-time (in wall-clock time the base runs at 1)")
+    # The user's input is checked before the ROS libraries are looked for, so a typo reads the same everywhere.
+    if args.real_time_factor is not None and not (args.sim_time or args.lockstep):
+        raise ConfigError("--real-time-factor: only with --sim-time or --lockstep (in wall-clock time the base runs "
+                          "at 1)")
+    rtf = args.real_time_factor if args.real_time_factor is not None or args.lockstep else 1.0
     scenario = load_scenario(args.scenario) if args.scenario else None
-    require_rospy()
-    from twin.ros.base import BaseNode, base_from_scenario, write_session_recording
+    lockstep = LockStep(args.lockstep_timeout) if args.lockstep else None
+    if version == 1:
+        from twin.ros.runtime import require_rospy
 
+        require_rospy()
+        from twin.ros.base import BaseNode
+    else:
+        from twin.ros2.runtime import graph_options, require_cyclonedds
+
+        require_cyclonedds()
+        from twin.ros2.base import BaseNode
     twin, pose = base_from_scenario(scenario, args.model)
-    node = BaseNode(twin, real_time_factor=args.real_time_factor, sim_time=args.sim_time,
-                    duration_s=args.duration, initial_pose=pose)
+    kwargs = {} if version == 1 else {"graph": graph_options(args.domain_id, args.namespace, args.distro)}
+    node = BaseNode(twin, real_time_factor=rtf, sim_time=args.sim_time, duration_s=args.duration,
+                    initial_pose=pose, lockstep=lockstep, paused=args.paused, **kwargs)
     report = node.run()
     if args.record:
         write_session_recording(node, args.record)
     print(json.dumps(report.as_dict()))
     if report.error:
-        print(f"twin ros base: error: {report.error}", file=sys.stderr)
+        print(f"twin ros{'' if version == 1 else '2'} base: error: {report.error}", file=sys.stderr)
         return 1
     return 0
 
 
-def _cmd_ros_controller(args) -> int:
+def _cmd_ros_controller(args, version: int) -> int:
     from twin.control.metrics import format_metrics_table
     from twin.io.scenario import load_scenario
-    from twin.ros.runtime import require_rospy
 
     scenario = load_scenario(args.scenario)
-    require_rospy()
-    from twin.ros.controller import ControllerNode
+    if version == 1:
+        from twin.ros.runtime import require_rospy
 
-    report = ControllerNode(scenario, duration_s=args.duration, model=args.model).run()
+        require_rospy()
+        from twin.ros.controller import ControllerNode
+
+        node = ControllerNode(scenario, duration_s=args.duration, model=args.model, lockstep=args.lockstep)
+    else:
+        from twin.ros2.runtime import graph_options, require_cyclonedds
+
+        require_cyclonedds()
+        from twin.ros2.controller import ControllerNode
+
+        node = ControllerNode(scenario, duration_s=args.duration, model=args.model, lockstep=args.lockstep,
+                              graph=graph_options(args.domain_id, args.namespace, args.distro))
+    report = node.run()
     doc = report.as_dict(scenario.name)
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
-        print(f"scenario {scenario.name} over ROS: errors against "
-              f"{'/ground_truth' if report.plant == 'twin' else 'the odometry (no /ground_truth)'}")
+        print(f"scenario {scenario.name} over ROS {version}: errors against "
+              f"{'the ground truth' if report.plant == 'twin' else 'the odometry (no ground truth)'}")
         print(format_metrics_table(doc["results"], plants=(report.plant,)))
     return 0
 

@@ -96,6 +96,14 @@ class Twin:
             held.clear()
             held.append((0, self.sensors[name].read()))
 
+    def reset_odometry(self) -> None:
+        """kobuki_node's ``reset_odometry``: the odometry's pose and the IMU's heading read zero from now on; the
+        physics, the firmware and every other sensor are untouched."""
+        for sensor in self.sensors.values():
+            rezero = getattr(sensor, "rezero", None)
+            if rezero is not None:
+                rezero(self.physics, self.time_s)
+
     @property
     def time_s(self) -> float:
         return self.step_count * self._dt

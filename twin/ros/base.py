@@ -1,4 +1,4 @@
-"""``twin ros base``: the twin as the ``mobile_base`` node, standing where kobuki_node stands.
+"""``twin ros base``: the twin as the ``mobile_base`` node, standing where kobuki_node stands (ROS 1).
 
 Subscribes to ``/mobile_base/commands/velocity`` and ``/cmd_vel`` (geometry_msgs/Twist): a command is held
 and times out after 0.6 s, as on the robot (the twin's own firmware timeout). Publishes at the odometry
@@ -12,10 +12,14 @@ the node also publishes ``/mobile_base/sensors/core`` (kobuki_msgs/SensorState, 
 ``/tf_static`` (latched) holds the fixed frames: base_footprint to base_link to each sensor's site. Frame and
 topic names are private parameters with the Kobuki's defaults.
 
+The loop, its pacing, lock-step and the simulation control are twin/ros/session.py's, the same as ROS 2's.
+Control: ``~pause_physics``, ``~unpause_physics``, ``~reset_simulation`` (std_srvs/Empty, Gazebo's names and
+type), ``~step`` (twin_msgs/Step: N physics steps while paused) and the Kobuki's
+``/mobile_base/commands/reset_odometry`` (std_msgs/Empty).
+
 Time. By default physics runs in wall-clock real time and messages carry ROS time. With ``sim_time`` the
 node publishes ``/clock`` and steps physics in lock-step with it, ``real_time_factor`` times faster than
-real time, so nodes with ``use_sim_time`` follow. A tick that cannot keep up is an overrun: counted and
-reported, never silently absorbed.
+real time, so nodes with ``use_sim_time`` follow. Lock-step implies sim time.
 
 Commands arrive on rospy's threads; they are handed to the physics at the start of each tick, so MuJoCo is
 only ever stepped on the node's own thread.
@@ -23,162 +27,147 @@ only ever stepped on the node's own thread.
 
 from __future__ import annotations
 
+import functools
 import signal
-import threading
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
+import genpy.dynamic
 import rosgraph
 import rospy
+from genmsg import MsgContext, gentools, msg_loader
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
+from std_srvs.srv import Empty as EmptyService
+from std_srvs.srv import EmptyResponse
 from tf2_msgs.msg import TFMessage
 
 from twin.errors import TwinError
 from twin.io import kobuki_msgs
-from twin.io.recording import write_series_recording
-from twin.robot.build import load_twin
-from twin.robot.sim import Twin, build_twin
-from twin.ros import messages
+from twin.robot.sim import Twin
+from twin.ros import fill, messages
 from twin.ros.runtime import wait_for_master
-from twin.studies.tracking import TwinPlant, scenario_twin
+from twin.ros.session import BaseReport, BaseSession, Control, LockStep, base_from_scenario, write_session_recording
+
+__all__ = ["BaseNode", "BaseReport", "MasterLost", "base_from_scenario", "write_session_recording"]
 
 DEFAULTS = {"odom_frame": "odom", "base_frame": "base_footprint", "publish_tf": True,
             "command_topic": "/mobile_base/commands/velocity", "cmd_vel_topic": "/cmd_vel",
             "joint_states_topic": "/joint_states", "ground_truth_topic": "/ground_truth",
-            "core_topic": kobuki_msgs.CORE_TOPIC}
+            "core_topic": kobuki_msgs.CORE_TOPIC, "reset_odometry_topic": "/mobile_base/commands/reset_odometry"}
 """The node's private parameters and their defaults; each sensor adds ``~<name>_topic`` (its own topic)."""
-MASTER_CHECK_S = 1.0
+#: The control services (private names) and what each asks of the session.
+SERVICES = {"pause_physics": Control.PAUSE, "unpause_physics": Control.RESUME, "reset_simulation": Control.RESET}
+STEP_SERVICE = "step"
+STEP_SRV = Path(__file__).resolve().parents[1] / "io" / "msg" / "twin_msgs" / "Step.srv"
 
 
 class MasterLost(TwinError):
     """The ROS master stopped answering while the node ran."""
 
 
-@dataclass
-class SessionLog:
-    """What the node did, for the recording: times [s], commands, odometry and ground truth at each tick."""
-
-    t: list[float] = field(default_factory=list)
-    command: list[tuple[float, float]] = field(default_factory=list)
-    odometry: list[tuple[float, ...]] = field(default_factory=list)
-    truth: list[tuple[float, ...]] = field(default_factory=list)
-
-
-@dataclass
-class BaseReport:
-    ticks: int
-    simulated_s: float
-    wall_s: float
-    overruns: int
-    commands: int
-    error: str | None = None
-
-    def as_dict(self) -> dict:
-        return {"ticks": self.ticks, "simulated_s": self.simulated_s, "wall_s": self.wall_s,
-                "overruns": self.overruns, "commands_received": self.commands, "error": self.error}
+@functools.cache
+def step_service_class() -> type:
+    """twin_msgs/Step as a rospy service class, made by genmsg and genpy from twin/io/msg/twin_msgs/Step.srv:
+    the md5 sum is genmsg's of that text, as a catkin build of the package would give."""
+    text = STEP_SRV.read_text()
+    context = MsgContext.create_default()
+    spec = msg_loader.load_srv_from_string(context, text, "twin_msgs/Step")
+    md5 = gentools.compute_md5(context, spec)
+    request_text, _, response_text = text.partition("\n---\n")
+    request = genpy.dynamic.generate_dynamic("twin_msgs/StepRequest", request_text)["twin_msgs/StepRequest"]
+    response = genpy.dynamic.generate_dynamic("twin_msgs/StepResponse", response_text)["twin_msgs/StepResponse"]
+    return type("Step", (), {"_type": "twin_msgs/Step", "_md5sum": md5, "_request_class": request,
+                             "_response_class": response})
 
 
 class BaseNode:
-    def __init__(self, twin: Twin, *, real_time_factor: float = 1.0, sim_time: bool = False,
-                 duration_s: float | None = None, initial_pose=(0.0, 0.0, 0.0)):
+    def __init__(self, twin: Twin, *, real_time_factor: float | None = 1.0, sim_time: bool = False,
+                 duration_s: float | None = None, initial_pose=(0.0, 0.0, 0.0), lockstep: LockStep | None = None,
+                 paused: bool = False):
         self.twin = twin
-        self.plant = TwinPlant(twin, "odometry")
+        self.sim_time = sim_time or lockstep is not None
+        self.session = BaseSession(twin, initial_pose=initial_pose, real_time_factor=real_time_factor,
+                                   duration_s=duration_s, lockstep=lockstep, paused=paused)
         self.rtf = real_time_factor
-        self.sim_time = sim_time
-        self.duration_s = duration_s
-        self.initial_pose = initial_pose
-        self.period = 1.0 / twin.model.drive.odometry_rate_Hz
-        self._latest: tuple[float, float] | None = None
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self.commands = 0
-        self.session = SessionLog()
-        self._previous: dict[str, object] = {}
-        """Each sensor's reading at the last packet (events and new scans are what changed since)."""
-        self._switches = [s.name for s in twin.sensors.values() if s.reading in kobuki_msgs.SWITCHES]
-
-    # ------------------------------------------------------------ callbacks
-    def _on_command(self, msg) -> None:
-        with self._lock:
-            self._latest = (float(msg.linear.x), float(msg.angular.z))
-            self.commands += 1
+        self._tick: fill.TickMessages | None = None
+        self._uri = ""
+        self._command_subs: list = []
 
     def stop(self, *_):
-        self._stop.set()
+        self.session.stop()
+
+    # ------------------------------------------------------------ BaseIO
+    def publish(self, sim_time_s: float, again: bool) -> float:
+        if self.sim_time:
+            stamp = rospy.Time.from_sec(sim_time_s)
+            self._clock.publish(Clock(clock=stamp))
+        else:
+            stamp = rospy.Time.now()
+        if sim_time_s == 0.0 and not again:
+            self._tick.restart()
+            self._pubs["tf_static"].publish(self._tick.static(stamp))
+        for output, msg in self._tick(stamp):
+            self._pubs[output].publish(msg)
+        return stamp.to_sec()
+
+    def check(self) -> None:
+        if not rosgraph.is_master_online(self._uri):
+            raise MasterLost(f"the ROS master at ROS_MASTER_URI={self._uri} stopped answering at "
+                             f"{self.twin.time_s:.2f} s: the base stopped")
+
+    def command_publishers(self) -> int:
+        return sum(sub.get_num_connections() for sub in self._command_subs)
 
     # ------------------------------------------------------------------ run
     def run(self) -> BaseReport:
-        uri = wait_for_master()
+        self._uri = wait_for_master()
         if self.sim_time:
             rospy.set_param("/use_sim_time", True)
-            rospy.set_param("/twin_real_time_factor", float(self.rtf))
+            if self.rtf is not None:
+                rospy.set_param("/twin_real_time_factor", float(self.rtf))
         rospy.init_node("mobile_base", disable_signals=True, anonymous=False)
         defaults = {**DEFAULTS, **{f"{s.name}_topic": s.topic for s in self.twin.sensors.values() if s.topic}}
-        params = {k: rospy.get_param(f"~{k}", v) for k, v in defaults.items()}
-        pubs = self._publishers(params)
-        clock = rospy.Publisher("/clock", Clock, queue_size=10) if self.sim_time else None
+        self._params = params = {k: rospy.get_param(f"~{k}", v) for k, v in defaults.items()}
+        self._tick = fill.TickMessages(messages.KIT, self.twin, fill.Names(
+            params["odom_frame"], params["base_frame"], bool(params["publish_tf"])))
+        self._pubs = self._publishers(params)
+        self._clock = rospy.Publisher("/clock", Clock, queue_size=10) if self.sim_time else None
+        session = self.session
         for topic in (params["command_topic"], params["cmd_vel_topic"]):
-            rospy.Subscriber(topic, Twist, self._on_command, queue_size=10)
+            self._command_subs.append(rospy.Subscriber(topic, Twist, self._on_command, queue_size=10))
+        rospy.Subscriber(params["reset_odometry_topic"], Empty,
+                         lambda _msg: session.control(Control.RESET_ODOMETRY), queue_size=10)
+        for name, kind in SERVICES.items():
+            rospy.Service(f"~{name}", EmptyService, functools.partial(self._serve, kind))
+        step = step_service_class()
+        rospy.Service(f"~{STEP_SERVICE}", step, self._serve_step)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.stop)
-
-        twin = self.twin
-        twin.reset(*self.initial_pose)
-        self._previous = {}
-        # Latched: a node that starts later still gets the fixed frames, as from tf2's static broadcaster.
-        frames = twin.physics.static_frames(footprint_frame=params["base_frame"])
-        pubs["tf_static"].publish(messages.static_transforms(frames, rospy.Time(0) if self.sim_time
-                                                             else rospy.Time.now()))
-        wall0 = next_wall = time.monotonic()
-        last_check = wall0
-        overruns = ticks = 0
-        error = None
-        sim_t = 0.0
         try:
-            while not self._stop.is_set():
-                if self.duration_s is not None and sim_t >= self.duration_s - 1e-9:
-                    break
-                # A command received during the last period acts from now on: the physics of the next period
-                # is computed at once, and its end state is published when that period has passed.
-                with self._lock:
-                    latest, self._latest = self._latest, None
-                if latest is not None:
-                    self.plant.command(*latest)
-                self.plant.advance(self.period)
-                ticks += 1
-                sim_t = ticks * self.period
-                next_wall += self.period / self.rtf
-                now = time.monotonic()
-                if now - last_check > MASTER_CHECK_S:
-                    last_check = now
-                    if not rosgraph.is_master_online(uri):
-                        raise MasterLost(f"the ROS master at ROS_MASTER_URI={uri} stopped answering at "
-                                         f"{sim_t:.2f} s: the base stopped")
-                if next_wall > now:
-                    time.sleep(next_wall - now)
-                else:
-                    overruns += 1
-                    if now - next_wall > 1.0:  # far behind: start pacing again from now, counted above
-                        next_wall = now
-                if self.sim_time:
-                    stamp = rospy.Time.from_sec(sim_t)
-                    clock.publish(Clock(clock=stamp))
-                else:
-                    stamp = rospy.Time.now()
-                self._publish(pubs, params, stamp)
-        except TwinError as exc:
-            error = str(exc)
+            return session.run(self)
         finally:
             rospy.signal_shutdown("twin ros base ended")
-        return BaseReport(ticks, sim_t, time.monotonic() - wall0, overruns, self.commands, error)
+
+    def _on_command(self, msg) -> None:
+        source = msg._connection_header.get("callerid", "") if hasattr(msg, "_connection_header") else ""
+        self.session.command(float(msg.linear.x), float(msg.angular.z), source)
+
+    def _serve(self, kind: Control, _request):
+        result = self.session.control(kind)
+        if not result.success:
+            raise rospy.ServiceException(result.message)
+        return EmptyResponse()
+
+    def _serve_step(self, request):
+        result = self.session.control(Control.STEP, int(request.steps))
+        return step_service_class()._response_class(success=result.success, message=result.message,
+                                                     time_s=result.time_s)
 
     def _publishers(self, params) -> dict:
-        """One publisher per topic: the fixed ones, each sensor's, and the core state where the twin has any of
+        """One publisher per output: the fixed ones, each sensor's, and the core state where the twin has any of
         the Kobuki's switches (without them its bitmasks would claim sensors the twin does not have)."""
         pubs = {"tf": rospy.Publisher("/tf", TFMessage, queue_size=10),
                 "tf_static": rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True),
@@ -188,58 +177,7 @@ class BaseNode:
             if sensor.topic:
                 pubs[sensor.name] = rospy.Publisher(params[f"{sensor.name}_topic"],
                                                     messages.message_type(sensor.reading), queue_size=10)
-        if self._switches:
+        if self._tick.switches:
             pubs["core"] = rospy.Publisher(params["core_topic"], messages.kobuki_class("SensorState"),
                                            queue_size=10)
         return pubs
-
-    def _publish(self, pubs, params, stamp) -> None:
-        twin = self.twin
-        odo, truth, drive = twin.odometry(), twin.ground_truth(), twin.drive_state()
-        frame, child = params["odom_frame"], params["base_frame"]
-        for sensor in twin.sensors.values():
-            if sensor.topic:
-                reading = twin.read(sensor.name)
-                for msg in messages.sensor_messages(reading, self._previous.get(sensor.name), stamp, frame, child,
-                                                    info=getattr(sensor, "info", None), time_s=twin.time_s):
-                    pubs[sensor.name].publish(msg)
-                self._previous[sensor.name] = reading
-        if "core" in pubs:
-            pubs["core"].publish(messages.sensor_state(
-                [twin.read(name) for name in self._switches], twin.time_s, twin.wheel_angles(),
-                (drive.voltage_left_V, drive.voltage_right_V), (drive.torque_left_N_m, drive.torque_right_N_m),
-                twin.model.drive, stamp))
-        if params["publish_tf"]:
-            pubs["tf"].publish(messages.transform(odo, stamp, frame, child))
-        pubs["joints"].publish(messages.joint_state(
-            twin.wheel_angles(), (drive.wheel_speed_left_rad_s, drive.wheel_speed_right_rad_s),
-            (drive.torque_left_N_m, drive.torque_right_N_m), stamp))
-        pubs["truth"].publish(messages.odometry(truth, stamp, frame, f"{child}_ground_truth"))
-        log = self.session
-        log.t.append(stamp.to_sec())
-        log.command.append(twin.commanded)
-        log.odometry.append((odo.x, odo.y, odo.theta, odo.v, odo.omega))
-        log.truth.append((truth.x, truth.y, truth.theta, truth.v, truth.omega))
-
-
-def write_session_recording(node: BaseNode, path: str | Path) -> list[Path]:
-    """The base's session as a Rerun recording (written atomically): odometry, ground truth and commands."""
-    log = node.session
-    t = np.asarray(log.t) - (log.t[0] if log.t else 0.0)
-    odo, truth, cmd = np.asarray(log.odometry), np.asarray(log.truth), np.asarray(log.command)
-    series = {}
-    for name, data in (("odometry", odo), ("ground_truth", truth)):
-        if data.size:
-            for i, key in enumerate(("x", "y", "theta", "v", "omega")):
-                series[f"state/{name}/{key}"] = (t, data[:, i])
-    if cmd.size:
-        series["velocity/command/v"], series["velocity/command/omega"] = (t, cmd[:, 0]), (t, cmd[:, 1])
-    return write_series_recording(series, Path(path), title="twin ros base session")
-
-
-def base_from_scenario(scenario, model: str | None) -> tuple[Twin, tuple[float, float, float]]:
-    """The twin a scenario describes (model, profile, command latency, odometry radii) and its initial pose."""
-    if scenario is None:
-        return build_twin(load_twin(model)), (0.0, 0.0, 0.0)
-    twin = scenario_twin(scenario, load_twin(model or scenario.model, world=scenario.world))
-    return twin, scenario.initial_pose.as_tuple()

@@ -28,12 +28,22 @@ class TruthImu:
     def __init__(self, period_steps: int):
         self.period_steps = period_steps
         self._reading = ImuReading(0.0, 0.0)
+        self._offset_rad = 0.0
+        """The heading that reads zero since the last reset_odometry (none before one)."""
 
     def reset(self, physics: Physics, pose: PlanarState) -> None:
         self._reading = ImuReading(pose.theta, 0.0)
+        self._offset_rad = 0.0
+
+    def rezero(self, physics: Physics, time_s: float) -> None:
+        """reset_odometry: the heading reads zero from here on, as the driver's heading offset makes it."""
+        heading, rate = physics.heading_and_yaw_rate()
+        self._offset_rad = heading
+        self._reading = ImuReading(0.0, rate)
 
     def sample(self, physics: Physics, time_s: float) -> None:
-        self._reading = ImuReading(*physics.heading_and_yaw_rate())
+        heading, rate = physics.heading_and_yaw_rate()
+        self._reading = ImuReading(heading - self._offset_rad, rate)
 
     def read(self) -> ImuReading:
         return self._reading
@@ -65,6 +75,10 @@ class GyroImu:
     def reset(self, physics: Physics, pose: PlanarState) -> None:
         self._theta0 = pose.theta
         self.gyro.reset()
+
+    def rezero(self, physics: Physics, time_s: float) -> None:
+        """reset_odometry: the heading reads zero from here on (kobuki_driver's heading offset)."""
+        self._theta0 = -self.gyro.report()[0]
 
     def sample(self, physics: Physics, time_s: float) -> None:
         # mj_forward of the step just run computed the sensor at the step's start

@@ -42,6 +42,13 @@ class Odometry:
     def reset(self, physics: Physics, pose: PlanarState) -> None:
         self.integrator.reset(*physics.wheel_angles(), pose.x, pose.y, pose.theta, 0.0)
 
+    def rezero(self, physics: Physics, time_s: float) -> None:
+        """kobuki_node's reset_odometry: the pose restarts from (0, 0, 0) here, the heading with it (on the gyro
+        heading, the offset that makes the gyro's angle read zero now, as the driver's heading offset)."""
+        angle = self._gyro.angle_and_rate()[0] if self._gyro is not None else 0.0
+        self.integrator.reset(*physics.wheel_angles(), 0.0, 0.0, -angle, time_s)
+        self.integrator.state = PlanarState(time_s=time_s)
+
     def sample(self, physics: Physics, time_s: float) -> None:
         left, right = physics.wheel_qpos
         qpos = physics.qpos
