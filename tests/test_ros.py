@@ -197,7 +197,7 @@ def test_sim_time_runs_faster_than_real_time(master):
     assert base.returncode == 0, err
     report = json.loads(out.splitlines()[-1])
     assert report["simulated_s"] == pytest.approx(20.0)
-    assert report["ticks"] == 1000
+    assert report["ticks"] == 1001  # the state at t = 0, then one per 20 ms period
     assert report["wall_s"] < report["simulated_s"]
     assert 0 <= report["overruns"] < report["ticks"]
 
