@@ -413,3 +413,98 @@ def test_the_base_publishes_the_kobukis_events_core_state_scan_and_tf_static(mas
     assert doc["core_battery"] > 100 and doc["core_stamps"][1] - doc["core_stamps"][0] == 20  # ms at 50 Hz
     assert doc["scan"] == ["top_plate", 36, "inf"]
     assert ["base_footprint", "base_link"] in doc["tf_static"] and ["base_link", "top_plate"] in doc["tf_static"]
+
+
+def test_the_lockstepped_controller_equals_the_in_process_run_on_a_loaded_machine(master):
+    """paper_circle over the master, base and controller lock-stepped, with a process spinning on each core
+    beside them: the tracking errors are the in-process run's (measured: equal to 1e-18 m, the heading's round
+    trip through a quaternion; bound 1e-12 m), and no tick waited out its timeout."""
+    env, _ = master
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        base = _twin("ros", "base", "--lockstep", "--scenario", str(SCENARIO), env=env)
+        ctrl = subprocess.run([sys.executable, "-m", "twin.cli", "ros", "controller", str(SCENARIO), "--lockstep",
+                               "--duration", "20", "--json"], env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        for hog in hogs:
+            hog.kill()
+    base.send_signal(signal.SIGINT)
+    base_out, base_err = base.communicate(timeout=30)
+    assert ctrl.returncode == 0, ctrl.stderr
+    report = json.loads(base_out.splitlines()[-1])
+    # none while the controller ran (one when it left, the base waiting out its timeout for the last answer)
+    assert all(t > 20.0 for t in report["lockstep_timeouts_at_s"]) and report["error"] is None, base_err
+    local = subprocess.run([sys.executable, "-m", "twin.cli", "run", str(SCENARIO), "--duration", "20", "--json",
+                            "--no-expect", "--out", "/tmp/twin-ros1-local"], capture_output=True, text=True,
+                           timeout=300)
+    over_ros, in_process = json.loads(ctrl.stdout)["results"]["twin"], json.loads(local.stdout)["results"]["twin"]
+    for key in ("max_position_error_m", "mean_position_error_m"):
+        assert abs(over_ros[key] - in_process[key]) < 1e-12, key
+    assert abs(over_ros["settled"]["max_position_error_m"] - in_process["settled"]["max_position_error_m"]) < 1e-12
+
+
+CONTROL = """
+import json, sys, time, rospy
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Empty
+from std_srvs.srv import Empty as EmptyService
+from twin.ros.base import step_service_class
+rospy.init_node("control_test")
+odom, truth = [], []
+rospy.Subscriber("/odom", Odometry, lambda m: odom.append((m.header.stamp.to_sec(), m.pose.pose.position.x)))
+rospy.Subscriber("/ground_truth", Odometry, lambda m: truth.append((m.header.stamp.to_sec(), m.pose.pose.position.x)))
+for name in ("step", "pause_physics", "unpause_physics", "reset_simulation"):
+    rospy.wait_for_service("/mobile_base/" + name, timeout=60)
+step = rospy.ServiceProxy("/mobile_base/step", step_service_class())
+pause, resume, reset = (rospy.ServiceProxy("/mobile_base/" + n, EmptyService)
+                        for n in ("pause_physics", "unpause_physics", "reset_simulation"))
+cmd = rospy.Publisher("/mobile_base/commands/velocity", Twist, queue_size=10)
+zero = rospy.Publisher("/mobile_base/commands/reset_odometry", Empty, queue_size=1)
+time.sleep(1.0)
+out = {"paused": [t for t, _ in odom]}
+reply = step(25)
+time.sleep(0.3)
+out["step"] = [reply.success, reply.time_s, [t for t, _ in odom]]
+out["step_running"] = None
+resume()
+msg = Twist(); msg.linear.x = 0.2
+while not truth or truth[-1][1] < 0.05:
+    cmd.publish(msg); time.sleep(0.05)
+out["step_running"] = step(5).success
+pause()
+time.sleep(0.3)
+zero.publish(Empty())
+time.sleep(0.5)
+n = len(odom)
+step(10)
+time.sleep(0.3)
+out["after_zero"] = [odom[n:], truth[-1]]
+n = len(odom)
+reset()
+time.sleep(0.3)
+out["after_reset"] = [odom[n:], truth[-1]]
+print(json.dumps(out))
+"""
+
+
+def test_pause_step_reset_and_reset_odometry_over_the_master(master):
+    env, _ = master
+    base = _twin("ros", "base", "--sim-time", "--real-time-factor", "4", "--paused", env=env)
+    try:
+        proc = subprocess.run([sys.executable, "-c", CONTROL], env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        base.send_signal(signal.SIGINT)
+    base_out, base_err = base.communicate(timeout=30)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.splitlines()[-1])
+    assert all(t == 0.0 for t in out["paused"])  # paused: at most the state at t = 0
+    success, time_s, stamps = out["step"]
+    assert success and time_s == pytest.approx(25 * 0.002, abs=1e-12)
+    assert [t for t in stamps if t > 0] == pytest.approx([0.02, 0.04], abs=1e-9)
+    assert out["step_running"] is False  # a step is refused while running
+    after, where = out["after_zero"]
+    assert len(after) == 1 and abs(after[0][1]) < 0.2 * 0.02 * 1.5 and where[1] > 0.05
+    restarted, home = out["after_reset"]
+    assert restarted[0][0] == 0.0 and home[0] == 0.0 and abs(home[1]) < 1e-6
+    assert json.loads(base_out.splitlines()[-1])["resets"] == 1, base_err

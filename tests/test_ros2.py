@@ -339,7 +339,7 @@ def _metrics(doc) -> dict:
 def test_the_controller_node_drives_the_base_lockstepped_as_in_process_even_under_load():
     """paper_circle over DDS, lock-stepped, with a process spinning on each core beside it: the tracking
     errors are the in-process run's. Measured: equal to 1e-18 m (the heading's round trip through a
-    quaternion); the bound is 1e-12 m, far below the 0.1 mm a tick of delay costs (docs/ros2.md)."""
+    quaternion); the bound is 1e-12 m, far below the 0.02 mm a tick of delay costs (docs/ros2.md)."""
     domain = _domain()
     duration = "20"
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
@@ -355,7 +355,8 @@ def test_the_controller_node_drives_the_base_lockstepped_as_in_process_even_unde
             hog.kill()
     base_out, base_err = base.communicate(timeout=30)
     report = json.loads(base_out.splitlines()[-1])
-    assert report["lockstep_timeouts"] == 0, base_err
+    # none while the controller ran (one when it left, the base waiting out its timeout for the last answer)
+    assert all(t > 20.0 for t in report["lockstep_timeouts_at_s"]), base_err
     over_dds = _metrics(json.loads(out))
     local = subprocess.run([sys.executable, "-m", "twin.cli", "run", str(SCENARIOS / "paper_circle.yaml"),
                             "--duration", duration, "--json", "--no-expect", "--out", "/tmp/twin-ros2-local"],

@@ -102,7 +102,7 @@ class BaseNode:
     # ------------------------------------------------------------ BaseIO
     def publish(self, sim_time_s: float, again: bool) -> float:
         if self.sim_time:
-            stamp = rospy.Time.from_sec(sim_time_s)
+            stamp = messages.stamp(sim_time_s)
             self._clock.publish(Clock(clock=stamp))
         else:
             stamp = rospy.Time.now()

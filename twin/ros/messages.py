@@ -44,6 +44,11 @@ def message_class(msgtype: str) -> type:
     return cls
 
 
+def stamp(seconds: float):
+    """A rospy Time to the nearest nanosecond (``rospy.Time.from_sec`` truncates: 0.06 s becomes 0.059999999)."""
+    return rospy.Time(*divmod(int(round(seconds * 1e9)), 1_000_000_000))
+
+
 class Ros1Kit:
     ros1 = True
 
@@ -51,7 +56,7 @@ class Ros1Kit:
         return message_class(msgtype)(**fields)
 
     def stamp(self, seconds: float):
-        return rospy.Time.from_sec(seconds)
+        return stamp(seconds)
 
     def seconds(self, stamp) -> float:
         return stamp.to_sec()

@@ -9,13 +9,14 @@ from twin.errors import ConfigError
 
 #: The Debian packages, the same list as README's "ROS 1" and .ci/run.
 INSTALL = ("apt-get install python3-rospy python3-rosmaster python3-rostopic python3-rosbag python3-geometry-msgs "
-           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs ros-core python3-venv, then run twin from a "
-           "'/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
+           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs python3-std-srvs ros-core python3-venv, then run "
+           "twin from a '/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
 
 
 def require_rospy():
     try:
         import rospy  # noqa: F401 - the import is the check
+        import std_srvs  # noqa: F401 - the base's services
     except ImportError:
         raise ConfigError(f"rospy cannot be imported by this Python: {INSTALL}") from None
     return rospy

@@ -73,6 +73,7 @@ class LockStep:
 
 #: How often [s of wall-clock time] a lock-stepped base repeats its state while no controller has answered.
 REPEAT_S = 0.25
+TIMEOUTS_LISTED = 20
 #: How often [s] the transport's health is checked (a ROS 1 master that went away).
 CHECK_S = 1.0
 
@@ -111,11 +112,14 @@ class BaseReport:
     lockstep_timeouts: int = 0
     resets: int = 0
     error: str | None = None
+    lockstep_timeouts_at_s: list[float] = field(default_factory=list)
+    """The simulated times of the first TIMEOUTS_LISTED lock-step timeouts (a controller that left shows at the end)."""
 
     def as_dict(self) -> dict:
         return {"ticks": self.ticks, "simulated_s": self.simulated_s, "wall_s": self.wall_s,
                 "overruns": self.overruns, "commands_received": self.commands,
-                "lockstep_timeouts": self.lockstep_timeouts, "resets": self.resets, "error": self.error}
+                "lockstep_timeouts": self.lockstep_timeouts, "lockstep_timeouts_at_s": self.lockstep_timeouts_at_s,
+                "resets": self.resets, "error": self.error}
 
 
 @dataclass
@@ -148,6 +152,7 @@ class BaseSession:
         self._stop = threading.Event()
         self._io: BaseIO | None = None
         self._ticks = self._overruns = self._timeouts = self._resets = 0
+        self._timeouts_at: list[float] = []
         self._next_wall = 0.0
 
     # ------------------------------------------------------------ from the transport's threads
@@ -208,7 +213,7 @@ class BaseSession:
         except TwinError as exc:
             error = str(exc)
         return BaseReport(self._ticks, twin.time_s, time.monotonic() - wall0, self._overruns, self.commands,
-                          self._timeouts, self._resets, error)
+                          self._timeouts, self._resets, error, self._timeouts_at)
 
     def _apply_command(self) -> None:
         with self._cond:
@@ -265,6 +270,8 @@ class BaseSession:
                 now = time.monotonic()
                 if self._answered_once and now - start > timeout:
                     self._timeouts += 1
+                    if len(self._timeouts_at) < TIMEOUTS_LISTED:
+                        self._timeouts_at.append(self.twin.time_s)
                     return True
                 self._cond.wait(min(0.05, REPEAT_S))
             if not self._answered_once and time.monotonic() > repeat_at:
