@@ -401,7 +401,7 @@ def _ros_base_parser(ros, version: int) -> None:
     q.add_argument("--lockstep", action="store_true",
                    help="advance a period only when every controller has answered the last odometry (implies "
                         "--sim-time)")
-    q.add_argument("--lockstep-timeout", type=_number(0.0, 60.0, low_open=True), default=1.0, metavar="SECONDS",
+    q.add_argument("--lockstep-timeout", type=_number(0.0, 60.0, low_open=True), default=None, metavar="SECONDS",
                    help="with --lockstep: wall-clock time to wait for an answer, then go on and count a timeout "
                         "(default 1)")
     q.add_argument("--paused", action="store_true", help="start paused (unpause or step it through the services)")
@@ -665,21 +665,23 @@ def _cmd_ros_base(args, version: int) -> int:
     if args.real_time_factor is not None and not (args.sim_time or args.lockstep):
         raise ConfigError("--real-time-factor: only with --sim-time or --lockstep (in wall-clock time the base runs "
                           "at 1)")
+    if args.lockstep_timeout is not None and not args.lockstep:
+        raise ConfigError("--lockstep-timeout: only with --lockstep")
     rtf = args.real_time_factor if args.real_time_factor is not None or args.lockstep else 1.0
     scenario = load_scenario(args.scenario) if args.scenario else None
-    lockstep = LockStep(args.lockstep_timeout) if args.lockstep else None
+    lockstep = LockStep(args.lockstep_timeout or 1.0) if args.lockstep else None
+    kwargs = {} if version == 1 else {"graph": _graph(args)}
     if version == 1:
         from twin.ros.runtime import require_rospy
 
         require_rospy()
         from twin.ros.base import BaseNode
     else:
-        from twin.ros2.runtime import graph_options, require_cyclonedds
+        from twin.ros2.runtime import require_cyclonedds
 
         require_cyclonedds()
         from twin.ros2.base import BaseNode
     twin, pose = base_from_scenario(scenario, args.model)
-    kwargs = {} if version == 1 else {"graph": graph_options(args.domain_id, args.namespace, args.distro)}
     node = BaseNode(twin, real_time_factor=rtf, sim_time=args.sim_time, duration_s=args.duration,
                     initial_pose=pose, lockstep=lockstep, paused=args.paused, **kwargs)
     report = node.run()
@@ -690,6 +692,13 @@ def _cmd_ros_base(args, version: int) -> int:
         print(f"twin ros{'' if version == 1 else '2'} base: error: {report.error}", file=sys.stderr)
         return 1
     return 0
+
+
+def _graph(args):
+    """A ROS 2 node's graph from the options, checked before the DDS binding is looked for."""
+    from twin.ros2.graph import graph_options
+
+    return graph_options(args.domain_id, args.namespace, args.distro)
 
 
 def _cmd_ros_controller(args, version: int) -> int:
@@ -705,13 +714,14 @@ def _cmd_ros_controller(args, version: int) -> int:
 
         node = ControllerNode(scenario, duration_s=args.duration, model=args.model, lockstep=args.lockstep)
     else:
-        from twin.ros2.runtime import graph_options, require_cyclonedds
+        graph = _graph(args)
+        from twin.ros2.runtime import require_cyclonedds
 
         require_cyclonedds()
         from twin.ros2.controller import ControllerNode
 
         node = ControllerNode(scenario, duration_s=args.duration, model=args.model, lockstep=args.lockstep,
-                              graph=graph_options(args.domain_id, args.namespace, args.distro))
+                              graph=graph)
     report = node.run()
     doc = report.as_dict(scenario.name)
     if args.json:
@@ -794,7 +804,9 @@ FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "wo
          "resume": "--resume",
          # twin.io.bags.LogSource's fields
          "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
-         "end_s": "--end", "command_timeout_s": "--command-timeout"}
+         "end_s": "--end", "command_timeout_s": "--command-timeout",
+         # twin.ros2.graph.graph_options'
+         "namespace": "--namespace", "distro": "--distro"}
 
 
 def _message(exc) -> str:

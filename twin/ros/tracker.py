@@ -161,6 +161,8 @@ class Tracker:
                 measured.append(odom)
                 truths.append(truth)
                 ages.append(io.now_s() - odom.time_s)
+                if t >= self.duration_s - 1e-9:
+                    break  # the last tick, as twin run's: no need to wait for another message
         finally:
             for _ in range(3):
                 io.publish_command(0.0, 0.0)

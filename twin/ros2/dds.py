@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-import os
 import struct
 import threading
 from collections.abc import Callable
@@ -35,15 +34,14 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from twin.errors import ConfigError
 from twin.ros2 import types
+from twin.ros2.graph import GraphOptions, graph_options, resolve  # noqa: F401 - this module's interface
 from twin.ros2.types import Distro
 
 DISCOVERY_TOPIC = "ros_discovery_info"
 PARTICIPANT_INFO = "rmw_dds_common/msg/ParticipantEntitiesInfo"
 #: The GID's storage in bytes (rmw's RMW_GID_STORAGE_SIZE): 24 on Humble, 16 from Iron on.
 GID_SIZE = {"humble": 24, "jazzy": 16}
-MAX_DOMAIN_ID = 232
 
 
 @dataclass(frozen=True)
@@ -66,41 +64,6 @@ DEFAULT = QosProfile(10)
 SENSOR_DATA = QosProfile(5, reliable=False)
 STATIC = QosProfile(1, transient_local=True)
 SERVICES = QosProfile(10)
-
-
-@dataclass(frozen=True)
-class GraphOptions:
-    domain_id: int = 0
-    namespace: str = "/"
-    distro: Distro = "jazzy"
-
-
-def graph_options(domain_id: int | None = None, namespace: str = "", distro: str = "jazzy") -> GraphOptions:
-    """The graph a node joins: ``domain_id`` (None: ROS_DOMAIN_ID, else 0), a namespace ("" or "/": the root)."""
-    if domain_id is None:
-        raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
-        try:
-            domain_id = int(raw) if raw else 0
-        except ValueError:
-            raise ConfigError(f"ROS_DOMAIN_ID: {raw!r} is not an integer") from None
-        if not 0 <= domain_id <= MAX_DOMAIN_ID:
-            raise ConfigError(f"ROS_DOMAIN_ID: {domain_id} is not within 0 to {MAX_DOMAIN_ID}")
-    namespace = "/" + namespace.strip("/") if namespace.strip("/") else "/"
-    for part in namespace.strip("/").split("/") if namespace != "/" else ():
-        if not part or not (part[0].isalpha() or part[0] == "_") or not all(c.isalnum() or c == "_" for c in part):
-            raise ConfigError(f"namespace: {namespace!r} is not a ROS 2 namespace (letters, digits and _, each "
-                              f"part starting with a letter or _)")
-    return GraphOptions(domain_id, namespace, types.check_distro(distro))
-
-
-def resolve(name: str, namespace: str, node: str) -> str:
-    """A ROS 2 name made absolute, as rcl does: ``/x`` stays, ``~/x`` is under the node, ``x`` in the namespace."""
-    if name.startswith("/"):
-        return name
-    base = namespace.rstrip("/")
-    if name.startswith("~"):
-        return f"{base}/{node}{name[1:]}" if name != "~" else f"{base}/{node}"
-    return f"{base}/{name}"
 
 
 @functools.cache

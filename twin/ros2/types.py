@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
-from typing import Literal, get_args
 
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl import types as idl
@@ -27,9 +26,8 @@ from rosbags.typesys.base import Nodetype
 
 from twin.errors import ConfigError
 from twin.io import kobuki_msgs
+from twin.ros2.graph import DISTROS, Distro
 
-Distro = Literal["humble", "jazzy"]
-DISTROS: tuple[str, ...] = get_args(Distro)
 STORES = {"humble": Stores.ROS2_HUMBLE, "jazzy": Stores.ROS2_JAZZY}
 #: Distributions whose nodes put a type hash in USER_DATA (REP 2011, from Iron on).
 HASHED = frozenset({"jazzy"})
@@ -42,6 +40,9 @@ BASE = {"bool": bool, "byte": idl.byte, "octet": idl.byte, "char": idl.uint8, "i
         "uint64": idl.uint64, "float32": idl.float32, "float64": idl.float64, "string": str}
 DEFAULTS = {bool: False, str: ""}
 PLACEHOLDER = "structure_needs_at_least_one_member"
+
+
+__all__ = ["DISTROS", "Distro", "dds_type_name", "idl_class", "new", "type_hash", "typestore"]
 
 
 def check_distro(distro: str) -> Distro:
