@@ -437,6 +437,7 @@ def test_the_lockstepped_controller_equals_the_in_process_run_on_a_loaded_machin
     local = subprocess.run([sys.executable, "-m", "twin.cli", "run", str(SCENARIO), "--duration", "20", "--json",
                             "--no-expect", "--out", "/tmp/twin-ros1-local"], capture_output=True, text=True,
                            timeout=300)
+    assert json.loads(ctrl.stdout)["ground_truth_paired"] == 1.0  # every tick measured against its own instant
     over_ros, in_process = json.loads(ctrl.stdout)["results"]["twin"], json.loads(local.stdout)["results"]["twin"]
     for key in ("max_position_error_m", "mean_position_error_m"):
         assert abs(over_ros[key] - in_process[key]) < 1e-12, key

@@ -357,6 +357,7 @@ def test_the_controller_node_drives_the_base_lockstepped_as_in_process_even_unde
     report = json.loads(base_out.splitlines()[-1])
     # none while the controller ran (one when it left, the base waiting out its timeout for the last answer)
     assert all(t > 20.0 for t in report["lockstep_timeouts_at_s"]), base_err
+    assert json.loads(out)["ground_truth_paired"] == 1.0  # every tick measured against its own instant
     over_dds = _metrics(json.loads(out))
     local = subprocess.run([sys.executable, "-m", "twin.cli", "run", str(SCENARIOS / "paper_circle.yaml"),
                             "--duration", duration, "--json", "--no-expect", "--out", "/tmp/twin-ros2-local"],

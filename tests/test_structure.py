@@ -27,7 +27,8 @@ ALLOWED = {
     "io": {"core", "reduced", "control", "robot", "io"},
     "studies": {"core", "reduced", "control", "robot", "io", "studies"},
     "ros": {"core", "reduced", "control", "robot", "io", "studies", "ros"},
-    "cli": {"core", "reduced", "control", "robot", "io", "studies", "ros", "cli"},
+    "ros2": {"core", "reduced", "control", "robot", "io", "studies", "ros", "ros2"},
+    "cli": {"core", "reduced", "control", "robot", "io", "studies", "ros", "ros2", "cli"},
 }
 #: Modules whose imports of twin.* inside functions are allowed, and why.
 LAZY_ALLOWED = {

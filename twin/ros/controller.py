@@ -46,7 +46,8 @@ class ControllerNode:
         pub = rospy.Publisher("/mobile_base/commands/velocity", Twist, queue_size=10)
         tracker = self.tracker
         rospy.Subscriber("/odom", Odometry, lambda msg: tracker.odometry(messages.planar(msg)), queue_size=10)
-        rospy.Subscriber("/ground_truth", Odometry, lambda msg: tracker.truth(messages.planar(msg)), queue_size=10)
+        # Unbounded: a truth message dropped under load would leave its tick to be measured against another's.
+        rospy.Subscriber("/ground_truth", Odometry, lambda msg: tracker.truth(messages.planar(msg)), queue_size=None)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, tracker.stop)
         try:

@@ -66,11 +66,13 @@ class ControllerReport:
     odometry_latency_s: dict
     """Median and 95th percentile of the transport's time now minus the odometry stamp, when a tick used it."""
     wall_s: float
+    truth_paired: float = 1.0
+    """The share of ticks whose ground truth of the same stamp arrived (the rest: the latest one at the tick)."""
 
     def as_dict(self, scenario_name: str) -> dict:
         return {"scenario": scenario_name, "results": {self.plant: self.metrics}, "measured_against": self.plant,
                 "commands_sent": self.command_count, "odometry_age_s": self.odometry_latency_s,
-                "wall_s": self.wall_s}
+                "ground_truth_paired": self.truth_paired, "wall_s": self.wall_s}
 
 
 class Tracker:
@@ -174,7 +176,9 @@ class Tracker:
         time.sleep(0.2)
         with self._fresh:
             by_stamp = dict(self._truth_by_stamp)
-        paired = [by_stamp.get(int(round(m.time_s * 1e9)), t) for m, t in zip(measured, truths, strict=True)]
+        keys = [int(round(m.time_s * 1e9)) for m in measured]
+        paired = [by_stamp.get(k, t) for k, t in zip(keys, truths, strict=True)]
+        share = sum(k in by_stamp for k in keys) / len(keys) if keys else 1.0
         use_truth = bool(by_stamp) and all(s is not None for s in paired)
         states = paired if use_truth else measured
         t = np.asarray(times)
@@ -190,4 +194,5 @@ class Tracker:
                                 errors_of(measured)).as_dict()
         age = np.asarray(ages)
         latency = {"median": float(np.median(age)), "p95": float(np.percentile(age, 95))} if age.size else {}
-        return ControllerReport("twin" if use_truth else "odometry", t, metrics, sent, latency, wall)
+        return ControllerReport("twin" if use_truth else "odometry", t, metrics, sent, latency, wall,
+                                share if use_truth else 0.0)

@@ -21,6 +21,7 @@ NODE_NAME = "twin_controller"
 COMMAND_TOPIC, ODOMETRY_TOPIC, TRUTH_TOPIC = "commands/velocity", "odom", "ground_truth"
 #: kobuki_ros's odometry publisher's depth; a reliable subscription matches it.
 ODOMETRY_QOS = QosProfile(50)
+TRUTH_DEPTH = 10_000
 
 
 class _DdsIO:
@@ -53,7 +54,9 @@ class ControllerNode:
         writer = node.publisher(COMMAND_TOPIC, fill.TWIST)
         node.subscription(ODOMETRY_TOPIC, fill.ODOMETRY, lambda msg: tracker.odometry(fill.planar(kit, msg)),
                           ODOMETRY_QOS)
-        node.subscription(TRUTH_TOPIC, fill.ODOMETRY, lambda msg: tracker.truth(fill.planar(kit, msg)))
+        # Deep: a truth message dropped under load would leave its tick to be measured against another's.
+        node.subscription(TRUTH_TOPIC, fill.ODOMETRY, lambda msg: tracker.truth(fill.planar(kit, msg)),
+                          QosProfile(TRUTH_DEPTH))
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, tracker.stop)
         io = _DdsIO(writer, kit)

@@ -26,10 +26,3 @@ class Ros2Kit:
         return stamp.sec + stamp.nanosec * 1e-9
 
 
-def wall_stamp_s() -> float:
-    """ROS time in wall-clock mode: the system clock, as rclcpp's RCL_ROS_TIME without sim time."""
-    import time
-
-    return time.time()
-
-

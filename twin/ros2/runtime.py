@@ -14,9 +14,3 @@ def require_cyclonedds():
         raise ConfigError(f"the cyclonedds binding cannot be imported by this Python: {INSTALL}") from None
     return cyclonedds
 
-
-def graph_options(domain_id, namespace: str, distro: str):
-    """The node's graph (twin/ros2/dds.py GraphOptions), checked; ROS_DOMAIN_ID where no domain is given."""
-    from twin.ros2.graph import graph_options as options
-
-    return options(domain_id, namespace, distro)
