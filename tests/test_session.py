@@ -8,6 +8,7 @@ in-process controller, which is what a lock-stepped run must reproduce exactly.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from pathlib import Path
@@ -58,11 +59,18 @@ def model():
     return load_twin()
 
 
-def _start(session, io):
+@contextlib.contextmanager
+def _running(session, io):
+    """The session's loop on a thread of its own, stopped and joined whatever the test does (a loop left
+    stepping MuJoCo while the interpreter shuts down crashes it)."""
     result = {}
     thread = threading.Thread(target=lambda: result.update(report=session.run(io)), daemon=True)
     thread.start()
-    return thread, result
+    try:
+        yield thread, result
+    finally:
+        session.stop()
+        thread.join(30)
 
 
 def _wait(predicate, timeout_s=30.0):
@@ -76,39 +84,37 @@ def test_pause_step_resume_reset_and_reset_odometry(model):
     twin = build_twin(model)
     session = BaseSession(twin, real_time_factor=50.0, paused=True)
     io = FakeIO(twin)
-    thread, result = _start(session, io)
-    _wait(lambda: io.stamps())
-    time.sleep(0.2)
-    assert io.stamps() == [0.0]  # paused from the start: the state at t = 0 and nothing more
-    # 25 physics steps cross the packets at 20 and 40 ms and stop 10 ms after the second
-    stepped = session.control(Control.STEP, 25)
-    assert stepped.success and stepped.time_s == pytest.approx(25 * DT_S, abs=1e-12)
-    assert io.stamps() == pytest.approx([0.0, 0.02, 0.04], abs=1e-12)
-    assert not session.control(Control.STEP, 0).success
-    # running again: the next period ends on the packet grid, not 20 ms after the step's end
-    session.command(0.2, 0.0)
-    assert session.control(Control.RESUME).success
-    assert not session.control(Control.STEP, 5).success  # only while paused
-    _wait(lambda: len(io.stamps()) > 60)
-    stamps = np.array(io.stamps()[3:])
-    assert np.allclose(np.diff(stamps), 0.02, atol=1e-12) and stamps[0] == pytest.approx(0.06, abs=1e-12)
-    session.command(0.2, 0.0)
-    _wait(lambda: twin.ground_truth().x > 0.05)
-    # reset_odometry: the odometry from zero, the robot where it is
-    assert session.control(Control.PAUSE).success
-    truth_x = twin.ground_truth().x
-    assert session.control(Control.RESET_ODOMETRY).success
-    odo = twin.odometry()
-    assert (odo.x, odo.y, odo.theta) == (0.0, 0.0, 0.0) and twin.ground_truth().x == truth_x > 0.05
-    session.control(Control.STEP, 10)
-    assert 0.0 < twin.odometry().x < 0.2 * 0.02 * 1.5  # one packet's travel at 0.2 m/s, not the run's
-    # reset: time, pose and odometry back at the start
-    assert session.control(Control.RESET).success
-    assert twin.time_s == 0.0 and io.stamps()[-1] == 0.0
-    truth = twin.ground_truth()
-    assert abs(truth.x) < 1e-6 and abs(truth.y) < 1e-6 and twin.commanded == (0.0, 0.0)
-    session.stop()
-    thread.join(10)
+    with _running(session, io) as (thread, result):
+        _wait(lambda: io.stamps())
+        time.sleep(0.2)
+        assert io.stamps() == [0.0]  # paused from the start: the state at t = 0 and nothing more
+        # 25 physics steps cross the packets at 20 and 40 ms and stop 10 ms after the second
+        stepped = session.control(Control.STEP, 25)
+        assert stepped.success and stepped.time_s == pytest.approx(25 * DT_S, abs=1e-12)
+        assert io.stamps() == pytest.approx([0.0, 0.02, 0.04], abs=1e-12)
+        assert not session.control(Control.STEP, 0).success
+        # running again: the next period ends on the packet grid, not 20 ms after the step's end
+        session.command(0.2, 0.0)
+        assert session.control(Control.RESUME).success
+        assert not session.control(Control.STEP, 5).success  # only while paused
+        _wait(lambda: len(io.stamps()) > 60)
+        stamps = np.array(io.stamps()[3:])
+        assert np.allclose(np.diff(stamps), 0.02, atol=1e-12) and stamps[0] == pytest.approx(0.06, abs=1e-12)
+        session.command(0.2, 0.0)
+        _wait(lambda: twin.ground_truth().x > 0.05)
+        # reset_odometry: the odometry from zero, the robot where it is
+        assert session.control(Control.PAUSE).success
+        truth_x = twin.ground_truth().x
+        assert session.control(Control.RESET_ODOMETRY).success
+        odo = twin.odometry()
+        assert (odo.x, odo.y, odo.theta) == (0.0, 0.0, 0.0) and twin.ground_truth().x == truth_x > 0.05
+        session.control(Control.STEP, 10)
+        assert 0.0 < twin.odometry().x < 0.2 * 0.02 * 1.5  # one packet's travel at 0.2 m/s, not the run's
+        # reset: time, pose and odometry back at the start
+        assert session.control(Control.RESET).success
+        assert twin.time_s == 0.0 and io.stamps()[-1] == 0.0
+        truth = twin.ground_truth()
+        assert abs(truth.x) < 1e-6 and abs(truth.y) < 1e-6 and twin.commanded == (0.0, 0.0)
     report = result["report"]
     assert report.resets == 1 and report.error is None
 
@@ -141,8 +147,8 @@ def _lockstep_run(model, scenario, duration_s, *, delay_answers_s=0.0, answer_ev
             session.command(*out.command, "c")
 
     io.on_publish = answer
-    thread, result = _start(session, io)
-    thread.join(120)
+    with _running(session, io) as (thread, result):
+        thread.join(120)
     return result["report"], truths
 
 
