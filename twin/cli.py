@@ -329,7 +329,7 @@ def _sweep_parser(sub) -> None:
     p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
     _out_folder_option(p, "recordings/sweeps/<name>")
-    _json_option(p, " (no progress bar)")
+    _json_option(p, " (progress stays on stderr)")
     _expectation_options(p, "sweep")
     p.set_defaults(handler=_cmd_sweep)
 
@@ -552,13 +552,14 @@ def _outcome_dict(o) -> dict:
 
 
 def _cmd_calibrate(args) -> int:
+    from twin.io.progress import Progress
     from twin.studies.calibration import calibrate, parse_params
     from twin.studies.calibration_result import format_report
 
     out = Path(args.out or "recordings/calibration")
     result = calibrate(_log_source(args, args.log), params=parse_params(args.params), model_path=args.model,
                        out_dir=out, starts=args.starts, seed=args.seed, dead_time=args.dead_time or "auto",
-                       workers=args.workers)
+                       workers=args.workers, progress=Progress("twin calibrate"))
     outputs = [result.model_path]
     if not args.no_record:
         from twin.io.recording import write_calibration_recording
@@ -621,6 +622,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from twin.io.expectations import evaluate_sweep
+    from twin.io.progress import Progress
     from twin.studies.sweep import run_sweep
     from twin.studies.sweep_report import format_summary
     from twin.studies.sweep_spec import load_sweep
@@ -628,7 +630,7 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.sweep)
     out = args.out or f"recordings/sweeps/{spec.name}"
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
+                        resume=args.resume, progress=Progress("twin sweep"), model_path=args.model)
     outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
     text = [f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already "
             f"done) in {outcome.wall_s:.1f} s", format_summary(spec, outcome.rows)]
@@ -735,9 +737,11 @@ def _cmd_ros_controller(args, version: int) -> int:
 
 def _cmd_check(args) -> int:
     from twin.io.expectations import write_junit
+    from twin.io.progress import Progress
     from twin.studies.check import format_check, run_check
 
-    results = run_check(args.targets, out_dir=args.out or "recordings/check", workers=args.workers)
+    results = run_check(args.targets, out_dir=args.out or "recordings/check", workers=args.workers,
+                        progress=Progress("twin check"))
     if args.junit:
         write_junit(args.junit, [(r.name, r.outcomes, r.error) for r in results])
     if args.json:

@@ -37,6 +37,7 @@ from twin.errors import ConfigError, IdentificationError, ParameterError, Physic
 from twin.io.atomic import write_text
 from twin.io.bags import LogSource, read_log
 from twin.io.config import check_range
+from twin.io.progress import Progress
 from twin.limits import MAX_SEED, MAX_STARTS, MAX_WORKERS
 from twin.reduced.covariance import sandwich_covariance
 from twin.reduced.events import RobotLog
@@ -194,11 +195,13 @@ def _delta_start(names, nominal_model, identified: Delta) -> np.ndarray:
 
 def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str, ...] = DEFAULT_PARAMS,
               model_path: str | Path | None = None, out_dir: str | Path | None = None, starts: int = 3, seed: int = 0,
-              dead_time: DeadTime = "auto", workers: int = 2, log: RobotLog | None = None) -> CalibrationResult:
+              dead_time: DeadTime = "auto", workers: int = 2, log: RobotLog | None = None,
+              progress: Progress | None = None) -> CalibrationResult:
     """Fit ``params`` of the model at ``model_path`` to a robot's log; write the calibrated model into ``out_dir``.
 
     The log is ``log`` when given (already read), else read from ``source`` (a path reads it with LogSource's
-    defaults)."""
+    defaults). ``progress`` hears of each stage and each start of each fit."""
+    say = progress.stage if progress is not None else (lambda _text: None)
     check_range("starts", starts, 1, MAX_STARTS)
     check_range("seed", seed, 0, MAX_SEED)
     check_range("workers", workers, 1, MAX_WORKERS)
@@ -210,7 +213,9 @@ def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str
     model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     nominal_model = load_twin(model_path)
     check_params(params, nominal_model)
+    say("reading the log")
     log = _read(source, log)
+    say(f"the reduced model and the dead time on {log.duration_s:.0f} s of log")
     reduced = _reduced_fit(log, seed, dead_time, nominal_model.timestep_s)
     t_identify = time.perf_counter() - tic
     drive = LogDrive.from_log(log, reduced.delay_s, nominal_model.timestep_s, reduced.fit_end_s)
@@ -222,16 +227,18 @@ def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str
             # Each fit draws its random starts from the seed and the set it fits, so neither the order the
             # parameters were named in nor the order of the trial fits changes any fit.
             rng = np.random.default_rng([seed, zlib.crc32(",".join(active).encode())])
-            return _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng)
+            return _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng, progress)
 
         outcome, active, fixed = _fit_separable(fit, params, nominal_model, nominal)
         _check_identified(outcome.sigma, active)
+        say("the dead time's shift at the fit")
         shift = _dead_time_shift(log, reduced.found, reduced.delay_s, reduced.fit_end_s, nominal_model.timestep_s,
                                  outcome.problem, outcome.best.x, pool)
     values = outcome.problem.values(outcome.best.x)
     calibrated_model = model_for(nominal_model, values)
     estimates = _estimates(active, values, nominal, outcome.sigma, shift)
     t_fit = time.perf_counter() - tic - t_identify
+    say("the held-out check")
     validation, series = _held_out(drive, calibrated_model, nominal_model, reduced.found)
     checks = calibration_checks(estimates, calibrated_model.delta, reduced.found, validation)
     model_file = _write_model(out_dir, checks_pass(checks), model_path, values, nominal_model, log)
@@ -459,7 +466,7 @@ def _bounds(active, nominal) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng) -> _Fit:
+def _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts, rng, progress=None) -> _Fit:
     problem = Problem(nominal_model, tuple(active), tuple(nominal[n] for n in active),
                       {f["name"]: f["value"] for f in fixed}, drive)
     evaluator = _Evaluator(problem, pool)
@@ -469,11 +476,16 @@ def _fit(nominal_model, nominal, active, fixed, drive, pool, identified, starts,
     _check_sensitivity(evaluator, active, x_starts[0][1])
     low, high = _bounds(active, nominal)
     runs = []
+    if progress is not None:
+        progress.start_count(f"fitting {', '.join(active)}" + (f" ({len(fixed)} fixed)" if fixed else ""),
+                             len(x_starts), "start")
     for label, x0 in x_starts:
         x0 = np.clip(x0, low + 1e-9, high - 1e-9)
         sol = least_squares(evaluator.fun, x0, jac=evaluator.jac, bounds=(low, high), method="trf",
                             x_scale=1.0, max_nfev=MAX_EVALUATIONS, xtol=1e-6, ftol=1e-9)
         runs.append((label, x0, sol))
+        if progress is not None:
+            progress.advance(1, f"start {label}: cost {sol.cost:.3g}")
     best = min(runs, key=lambda r: r[2].cost)[2]
     J = evaluator.jac(best.x)
     _check_columns(J, best.fun, active)

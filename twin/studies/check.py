@@ -8,6 +8,7 @@ fails (a physics error, say) is an error in the report, not the end of the job.
 from __future__ import annotations
 
 import time
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -15,6 +16,7 @@ from typing import Literal
 from twin.errors import ConfigError, TwinError
 from twin.io.config import read_yaml
 from twin.io.expectations import Outcome, evaluate, evaluate_sweep
+from twin.io.progress import Progress
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.studies.payload_step import run_payload_study
@@ -102,15 +104,34 @@ def check_one(path: str, kind: FileKind, out_dir: str) -> CheckResult:
     return result
 
 
-def run_check(targets: list[str], *, out_dir: str | Path = "recordings/check", workers: int = 1) -> list[CheckResult]:
+def run_check(targets: list[str], *, out_dir: str | Path = "recordings/check", workers: int = 1,
+              progress: Progress | None = None) -> list[CheckResult]:
+    """Every file's result, in the order of the files; ``progress`` hears of each as it finishes."""
     if not 1 <= workers <= MAX_WORKERS:
         raise ConfigError(f"workers: must be in [1, {MAX_WORKERS}], got {workers}")
     jobs = validate(files_of(targets))
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    if workers == 1 or len(jobs) == 1:
-        return [check_one(str(p), k, str(out_dir)) for p, k in jobs]
-    with process_pool(min(workers, len(jobs))) as pool:
-        return list(pool.map(check_one, [str(p) for p, _ in jobs], [k for _, k in jobs], [str(out_dir)] * len(jobs)))
+    if progress is not None:
+        progress.start_count(f"{len(jobs)} file{'s' * (len(jobs) > 1)} on {min(workers, len(jobs))} worker"
+                             f"{'s' * (min(workers, len(jobs)) > 1)}", len(jobs), "file")
+
+    def done(result: CheckResult) -> CheckResult:
+        if progress is not None:
+            verdict = "ERROR" if result.error else ("pass" if result.passed else "FAIL")
+            progress.advance(1, f"{result.name} {verdict} in {result.seconds:.0f} s")
+        return result
+
+    try:
+        if workers == 1 or len(jobs) == 1:
+            return [done(check_one(str(p), k, str(out_dir))) for p, k in jobs]
+        with process_pool(min(workers, len(jobs))) as pool:
+            futures = [pool.submit(check_one, str(p), k, str(out_dir)) for p, k in jobs]
+            for future in as_completed(futures):
+                done(future.result())
+            return [f.result() for f in futures]
+    finally:
+        if progress is not None:
+            progress.close()
 
 
 def format_check(results: list[CheckResult]) -> str:

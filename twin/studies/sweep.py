@@ -25,6 +25,7 @@ import numpy as np
 
 from twin.errors import ConfigError, ParameterError, TwinError
 from twin.io.atomic import atomic_path, write_text
+from twin.io.progress import Progress
 from twin.io.recording import write_tracking_recording
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
@@ -285,7 +286,7 @@ class SweepOutcome:
 
 
 def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
-              ray_address: str | None = None, resume: bool = False, progress: bool = False,
+              ray_address: str | None = None, resume: bool = False, progress: Progress | None = None,
               plots: bool = True, record: bool = True, model_path: str | Path | None = None) -> SweepOutcome:
     """Run every variant of ``spec``; ``model_path`` replaces the scenario's model (a calibrated robot, say)."""
     tic = time.perf_counter()
@@ -336,16 +337,17 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     }
     write_text(out / SIDECAR, json.dumps(sidecar, indent=2) + "\n")
 
-    bar = None
-    if progress and tasks:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(tasks), unit="variant", desc=spec.name)
+    if progress is not None:
+        if tasks:
+            progress.start_count(f"{spec.name}: variants on {workers} {backend} worker{'s' * (workers > 1)}",
+                                 len(tasks), "variant")
+        else:
+            progress.stage(f"{spec.name}: every variant already done")
 
     def on_row(row):
         table.append(row)
-        if bar is not None:
-            bar.update(1)
+        if progress is not None:
+            progress.advance(1)
 
     try:
         if tasks:
@@ -354,12 +356,14 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
             else:
                 _run_local(tasks, workers, on_row)
     finally:
-        if bar is not None:
-            bar.close()
+        if progress is not None:
+            progress.close()
     all_rows = table.read_done()
     rows = [all_rows[k] for k in keys if k in all_rows]
     outputs = [out / RESULTS, out / SIDECAR]
     if plots:
+        if progress is not None:
+            progress.stage("plots and the recording")
         outputs += write_plots(spec, rows, out)
     if record:
         outputs += write_sweep_recording(spec, rows, out)
