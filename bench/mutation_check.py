@@ -364,7 +364,7 @@ SKIPPED = ("test_golden.py",)
 #: Among the covering files these run first, so that the table names the test that guards the quantity (the
 #: calibration and scenario tests catch most errors too, as a side effect, and slowly).
 PHYSICS_FIRST = ("test_composition.py", "test_delta.py", "test_model.py", "test_twin_physics.py", "test_identify.py",
-                 "test_identify_twin.py", "test_perturb_sweep.py", "test_tracking.py")
+                 "test_identify_twin.py", "test_perturb_sweep.py", "test_tracking.py", "test_session.py")
 
 
 def covering(root: Path, file: str) -> list[str]:

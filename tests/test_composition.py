@@ -159,3 +159,34 @@ def test_a_new_sensor_is_one_class_and_one_line(nominal_model, monkeypatch):
     assert trace.reading is WheelSpeeds and trace.signals.array.shape == (result.t.size, 2)
     assert trace.signals.left_rad_s[0] == 0.0 != trace.signals.left_rad_s[1]  # sampled at 7, due at 10
     assert trace.signals.left_rad_s[-1] != 0.0
+
+
+@pytest.mark.parametrize("scenario", ["paper_circle.yaml", "kobuki_circle.yaml"])
+def test_reset_odometry_zeroes_the_odometry_and_the_heading_and_leaves_the_robot(scenario):
+    """kobuki_node's reset_odometry (Twin.reset_odometry): pose and heading from zero at once, the physics
+    where it was; the odometry then measures the motion since the reset (its increments, to the encoders'
+    resolution and the wheels' slip: measured 2.1e-5 m and 9e-5 rad over 0.5 s at 0.2 m/s)."""
+    from twin.robot.build import load_twin
+    from twin.studies.tracking import scenario_twin
+
+    spec = load_scenario(SCENARIOS / scenario)
+    twin = scenario_twin(spec, load_twin())
+    twin.reset()
+    for _ in range(100):  # 2 s at 0.2 m/s turning, re-sent at the packet rate (the command times out at 0.6 s)
+        twin.command(0.2, 0.3)
+        twin.advance(0.02)
+    before = twin.ground_truth()
+    assert twin.odometry().x > 0.1 and abs(twin.imu().heading_rad) > 0.3
+    twin.reset_odometry()
+    odo, imu = twin.odometry(), twin.imu()
+    assert (odo.x, odo.y, odo.theta) == (0.0, 0.0, 0.0) and imu.heading_rad == 0.0
+    assert twin.ground_truth() == before
+    for _ in range(25):
+        twin.command(0.2, 0.0)
+        twin.advance(0.02)
+    after = twin.ground_truth()
+    moved = np.hypot(after.x - before.x, after.y - before.y)
+    odo = twin.odometry()
+    assert abs(np.hypot(odo.x, odo.y) - moved) < 1e-4
+    assert abs(odo.theta - (after.theta - before.theta)) < 3e-4
+    assert abs(twin.imu().heading_rad - (after.theta - before.theta)) < 3e-4
