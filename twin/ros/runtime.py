@@ -7,10 +7,14 @@ import time
 
 from twin.errors import ConfigError
 
-#: The Debian packages, the same list as README's "ROS 1" and .ci/run.
-INSTALL = ("apt-get install python3-rospy python3-rosmaster python3-rostopic python3-rosbag python3-geometry-msgs "
-           "python3-nav-msgs python3-sensor-msgs python3-tf2-msgs python3-std-srvs ros-core python3-venv, then run "
-           "twin from a '/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
+#: The Debian packages `twin ros` needs: rospy and the master, the message packages the nodes import, std_srvs for
+#: the base's services, rostopic and rosbag (the tests), and python3-venv for the venv over them. README's "ROS 1",
+#: docs/ros.md and .ci/run install this list; tests/test_snippets.py holds them to it.
+DEBIAN_PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-rostopic", "python3-rosbag", "python3-geometry-msgs",
+                   "python3-nav-msgs", "python3-sensor-msgs", "python3-tf2-msgs", "python3-std-srvs", "ros-core",
+                   "python3-venv")
+INSTALL = (f"apt-get install {' '.join(DEBIAN_PACKAGES)}, then run twin from a "
+           "'/usr/bin/python3 -m venv --system-site-packages' venv (README, ROS 1)")
 
 
 def require_rospy():
