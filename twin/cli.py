@@ -113,6 +113,23 @@ def _bag_output(text: str) -> str:
     return text
 
 
+LOG_EXTENSIONS = (*BAG_EXTENSIONS, ".csv")
+#: twin.io.convert's defaults and bounds, written out (that module imports numpy; a test checks they agree).
+HALF_WINDOW_S, MAX_HALF_WINDOW_S = 0.05, 1.0
+
+
+def _log_output(text: str) -> str:
+    """A log to write: a bag file (.bag, .mcap, .db3) or the two-stream CSV (.csv), in an existing folder."""
+    path = Path(text)
+    if path.suffix not in LOG_EXTENSIONS:
+        raise argparse.ArgumentTypeError(f"{text}: unknown log extension (expected {', '.join(LOG_EXTENSIONS)})")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a log file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
+    return text
+
+
 def _junit_output(text: str) -> str:
     path = Path(text)
     if path.is_dir():
@@ -210,8 +227,8 @@ def _parser() -> argparse.ArgumentParser:
         description="MuJoCo digital twin of the TurtleBot 2: physics, identification of the "
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_model_parser, _identify_parser, _calibrate_parser, _run_parser, _sweep_parser, _check_parser,
-                _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
+    for add in (_model_parser, _identify_parser, _calibrate_parser, _convert_parser, _run_parser, _sweep_parser,
+                _check_parser, _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
         add(sub)
     return parser
 
@@ -294,6 +311,38 @@ def _calibrate_parser(sub) -> None:
     _no_record_option(p)
     _log_source_options(p, "reading the log", window=False)
     p.set_defaults(handler=_cmd_calibrate)
+
+
+def _convert_parser(sub) -> None:
+    p = sub.add_parser("convert", help="convert a robot's logs that are not bags (MRCLAM, CSV, TUM or motion-capture "
+                                       "poses) to a bag or the two-stream CSV",
+                       description="Convert a robot's commands and its measured motion, one file of each (or one "
+                                   "file with both) in either order, to a log that twin identify --data and twin "
+                                   "calibrate read. Each input's kind is found from its content: MRCLAM's commands "
+                                   "and ground truth (.gz too), TUM poses, a CSV of commands (t,v_cmd,omega_cmd), of "
+                                   "velocities (t,v,omega), of poses (t,x,y,yaw or a quaternion), the two-stream CSV "
+                                   "(stream,t,v,omega) or the one-grid CSV. Poses become body-frame velocities by a "
+                                   "centred difference, recorded as the 'instant' measurement model. Each stream "
+                                   "keeps its own timestamps. See docs/identification.md, \"Your own logs\".")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", type=_existing_file,
+                   help="the files: commands and measured motion (poses or velocities), in either order")
+    p.add_argument("--out", required=True, metavar="LOG", type=_log_output,
+                   help="the log to write: a ROS 1 .bag, a ROS 2 .mcap or .db3, or the two-stream .csv")
+    p.add_argument("--measurement", default=None, choices=["mean", "instant"],
+                   help="how the velocities were measured, recorded for twin identify (default: 'instant' for "
+                        "velocities from poses, the file's own for a two-stream CSV, 'mean' for other velocities, "
+                        "as odometry reports them)")
+    p.add_argument("--half-window", dest="half_window_s", default=None, metavar="SECONDS",
+                   type=_number(0.0, MAX_HALF_WINDOW_S, low_open=True),
+                   help=f"half the centred difference's window for poses, (0, {MAX_HALF_WINDOW_S:g}] s (default "
+                        f"{HALF_WINDOW_S:g})")
+    p.add_argument("--start", dest="start_s", type=_number(0.0, 1e6), metavar="SECONDS",
+                   help="start of the window kept (seconds from the first command or measurement, as twin identify "
+                        "--start counts them)")
+    p.add_argument("--end", dest="end_s", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
+                   help="end of the window kept (the same seconds)")
+    _json_option(p, " instead of the summary")
+    p.set_defaults(handler=_cmd_convert)
 
 
 def _run_parser(sub) -> None:
@@ -544,6 +593,27 @@ def _cmd_identify(args) -> int:
         print(report.tables())
         for p in outputs:
             print(f"wrote {p}")
+    return 0
+
+
+def _cmd_convert(args) -> int:
+    from twin.io.convert import convert_files
+
+    converted, path = convert_files(args.inputs, args.out, measurement=args.measurement,
+                                    half_window_s=args.half_window_s, start_s=args.start_s, end_s=args.end_s)
+    doc = {**converted.as_dict(), "out": str(path)}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    for i in converted.inputs:
+        repeats = f", {i.repeats} repeated stamps dropped" if i.repeats else ""
+        print(f"{i.path}: {i.kind}, {i.rows} rows ({' and '.join(i.holds)}{repeats})")
+    d = converted.differentiation
+    if d is not None:
+        print(f"velocities from {d.poses} poses: {d.velocities}, by a {d.method}")
+    print(f"{doc['commands']} commands and {doc['measurements']} measurements over {doc['span_s']:.1f} s, each on its "
+          f"own clock; measurement model {converted.measurement} ({converted.measurement_reason})")
+    print(f"wrote {path}")
     return 0
 
 
@@ -805,6 +875,8 @@ FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "wo
          # twin.io.bags.LogSource's fields
          "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
          "end_s": "--end", "command_timeout_s": "--command-timeout",
+         # twin.io.convert.convert's
+         "out": "--out", "half_window_s": "--half-window", "measurement": "--measurement",
          # twin.ros2.graph.graph_options'
          "namespace": "--namespace", "distro": "--distro"}
 

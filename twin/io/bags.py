@@ -3,8 +3,9 @@
 Reading (``read_log`` of a :class:`LogSource`): the velocity commands (geometry_msgs/Twist or TwistStamped)
 and the odometry (nav_msgs/Odometry, whose twist is the measurement) become a
 :class:`~twin.reduced.events.RobotLog`, each stream on its own clock: header stamps where a message has them,
-the bag's receive time otherwise (``LogSource.time_source`` overrides). Nothing is resampled. The CSV of earlier
-versions (t, v_cmd, omega_cmd, v, omega) is read too.
+the bag's receive time otherwise (``LogSource.time_source`` overrides). Nothing is resampled. Two CSVs are read
+too, told apart by their header row: the two-stream CSV (stream, t, v, omega: twin/io/streamcsv.py, what
+``twin convert`` writes) and the one-grid CSV of earlier versions (t, v_cmd, omega_cmd, v, omega).
 
 Writing (``write_run_bag``, ``write_excitation_bag``): what the Kobuki's ROS driver would publish, stamped
 in simulated time: the commands, /odom from the encoders, /tf, /joint_states, and what a real robot has
@@ -41,6 +42,7 @@ from twin.io import kobuki_msgs
 from twin.io.atomic import atomic_path
 from twin.io.datafiles import read_velocity_csv
 from twin.io.rosmsg import _get, check_round_trip, learn_layout, read_many, serialize_many
+from twin.io.streamcsv import is_stream_text, read_stream_csv, read_text
 from twin.limits import KOBUKI_COMMAND_TIMEOUT_S, MAX_COMMAND_TIMEOUT_S
 from twin.reduced.events import RobotLog, Stream
 from twin.robot.sensors import ImuReading
@@ -216,8 +218,8 @@ class LogSource:
     the clock, a window and how long the robot held a command. Checked when made: an error names the field."""
 
     path: Path
-    """A ROS 1 .bag, a ROS 2 bag (a folder with metadata.yaml, or one .mcap or .db3 file) or a CSV with
-    t,v_cmd,omega_cmd,v,omega."""
+    """A ROS 1 .bag, a ROS 2 bag (a folder with metadata.yaml, or one .mcap or .db3 file) or a CSV: the
+    two-stream one (stream,t,v,omega) or the one-grid one (t,v_cmd,omega_cmd,v,omega)."""
     cmd_topic: str | None = None
     """The Twist or TwistStamped topic; None: /mobile_base/commands/velocity, else /cmd_vel, else the only one."""
     odom_topic: str | None = None
@@ -291,12 +293,28 @@ def read_log(source: LogSource | str | Path) -> RobotLog:
 
 
 def _log_from_csv(path: Path) -> RobotLog:
+    if is_stream_text(read_text(path)):
+        return _log_from_stream_csv(path)
     record = read_velocity_csv(path)
     t = record.t - record.t[0]
     meta = {"path": str(path), "format": "csv", "cmd_topic": None, "odom_topic": None, "time_source": "csv column t",
             "n_cmd": record.n, "n_odom": record.n, "kobuki_odometry": True}
     return RobotLog(Stream(t, record.v_cmd, record.omega_cmd), Stream(t, record.v, record.omega), str(path),
                     meta=meta)
+
+
+def _log_from_stream_csv(path: Path) -> RobotLog:
+    """The two-stream CSV (twin/io/streamcsv.py): each stream on its own clock, the measurement model its header
+    names (``mean`` where it names none)."""
+    table = read_stream_csv(path)
+    c, m = table.commands, table.measurements
+    t0 = float(min(c.t_s[0], m.t_s[0]))
+    measurement = table.measurement or "mean"
+    meta = {"path": str(path), "format": "stream-csv", "cmd_topic": None, "odom_topic": None,
+            "time_source": "csv column t, each stream's own", "n_cmd": c.n, "n_odom": m.n,
+            "kobuki_odometry": measurement == "mean", "measurement": measurement,
+            "measurement_from": "the file's header" if table.measurement else "the CSV default", "t0_s": t0}
+    return RobotLog(Stream(c.t_s - t0, c.v, c.omega), Stream(m.t_s - t0, m.v, m.omega), str(path), meta=meta)
 
 
 def _log_from_bag(path: Path, cmd_topic, odom_topic, time_source: TimeSource) -> RobotLog:
@@ -648,18 +666,22 @@ def write_excitation_bag(run, path: str | Path) -> Path:
     return write_bag(path, topics)
 
 
-def write_log_bag(log: RobotLog, path: str | Path, *, cmd_topic: str = "/cmd_vel", child_frame: str = "base_link"
-                  ) -> Path:
+def write_log_bag(log: RobotLog, path: str | Path, *, cmd_topic: str = "/cmd_vel", child_frame: str = "base_link",
+                  pose: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Path:
     """A robot log as a bag: its commands as Twist (bag time = command time) and its measured velocities as
-    Odometry stamped at their own instants (pose fields zero). For converting other data sets to bags."""
+    Odometry stamped at their own instants, with ``pose`` (x [m], y [m], heading [rad] at each measurement) or
+    pose fields zero. For converting other data sets to bags (twin/io/convert.py). The child frame tells
+    ``read_log`` how the velocities were measured: base_footprint, the Kobuki's, reads as interval means."""
     path = Path(path)
     ros1 = path.suffix == ".bag"
     store = _typestore(ros1)
     c, m = log.commands, log.measurements
-    zeros = np.zeros(m.n)
+    x, y, theta = (np.zeros(m.n),) * 3 if pose is None else pose
+    if not all(np.shape(a) == (m.n,) for a in (x, y, theta)):
+        raise ConfigError(f"{path}: the pose needs one x, y, heading per measurement ({m.n})")
     topics = [
         _Topic(cmd_topic, TWIST, c.t_s, _twist(store), {"linear.x": c.v, "angular.z": c.omega}),
         _Topic(ODOM_TOPIC, ODOMETRY, m.t_s, _odometry_template(store, ODOM_FRAME, child_frame, ros1),
-               _odometry_columns(m.t_s, zeros, zeros, zeros, m.v, m.omega)),
+               _odometry_columns(m.t_s, x, y, theta, m.v, m.omega)),
     ]
     return write_bag(path, topics)

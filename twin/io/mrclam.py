@@ -31,10 +31,13 @@ def _read_columns(path: Path, columns: int) -> np.ndarray:
     return data
 
 
-def pose_velocities(t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
-                    half_window_s: float = HALF_WINDOW_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, v, omega) at the poses whose +/- window lies inside the record: the centred difference of the pose,
-    v along the heading at the centre."""
+def centred_difference(t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+                       half_window_s: float = HALF_WINDOW_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(indices of the centre poses, v, omega) at the poses whose +/- window lies inside the record: for the pose
+    at t_k, the first pose at or after t_k - h (lo) and the last at or before t_k + h (hi);
+    v = ((x_hi - x_lo) cos theta_k + (y_hi - y_lo) sin theta_k) / (t_hi - t_lo), the displacement rotated into
+    the body frame at the centre, and omega = (theta_hi - theta_lo) / (t_hi - t_lo) on the unwrapped heading.
+    ``t`` increasing."""
     theta = np.unwrap(theta)
     lo = np.searchsorted(t, t - half_window_s)
     hi = np.searchsorted(t, t + half_window_s, side="right") - 1
@@ -43,6 +46,14 @@ def pose_velocities(t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarr
     dt = t[hi] - t[lo]
     v = ((x[hi] - x[lo]) * np.cos(theta[centre]) + (y[hi] - y[lo]) * np.sin(theta[centre])) / dt
     omega = (theta[hi] - theta[lo]) / dt
+    return centre, v, omega
+
+
+def pose_velocities(t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+                    half_window_s: float = HALF_WINDOW_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, v, omega) at the poses whose +/- window lies inside the record: the centred difference of the pose
+    (:func:`centred_difference`), v along the heading at the centre."""
+    centre, v, omega = centred_difference(t, x, y, theta, half_window_s)
     return t[centre], v, omega
 
 

@@ -219,7 +219,10 @@ class LogIdentifyReport(IdentifyReport):
 
 
 def default_measurement(log: RobotLog) -> Measurement:
-    """Interval means for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
+    """The model the log itself records (a two-stream CSV's header, twin/io/streamcsv.py); else interval means
+    for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
+    if log.meta.get("measurement") is not None:
+        return log.meta["measurement"]
     return "mean" if log.meta.get("kobuki_odometry") else "instant"
 
 
@@ -241,7 +244,8 @@ def identify_data(source: LogSource | str | Path, *, starts: int = 4, seed: int 
     validation = LogValidation(found.validation.get("fit_v_percent", float("nan")),
                                found.validation.get("fit_omega_percent", float("nan")))
     source = {"kind": "identified", "data": str(source.path), "seed": seed, "measurement": chosen,
-              "measurement_chosen": "given" if measurement else "default for this odometry",
+              "measurement_chosen": "given" if measurement else (
+                  "recorded in the log" if log.meta.get("measurement") else "default for this odometry"),
               "dead_time": "searched" if dead_time == "auto" else "given", "dead_time_s": found.dead_time_s}
     total = time.perf_counter() - tic
     return LogIdentifyReport(found.result, validation, None, None, None, source,
