@@ -327,6 +327,26 @@ MUTATIONS = {
         "points.append([x, y, 0.0] if geom >= 0 else [x, y, np.nan])",
         "place the robot at the floor's height whatever lies under it",
     ),
+    "convert-poses-read-as-mean": (
+        "twin/io/convert.py",
+        'chosen, reason = "instant", "velocities from poses',
+        'chosen, reason = "mean", "velocities from poses',
+        "velocities from poses recorded as interval means: the dead time half a pose period short"),
+    "convert-velocity-stamped-late": (
+        "twin/io/convert.py",
+        "velocities = Stream(p.t_s[centre], v, w)",
+        "velocities = Stream(p.t_s[centre] + h / 2, v, w)",
+        "a centred difference stamped at the window's three-quarter point: every velocity h/2 late"),
+    "convert-keeps-the-last-repeat": (
+        "twin/io/convert.py",
+        "keep = np.r_[True, np.diff(t) > 0]",
+        "keep = np.r_[np.diff(t) > 0, True]",
+        "a repeated stamp keeps its last row, not its first (as read_mrclam)"),
+    "streamcsv-header-ignored": (
+        "twin/io/bags.py",
+        'measurement = table.measurement or "mean"',
+        'measurement = "mean"',
+        "the two-stream CSV's recorded measurement model ignored"),
 }
 
 

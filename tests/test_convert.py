@@ -13,9 +13,9 @@ import pytest
 from conftest import run_cli
 from test_logs import MRCLAM, PIONEER
 
+import twin.io.convert as cv
 from twin import cli
 from twin.errors import ConfigError
-from twin.io import convert as cv
 from twin.io.bags import LogSource, read_log, write_log_bag
 from twin.io.mrclam import read_mrclam
 from twin.reduced.events import event_grid, held_input, simulate_events
@@ -166,12 +166,12 @@ def test_poses_of_a_known_arc_give_its_velocities(tmp_path):
 
 def test_the_difference_scales_pose_noise_as_stated():
     """Pose noise sigma gives velocity noise sigma sqrt(2) / (t_hi - t_lo), the window's width (as
-    docs/identification.md states it): measured on 6000 samples of an arc with 0.5 mm and 1 mrad noise, within 3 %
-    of that (measured 0.3 and 1.3 %)."""
+    docs/identification.md states it): measured on 60 000 samples of an arc with 0.5 mm and 1 mrad noise, within 3 %
+    of that (measured 0.04 and 0.16 %; at most 0.8 % over four seeds)."""
     from twin.io.mrclam import centred_difference
 
     rng = np.random.default_rng(1)
-    t = np.sort(np.arange(0, 60, 0.01) + rng.uniform(-0.002, 0.002, 6000))
+    t = np.sort(np.arange(0, 600, 0.01) + rng.uniform(-0.002, 0.002, 60000))
     x, y, theta = _arc(t)
     sx, st = 0.0005, 0.001
     centre, v, w = centred_difference(t, x + rng.normal(0, sx, t.size), y + rng.normal(0, sx, t.size),

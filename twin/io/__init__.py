@@ -8,6 +8,9 @@
 - ``results``: a run's time series as .npz;
 - ``bags``, ``rosmsg``: ROS 1 and ROS 2 bags in and out, messages serialised in bulk; ``kobuki_msgs``: the
   Kobuki's own messages, registered from the package's .msg files in ``msg/``, and what the base puts in them;
+- ``streamcsv``: the two-stream CSV (commands and measurements, each on its own clock); ``mrclam``: the MRCLAM
+  data set's logs; ``convert``: logs that are not bags (MRCLAM, CSV, TUM and motion-capture poses) to a bag or
+  the two-stream CSV (``twin convert``);
 - ``recording``, ``viewer``: Rerun recordings, their playback and headless snapshots;
 - ``figures``: paper-style PNGs (matplotlib).
 

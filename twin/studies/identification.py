@@ -180,7 +180,8 @@ class LogIdentifyReport(IdentifyReport):
                      f"time from {meta.get('time_source')}")
         lines.append(command_timeout_text(self.log.timeout_s))
         lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
-                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
+                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement} "
+                     f"({self.source.get('measurement_chosen', 'given')})")
         for name, value in f.dead_time_s.items():
             ci = f.dead_time_ci95[name]
             interval = f" (95 % CI {1e3 * ci[0]:.1f} .. {1e3 * ci[1]:.1f} ms)" if ci else " (given)"
