@@ -343,9 +343,9 @@ MUTATIONS = {
         "keep = np.r_[np.diff(t) > 0, True]",
         "a repeated stamp keeps its last row, not its first (as read_mrclam)"),
     "streamcsv-header-ignored": (
-        "twin/io/bags.py",
-        'measurement = table.measurement or "mean"',
-        'measurement = "mean"',
+        "twin/io/streamcsv.py",
+        'measurement = header.get("measurement")',
+        "measurement = None",
         "the two-stream CSV's recorded measurement model ignored"),
 }
 

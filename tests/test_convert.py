@@ -268,6 +268,9 @@ def test_a_stream_csv_and_a_grid_csv_are_inputs_too(tmp_path):
     cmd, odom, _, _ = _two_streams(tmp_path)
     stream = tmp_path / "streams.csv"
     assert _main("convert", cmd, odom, "--out", stream, "--measurement", "instant")[0] == 0
+    from twin.io.streamcsv import read_stream_csv
+
+    assert read_stream_csv(stream).measurement == "instant"
     converted = cv.convert([stream])
     assert converted.measurement == "instant" and converted.measurement_reason == "the file's header"
     assert cv.convert([stream], measurement="mean").measurement == "mean"

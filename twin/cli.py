@@ -248,15 +248,16 @@ def _identify_parser(sub) -> None:
     p = sub.add_parser("identify", help="identify delta1..delta4 by Levenberg-Marquardt (the paper's Table 2)",
                        description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
                                    "random starts, from an excitation run on the twin or from a robot's log "
-                                   "(--data: a ROS 1 or ROS 2 bag, or a CSV with columns t,v_cmd,omega_cmd,v,omega "
-                                   "in s, m/s, rad/s).")
+                                   "(--data: a ROS 1 or ROS 2 bag, or a CSV: the two-stream stream,t,v,omega of "
+                                   "twin convert, or t,v_cmd,omega_cmd,v,omega, in s, m/s, rad/s).")
     _model_option(p)
     p.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="excite the twin this scenario describes: its model, odometry and drive profile "
                         "(drive.profile: kobuki identifies the real base's command path)")
     p.add_argument("--data", metavar="LOG", type=_existing_log,
                    help="identify from a robot's log instead of the twin: a ROS 1 .bag, a ROS 2 bag (a folder with "
-                        "metadata.yaml, or one .mcap or .db3 file) or a CSV with t,v_cmd,omega_cmd,v,omega")
+                        "metadata.yaml, or one .mcap or .db3 file) or a CSV (stream,t,v,omega as twin convert "
+                        "writes it, or t,v_cmd,omega_cmd,v,omega)")
     p.add_argument("--form", choices=["eq21", "eq5"], default="eq21",
                    help="how to print delta beside the paper's Table 2: eq21, delta2 dw/dt = -delta4 w + w_d (the "
                         "project's), or eq5 as the paper prints it, dw/dt = -delta4 w + w_d/delta2 (docs/model.md)")
@@ -295,7 +296,8 @@ def _calibrate_parser(sub) -> None:
                                    "the log's odometry. Writes a calibrated model that --model accepts everywhere, "
                                    "a report with intervals, and a Rerun recording. See docs/calibration.md.")
     p.add_argument("log", metavar="LOG", type=_existing_log,
-                   help="any log that twin identify --data reads: a ROS 1 .bag, a ROS 2 bag or a CSV")
+                   help="any log that twin identify --data reads: a ROS 1 .bag, a ROS 2 bag or a CSV (twin convert "
+                        "makes one of other logs)")
     p.add_argument("--params", metavar="NAME,...",
                    help="parameters to fit (default kDT,viscous_friction_N_m_s, what a command-plus-odometry log "
                         "identifies); also kPT, kPR, battery_V, resistance_ohm, mass_kg, yaw_inertia_kg_m2")
