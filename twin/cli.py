@@ -113,6 +113,23 @@ def _bag_output(text: str) -> str:
     return text
 
 
+LOG_EXTENSIONS = (*BAG_EXTENSIONS, ".csv")
+#: twin.io.convert's defaults and bounds, written out (that module imports numpy; a test checks they agree).
+HALF_WINDOW_S, MAX_HALF_WINDOW_S = 0.05, 1.0
+
+
+def _log_output(text: str) -> str:
+    """A log to write: a bag file (.bag, .mcap, .db3) or the two-stream CSV (.csv), in an existing folder."""
+    path = Path(text)
+    if path.suffix not in LOG_EXTENSIONS:
+        raise argparse.ArgumentTypeError(f"{text}: unknown log extension (expected {', '.join(LOG_EXTENSIONS)})")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a log file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
+    return text
+
+
 def _junit_output(text: str) -> str:
     path = Path(text)
     if path.is_dir():
@@ -210,8 +227,8 @@ def _parser() -> argparse.ArgumentParser:
         description="MuJoCo digital twin of the TurtleBot 2: physics, identification of the "
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_model_parser, _identify_parser, _calibrate_parser, _run_parser, _sweep_parser, _check_parser,
-                _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
+    for add in (_model_parser, _identify_parser, _calibrate_parser, _convert_parser, _run_parser, _sweep_parser,
+                _check_parser, _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
         add(sub)
     return parser
 
@@ -231,15 +248,16 @@ def _identify_parser(sub) -> None:
     p = sub.add_parser("identify", help="identify delta1..delta4 by Levenberg-Marquardt (the paper's Table 2)",
                        description="Identify delta1..delta4 of the reduced model by Levenberg-Marquardt from "
                                    "random starts, from an excitation run on the twin or from a robot's log "
-                                   "(--data: a ROS 1 or ROS 2 bag, or a CSV with columns t,v_cmd,omega_cmd,v,omega "
-                                   "in s, m/s, rad/s).")
+                                   "(--data: a ROS 1 or ROS 2 bag, or a CSV: the two-stream stream,t,v,omega of "
+                                   "twin convert, or t,v_cmd,omega_cmd,v,omega, in s, m/s, rad/s).")
     _model_option(p)
     p.add_argument("--scenario", metavar="SCENARIO.yaml", type=_existing_file,
                    help="excite the twin this scenario describes: its model, odometry and drive profile "
                         "(drive.profile: kobuki identifies the real base's command path)")
     p.add_argument("--data", metavar="LOG", type=_existing_log,
                    help="identify from a robot's log instead of the twin: a ROS 1 .bag, a ROS 2 bag (a folder with "
-                        "metadata.yaml, or one .mcap or .db3 file) or a CSV with t,v_cmd,omega_cmd,v,omega")
+                        "metadata.yaml, or one .mcap or .db3 file) or a CSV (stream,t,v,omega as twin convert "
+                        "writes it, or t,v_cmd,omega_cmd,v,omega)")
     p.add_argument("--form", choices=["eq21", "eq5"], default="eq21",
                    help="how to print delta beside the paper's Table 2: eq21, delta2 dw/dt = -delta4 w + w_d (the "
                         "project's), or eq5 as the paper prints it, dw/dt = -delta4 w + w_d/delta2 (docs/model.md)")
@@ -278,7 +296,8 @@ def _calibrate_parser(sub) -> None:
                                    "the log's odometry. Writes a calibrated model that --model accepts everywhere, "
                                    "a report with intervals, and a Rerun recording. See docs/calibration.md.")
     p.add_argument("log", metavar="LOG", type=_existing_log,
-                   help="any log that twin identify --data reads: a ROS 1 .bag, a ROS 2 bag or a CSV")
+                   help="any log that twin identify --data reads: a ROS 1 .bag, a ROS 2 bag or a CSV (twin convert "
+                        "makes one of other logs)")
     p.add_argument("--params", metavar="NAME,...",
                    help="parameters to fit (default kDT,viscous_friction_N_m_s, what a command-plus-odometry log "
                         "identifies); also kPT, kPR, battery_V, resistance_ohm, mass_kg, yaw_inertia_kg_m2")
@@ -294,6 +313,38 @@ def _calibrate_parser(sub) -> None:
     _no_record_option(p)
     _log_source_options(p, "reading the log", window=False)
     p.set_defaults(handler=_cmd_calibrate)
+
+
+def _convert_parser(sub) -> None:
+    p = sub.add_parser("convert", help="convert a robot's logs that are not bags (MRCLAM, CSV, TUM or motion-capture "
+                                       "poses) to a bag or the two-stream CSV",
+                       description="Convert a robot's commands and its measured motion, one file of each (or one "
+                                   "file with both) in either order, to a log that twin identify --data and twin "
+                                   "calibrate read. Each input's kind is found from its content: MRCLAM's commands "
+                                   "and ground truth (.gz too), TUM poses, a CSV of commands (t,v_cmd,omega_cmd), of "
+                                   "velocities (t,v,omega), of poses (t,x,y,yaw or a quaternion), the two-stream CSV "
+                                   "(stream,t,v,omega) or the one-grid CSV. Poses become body-frame velocities by a "
+                                   "centred difference, recorded as the 'instant' measurement model. Each stream "
+                                   "keeps its own timestamps. See docs/identification.md, \"Your own logs\".")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", type=_existing_file,
+                   help="the files: commands and measured motion (poses or velocities), in either order")
+    p.add_argument("--out", required=True, metavar="LOG", type=_log_output,
+                   help="the log to write: a ROS 1 .bag, a ROS 2 .mcap or .db3, or the two-stream .csv")
+    p.add_argument("--measurement", default=None, choices=["mean", "instant"],
+                   help="how the velocities were measured, recorded for twin identify (default: 'instant' for "
+                        "velocities from poses, the file's own for a two-stream CSV, 'mean' for other velocities, "
+                        "as odometry reports them)")
+    p.add_argument("--half-window", dest="half_window_s", default=None, metavar="SECONDS",
+                   type=_number(0.0, MAX_HALF_WINDOW_S, low_open=True),
+                   help=f"half the centred difference's window for poses, (0, {MAX_HALF_WINDOW_S:g}] s (default "
+                        f"{HALF_WINDOW_S:g})")
+    p.add_argument("--start", dest="start_s", type=_number(0.0, 1e6), metavar="SECONDS",
+                   help="start of the window kept (seconds from the first command or measurement, as twin identify "
+                        "--start counts them)")
+    p.add_argument("--end", dest="end_s", type=_number(0.0, 1e6, low_open=True), metavar="SECONDS",
+                   help="end of the window kept (the same seconds)")
+    _json_option(p, " instead of the summary")
+    p.set_defaults(handler=_cmd_convert)
 
 
 def _run_parser(sub) -> None:
@@ -544,6 +595,27 @@ def _cmd_identify(args) -> int:
         print(report.tables())
         for p in outputs:
             print(f"wrote {p}")
+    return 0
+
+
+def _cmd_convert(args) -> int:
+    from twin.io.convert import convert_files
+
+    converted, path = convert_files(args.inputs, args.out, measurement=args.measurement,
+                                    half_window_s=args.half_window_s, start_s=args.start_s, end_s=args.end_s)
+    doc = {**converted.as_dict(), "out": str(path)}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    for i in converted.inputs:
+        repeats = f", {i.repeats} repeated stamps dropped" if i.repeats else ""
+        print(f"{i.path}: {i.kind}, {i.rows} rows ({' and '.join(i.holds)}{repeats})")
+    d = converted.differentiation
+    if d is not None:
+        print(f"velocities from {d.poses} poses: {d.velocities}, by a {d.method}")
+    print(f"{doc['commands']} commands and {doc['measurements']} measurements over {doc['span_s']:.1f} s, each on its "
+          f"own clock; measurement model {converted.measurement} ({converted.measurement_reason})")
+    print(f"wrote {path}")
     return 0
 
 
@@ -809,6 +881,8 @@ FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "wo
          # twin.io.bags.LogSource's fields
          "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
          "end_s": "--end", "command_timeout_s": "--command-timeout",
+         # twin.io.convert.convert's
+         "out": "--out", "half_window_s": "--half-window", "measurement": "--measurement",
          # twin.ros2.graph.graph_options'
          "namespace": "--namespace", "distro": "--distro"}
 

@@ -180,7 +180,8 @@ class LogIdentifyReport(IdentifyReport):
                      f"time from {meta.get('time_source')}")
         lines.append(command_timeout_text(self.log.timeout_s))
         lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
-                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
+                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement} "
+                     f"({self.source.get('measurement_chosen', 'given')})")
         for name, value in f.dead_time_s.items():
             ci = f.dead_time_ci95[name]
             interval = f" (95 % CI {1e3 * ci[0]:.1f} .. {1e3 * ci[1]:.1f} ms)" if ci else " (given)"
@@ -219,7 +220,10 @@ class LogIdentifyReport(IdentifyReport):
 
 
 def default_measurement(log: RobotLog) -> Measurement:
-    """Interval means for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
+    """The model the log itself records (a two-stream CSV's header, twin/io/streamcsv.py); else interval means
+    for Kobuki odometry (the twin's, or a child frame base_footprint), instants otherwise."""
+    if log.meta.get("measurement") is not None:
+        return log.meta["measurement"]
     return "mean" if log.meta.get("kobuki_odometry") else "instant"
 
 
@@ -241,7 +245,8 @@ def identify_data(source: LogSource | str | Path, *, starts: int = 4, seed: int 
     validation = LogValidation(found.validation.get("fit_v_percent", float("nan")),
                                found.validation.get("fit_omega_percent", float("nan")))
     source = {"kind": "identified", "data": str(source.path), "seed": seed, "measurement": chosen,
-              "measurement_chosen": "given" if measurement else "default for this odometry",
+              "measurement_chosen": "given" if measurement else (
+                  "recorded in the log" if log.meta.get("measurement") else "default for this odometry"),
               "dead_time": "searched" if dead_time == "auto" else "given", "dead_time_s": found.dead_time_s}
     total = time.perf_counter() - tic
     return LogIdentifyReport(found.result, validation, None, None, None, source,
