@@ -31,7 +31,7 @@ from pathlib import Path
 from mrclam_data import MRCLAM
 
 ROOT = Path(__file__).resolve().parent.parent
-COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml")
+COPY = ("twin", "tests", "models", "scenarios", "pyproject.toml", "README.md", "docs", "examples", ".ci")
 #: One suite run; the whole suite takes about 2 minutes here.
 TIMEOUT_S = 600.0
 
@@ -390,7 +390,11 @@ PHYSICS_FIRST = ("test_composition.py", "test_delta.py", "test_model.py", "test_
 def covering(root: Path, file: str) -> list[str]:
     """The test files that import the mutated module (by its dotted name), the physics tests first."""
     module = file.removesuffix(".py").replace("/", ".")
-    found = [p for p in (root / "tests").glob("test_*.py") if p.name not in SKIPPED and module in p.read_text()]
+    parent, leaf = module.rsplit(".", 1)
+    # `import twin.ros2.dds`, `from twin.ros2.dds import x` and `from twin.ros2 import dds, types` all cover it
+    pattern = re.compile(rf"{re.escape(module)}\b|from {re.escape(parent)} import [^\n]*\b{re.escape(leaf)}\b")
+    found = [p for p in (root / "tests").glob("test_*.py")
+             if p.name not in SKIPPED and pattern.search(p.read_text())]
     rank = {name: i for i, name in enumerate(PHYSICS_FIRST)}
     return [str(p.relative_to(root)) for p in sorted(found, key=lambda p: (rank.get(p.name, len(rank)), p.name))]
 

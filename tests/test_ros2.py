@@ -132,6 +132,27 @@ def test_a_service_request_carries_rmw_cyclonedds_header():
     assert step.serialize()[20:24] == (25).to_bytes(4, "little")
 
 
+@pytest.mark.parametrize("distro", types.DISTROS)
+def test_discovery_gids_are_the_guids_in_the_distros_layout(distro):
+    """ros_discovery_info as rmw_cyclonedds sends it: each GID the entity's 16-byte DDS GUID, padded with zeros
+    to Humble's 24 bytes (rmw's RMW_GID_STORAGE_SIZE), not padded on Jazzy; read back by a plain reader."""
+    domain = _domain()
+    node = dds.Node("probe", dds.GraphOptions(domain, "/robot1", distro))
+    writer = node.publisher("odom", fill.ODOMETRY)
+    participant = DomainParticipant(domain)
+    info = types.idl_class(distro, dds.PARTICIPANT_INFO)
+    reader = DataReader(participant, Topic(participant, dds.DISCOVERY_TOPIC, info),
+                        qos=Qos(Policy.Reliability.Reliable(10**8), Policy.History.KeepLast(1),
+                                Policy.Durability.TransientLocal))
+    sample = _until(lambda: _take(reader), what="ros_discovery_info")[-1]
+    size = {"humble": 24, "jazzy": 16}[distro]
+    assert bytes(sample.gid.data) == node.participant.get_guid().bytes + bytes(size - 16)
+    (entry,) = sample.node_entities_info_seq
+    assert (entry.node_namespace, entry.node_name) == ("/robot1", "probe")
+    assert [bytes(g.data) for g in entry.writer_gid_seq] == [writer.get_guid().bytes + bytes(size - 16)]
+    node.close()
+
+
 def test_names_resolve_as_rcl_resolves_them():
     assert dds.resolve("odom", "/", "kobuki") == "/odom"
     assert dds.resolve("odom", "/robot1", "kobuki") == "/robot1/odom"
