@@ -183,3 +183,92 @@ def test_a_session_without_pacing_must_be_lockstepped(model):
         BaseSession(build_twin(model), real_time_factor=None)
     with pytest.raises(ConfigError, match="timeout_s"):
         LockStep(0.0)
+
+
+# ------------------------------------------------------------------ the controller node's loop, without a transport
+class FakeControllerIO:
+    def __init__(self):
+        self.commands = []
+
+    def publish_command(self, v_m_s, omega_rad_s):
+        self.commands.append((v_m_s, omega_rad_s))
+
+    def now_s(self):
+        return 0.0
+
+    def running(self):
+        return True
+
+
+@pytest.mark.parametrize("scenario,edit,key", [
+    ("paper_circle.yaml", {"rate_Hz": 20.0}, "controller.rate_Hz: 20 Hz does not divide"),
+    ("paper_circle.yaml", {"pose_source": "ground_truth"}, "controller.pose_source"),
+    ("room_walker.yaml", {}, "controller.behaviour"),
+    ("circle_obstacle_safety.yaml", {}, "controller.safety"),
+    ("circle_obstacle_scan.yaml", {}, "controller.scan_guard"),
+    ("payload_step.yaml", {}, "payload_step"),
+])
+def test_the_controller_node_refuses_what_it_cannot_run_as_twin_run_does(scenario, edit, key):
+    import dataclasses
+
+    from twin.ros.tracker import Tracker
+
+    spec = load_scenario(ROOT / "scenarios" / scenario)
+    if edit:
+        spec = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller, **edit))
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        Tracker(spec).run(FakeControllerIO())
+
+
+def test_a_rate_that_divides_the_odometry_rate_answers_in_lockstep_between_its_ticks():
+    """25 Hz on 50 Hz odometry: a command on every second message, the held one sent again between them."""
+    import dataclasses
+
+    from twin.ros.tracker import Tracker
+    from twin.state import PlanarState
+
+    spec = load_scenario(ROOT / "scenarios" / "paper_circle.yaml")
+    spec = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller, rate_Hz=25.0))
+    tracker = Tracker(spec, duration_s=0.2, answer_every=True)
+    io = FakeControllerIO()
+    feeder = threading.Thread(target=lambda: [
+        (tracker.odometry(PlanarState(0.0, -0.05, 0.0, 0.0, 0.0, 0.02 * k)), time.sleep(0.01)) for k in range(12)])
+    feeder.start()
+    report = tracker.run(io)
+    feeder.join()
+    assert report.command_count == 6  # ticks at 0, 0.04 ... 0.2 s
+    sent = io.commands[:-3]  # the three stops at the end
+    assert len(sent) == 11 and all(sent[k] == sent[k - 1] for k in range(1, 11, 2))
+
+
+def test_the_controller_node_ends_when_the_base_is_reset():
+    from twin.ros.tracker import BaseReset, Tracker
+    from twin.state import PlanarState
+
+    tracker = Tracker(load_scenario(ROOT / "scenarios" / "paper_circle.yaml"), answer_every=True)
+
+    def feed():
+        for t in (0.0, 0.02, 0.04, 0.0):
+            tracker.odometry(PlanarState(0.0, -0.05, 0.0, 0.0, 0.0, t))
+            time.sleep(0.05)
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    with pytest.raises(BaseReset, match="went back from 0.040 s to 0.000 s"):
+        tracker.run(FakeControllerIO())
+    feeder.join()
+
+
+def test_a_lockstepped_base_waits_for_a_new_controller_when_the_last_one_leaves(model):
+    """After its controller leaves (no command publisher), the base waits without end, as at the start, rather
+    than waiting out a timeout at every tick."""
+    twin = build_twin(model)
+    session = BaseSession(twin, real_time_factor=None, lockstep=LockStep(0.05))
+    io = FakeIO(twin)
+    io.on_publish = lambda t, again, odo: session.command(0.0, 0.0, "c") if t < 0.1 and not again else None
+    with _running(session, io):
+        _wait(lambda: len(io.stamps()) >= 6)
+        io.publishers = 0
+        time.sleep(0.5)
+    assert io.stamps()[-1] == pytest.approx(0.1, abs=1e-9)  # held at its last tick
+    assert session._timeouts <= 1

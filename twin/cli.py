@@ -796,7 +796,13 @@ def _cmd_ros_controller(args, version: int) -> int:
 
         node = ControllerNode(scenario, duration_s=args.duration, model=args.model, lockstep=args.lockstep,
                               graph=graph)
-    report = node.run()
+    from twin.ros.tracker import NodeStopped
+
+    try:
+        report = node.run()
+    except NodeStopped as exc:  # the robot was stopped: a run that ended early, not bad input
+        print(f"twin ros{'' if version == 1 else '2'} controller: {exc}", file=sys.stderr)
+        return 1
     doc = report.as_dict(scenario.name)
     if args.json:
         print(json.dumps(doc, indent=2))

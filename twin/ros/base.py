@@ -152,7 +152,9 @@ class BaseNode:
             rospy.signal_shutdown("twin ros base ended")
 
     def _on_command(self, msg) -> None:
-        source = msg._connection_header.get("callerid", "") if hasattr(msg, "_connection_header") else ""
+        # One source per publisher and topic, as the connections command_publishers counts
+        header = getattr(msg, "_connection_header", {})
+        source = f"{header.get('topic', '')}|{header.get('callerid', '')}"
         self.session.command(float(msg.linear.x), float(msg.angular.z), source)
 
     def _serve(self, kind: Control, _request):

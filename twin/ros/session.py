@@ -113,13 +113,15 @@ class BaseReport:
     resets: int = 0
     error: str | None = None
     lockstep_timeouts_at_s: list[float] = field(default_factory=list)
-    """The simulated times of the first TIMEOUTS_LISTED lock-step timeouts (a controller that left shows at the end)."""
+    """The simulated times of the first TIMEOUTS_LISTED lock-step timeouts."""
+    command_sources: int = 0
+    """How many publishers sent commands (more than one compete: the last command wins, as on a real base)."""
 
     def as_dict(self) -> dict:
         return {"ticks": self.ticks, "simulated_s": self.simulated_s, "wall_s": self.wall_s,
                 "overruns": self.overruns, "commands_received": self.commands,
                 "lockstep_timeouts": self.lockstep_timeouts, "lockstep_timeouts_at_s": self.lockstep_timeouts_at_s,
-                "resets": self.resets, "error": self.error}
+                "command_sources": self.command_sources, "resets": self.resets, "error": self.error}
 
 
 @dataclass
@@ -147,6 +149,8 @@ class BaseSession:
         self._cond = threading.Condition()
         self._latest: tuple[float, float] | None = None
         self._answers: set[str] = set()
+        self._sources: set[str] = set()
+        """Every command publisher seen: more than one competes, as on a real base (the last command wins)."""
         self._answered_once = False
         self._requests: deque[_Request] = deque()
         self._stop = threading.Event()
@@ -162,6 +166,7 @@ class BaseSession:
             self._latest = (float(v_m_s), float(omega_rad_s))
             self.commands += 1
             self._answers.add(source)
+            self._sources.add(source)
             self._answered_once = True
             self._cond.notify_all()
 
@@ -213,7 +218,7 @@ class BaseSession:
         except TwinError as exc:
             error = str(exc)
         return BaseReport(self._ticks, twin.time_s, time.monotonic() - wall0, self._overruns, self.commands,
-                          self._timeouts, self._resets, error, self._timeouts_at)
+                          self._timeouts, self._resets, error, self._timeouts_at, len(self._sources))
 
     def _apply_command(self) -> None:
         with self._cond:
@@ -265,6 +270,8 @@ class BaseSession:
                 if self._requests or self._stop.is_set():
                     return False
                 expected = io.command_publishers()
+                if expected == 0 and not self._answers:
+                    self._answered_once = False  # no controller (it left): wait for one without end, as at the start
                 if self._answered_once and len(self._answers) >= max(expected, 1):
                     return True
                 now = time.monotonic()

@@ -29,7 +29,7 @@ import numpy as np
 from twin.control.loop import ERRORS, CommandLimits, Controller, DynamicCompensation
 from twin.control.metrics import plant_metrics, tracking_errors
 from twin.control.trajectory import stack as stack_references
-from twin.errors import TwinError
+from twin.errors import ConfigError, TwinError
 from twin.limits import KOBUKI_OMEGA_MAX_RAD_S, KOBUKI_V_MAX_M_S
 from twin.reduced.adaptive import FixedDelta
 from twin.robot.build import load_twin
@@ -37,13 +37,51 @@ from twin.state import PlanarState, Signals
 
 #: The Kobuki's own limits (specifications.rst), enforced on every command whatever a scenario asks.
 V_LIMIT_M_S, OMEGA_LIMIT_RAD_S = KOBUKI_V_MAX_M_S, KOBUKI_OMEGA_MAX_RAD_S
-#: No odometry for this long [s of wall-clock time, also in simulated time] stops the robot and the run.
+#: No odometry for this long [s of wall-clock time] stops the robot and the run (free-running only: a
+#: lock-stepped base waits for the controller, so its odometry may pause for as long as the machine is slow,
+#: or the simulation is paused).
 LOST_ODOMETRY_S = 0.5
+#: How long [s of wall-clock time] to wait for the first odometry: free-running, and lock-stepped (a base that
+#: is still starting on a loaded machine).
 FIRST_ODOMETRY_TIMEOUT_S = 10.0
+FIRST_ODOMETRY_LOCKSTEP_S = 120.0
 
 
-class LostOdometry(TwinError):
+class NodeStopped(TwinError):
+    """The controller node stopped the robot and its run (the CLI's exit code 1, not bad input)."""
+
+
+class LostOdometry(NodeStopped):
     """No odometry arrived for LOST_ODOMETRY_S while the controller ran."""
+
+
+class BaseReset(NodeStopped):
+    """The base's time went back (a reset): the reference is in the past, the run ends."""
+
+
+def check_supported(scenario, odometry_rate_Hz: float) -> None:
+    """Refuse, naming the scenario's key, what the node cannot run as ``twin run`` does: it reads odometry and
+    nothing else, ticks on odometry messages and has no events in the base's physics."""
+    spec = scenario.controller
+    refusals = [
+        (spec.behaviour != "track", "controller.behaviour",
+         f"{spec.behaviour} runs in process only (twin run): the ROS controller node tracks a trajectory"),
+        (spec.safety.enabled, "controller.safety", "the node reads no bumpers or cliffs: run kobuki_safety_controller "
+                                                   "in front of it on ROS, or the scenario with twin run"),
+        (spec.scan_guard.enabled, "controller.scan_guard", "the node reads no scan: run the scenario with twin run"),
+        (spec.pose_source != "odometry", "controller.pose_source",
+         f"{spec.pose_source}: the node reads the base's odometry (a real robot has nothing else)"),
+        (scenario.payload_step is not None, "payload_step", "a payload event is in-process physics: run the scenario "
+                                                            "with twin run"),
+    ]
+    for refused, key, why in refusals:
+        if refused:
+            raise ConfigError(f"{scenario.name}: {key}: {why}")
+    ratio = odometry_rate_Hz / spec.rate_Hz
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError(f"{scenario.name}: controller.rate_Hz: {spec.rate_Hz:g} Hz does not divide the base's "
+                          f"{odometry_rate_Hz:g} Hz odometry: the node ticks on every k-th odometry message, so its "
+                          f"rate must be {odometry_rate_Hz:g}/k Hz")
 
 
 class ControllerIO(Protocol):
@@ -111,6 +149,8 @@ class Tracker:
 
     def _controller(self, model) -> Controller:
         spec = self.scenario.controller
+        if spec.law is not None and spec.law.is_controller:  # the user's whole controller
+            return spec.law.make()
         delta = spec.dynamic.delta.value(model.delta)
         dynamic = DynamicCompensation(spec.dynamic.k_v, spec.dynamic.k_omega) if spec.dynamic.enabled else None
         limits = CommandLimits(min(spec.limits.v_max_m_s, V_LIMIT_M_S), min(spec.limits.omega_max_rad_s,
@@ -119,12 +159,13 @@ class Tracker:
 
     def run(self, io: ControllerIO) -> ControllerReport:
         model = self._twin_model()
+        check_supported(self.scenario, model.drive.odometry_rate_Hz)
         controller = self._controller(model)
         wall0 = time.monotonic()
+        first = FIRST_ODOMETRY_LOCKSTEP_S if self.answer_every else FIRST_ODOMETRY_TIMEOUT_S
         while self._odom is None:
-            if time.monotonic() - wall0 > FIRST_ODOMETRY_TIMEOUT_S or self._stop.is_set():
-                raise LostOdometry(f"no odometry on {self.odometry_topic} within {FIRST_ODOMETRY_TIMEOUT_S:g} s: is "
-                                   f"the base running?")
+            if time.monotonic() - wall0 > first or self._stop.is_set():
+                raise LostOdometry(f"no odometry on {self.odometry_topic} within {first:g} s: is the base running?")
             time.sleep(0.01)
         # Every k-th odometry message, for a rate below the odometry's (50 Hz on the Kobuki): the command then
         # reaches the base before its next step, as in twin run.
@@ -139,8 +180,13 @@ class Tracker:
                     if self._count == seen:
                         self._fresh.wait(timeout=LOST_ODOMETRY_S)
                     if self._count == seen:
+                        if self.answer_every:
+                            continue  # lock-stepped: the base waits for us, however long its ticks take
                         raise LostOdometry(f"odometry lost for more than {LOST_ODOMETRY_S:g} s: the robot was stopped")
                     odom, truth, seen = self._odom, self._truth, self._count
+                if last_stamp is not None and odom.time_s < last_stamp - 1e-9:
+                    raise BaseReset(f"the base's time went back from {last_stamp:.3f} s to {odom.time_s:.3f} s (a "
+                                    f"reset): the reference is in the past, the run ended")
                 if last_stamp is not None and odom.time_s <= last_stamp:
                     continue  # the same state again
                 last_stamp = odom.time_s

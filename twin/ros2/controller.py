@@ -28,12 +28,17 @@ class _DdsIO:
     def __init__(self, writer, kit: Ros2Kit):
         self.writer, self.kit = writer, kit
         self.open = True
+        self.clock_s: float | None = None
+        """The latest /clock [s], when the base publishes one (sim time): the odometry's age is on its clock."""
+
+    def on_clock(self, msg) -> None:
+        self.clock_s = self.kit.seconds(msg.clock)
 
     def publish_command(self, v_m_s: float, omega_rad_s: float) -> None:
         self.writer.write(fill.twist(self.kit, v_m_s, omega_rad_s))
 
     def now_s(self) -> float:
-        return time.time()
+        return self.clock_s if self.clock_s is not None else time.time()
 
     def running(self) -> bool:
         return self.open
@@ -46,7 +51,6 @@ class ControllerNode:
         self.kit = Ros2Kit(self.graph.distro)
         self.tracker = Tracker(scenario, duration_s=duration_s, model=model, answer_every=lockstep,
                                odometry_topic=dds.resolve(ODOMETRY_TOPIC, self.graph.namespace, NODE_NAME))
-        self.sim_time = lockstep
 
     def run(self) -> ControllerReport:
         node = dds.Node(NODE_NAME, self.graph)
@@ -57,9 +61,10 @@ class ControllerNode:
         # Deep: a truth message dropped under load would leave its tick to be measured against another's.
         node.subscription(TRUTH_TOPIC, fill.ODOMETRY, lambda msg: tracker.truth(fill.planar(kit, msg)),
                           QosProfile(TRUTH_DEPTH))
+        io = _DdsIO(writer, kit)
+        node.subscription("/clock", fill.CLOCK, io.on_clock, QosProfile(1, reliable=False))
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, tracker.stop)
-        io = _DdsIO(writer, kit)
         try:
             return tracker.run(io)
         finally:

@@ -19,12 +19,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import os
 import struct
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from cyclonedds.core import Listener, Policy, Qos
+from cyclonedds.core import DDSException, Listener, Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl import types as idl
@@ -34,6 +36,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from twin.errors import ConfigError
 from twin.ros2 import types
 from twin.ros2.graph import GraphOptions, graph_options, resolve  # noqa: F401 - this module's interface
 from twin.ros2.types import Distro
@@ -102,6 +105,34 @@ class _Callback(Listener):
                 self._handle(sample)
 
 
+#: How long [s] a service waits for the client's reply reader before it answers (rmw_cyclonedds: 100 ms).
+REPLY_READER_WAIT_S = 0.1
+
+
+def _client_id(endpoint) -> str | None:
+    data = endpoint.qos[Policy.Userdata] if endpoint is not None else None
+    for pair in (data.data.decode(errors="replace").split(";") if data is not None else ()):
+        key, _, value = pair.partition("=")
+        if key == "clientid":
+            return value
+    return None
+
+
+def _await_reply_reader(requests: DataReader, replies: DataWriter, handle: int) -> None:
+    """As rmw_send_response: a request from a client that names itself (``clientid`` in its USER_DATA) is answered
+    once a reply reader with the same id is matched, or after REPLY_READER_WAIT_S; a client without an id at
+    once. A reply written before the client's reader matched would be lost (reliable but volatile)."""
+    wanted = _client_id(requests.get_matched_publication_data(handle))
+    if wanted is None:
+        return
+    deadline = time.monotonic() + REPLY_READER_WAIT_S
+    while time.monotonic() < deadline:
+        if any(_client_id(replies.get_matched_subscription_data(h)) == wanted
+               for h in replies.get_matched_subscriptions()):
+            return
+        time.sleep(0.01)
+
+
 class Node:
     """One ROS 2 node in its own DDS participant, announced on ``ros_discovery_info``."""
 
@@ -111,14 +142,19 @@ class Node:
         self.name = name
         self.options = options
         self.distro = options.distro
-        self.participant = DomainParticipant(options.domain_id, qos=Qos(Policy.Userdata(b"enclave=/;")))
+        try:
+            self.participant = DomainParticipant(options.domain_id, qos=Qos(Policy.Userdata(b"enclave=/;")))
+        except DDSException as exc:
+            uri = os.environ.get("CYCLONEDDS_URI")
+            raise ConfigError(f"DDS domain {options.domain_id}: cannot join it ({exc})"
+                              + (f"; check CYCLONEDDS_URI={uri}" if uri else "")) from None
         self._topics: dict[str, Topic] = {}
         self._readers: list = []
         self._writers: list = []
         self._lock = threading.Lock()
         info = types.idl_class(self.distro, PARTICIPANT_INFO)
         self._discovery = DataWriter(self.participant, Topic(self.participant, DISCOVERY_TOPIC, info), qos=Qos(
-            *QosProfile(1, transient_local=True).policies()))
+            *QosProfile(1, transient_local=True).policies(), *self._user_data(PARTICIPANT_INFO)))
         self._service_ids = itertools.count(1)
         self._announce()
 
@@ -171,7 +207,7 @@ class Node:
     def _service_id(self) -> str:
         """rmw_cyclonedds' client/service id: the participant's GUID prefix and a counter, as dotted hex."""
         raw = self.participant.get_guid().bytes[:12] + struct.pack(">I", next(self._service_ids))
-        return f"{raw[0]:02x}" + "".join(f".{b:x}" for b in raw[1:])
+        return f"{raw[0]:2x}" + "".join(f".{b:x}" for b in raw[1:])  # std::setw(2), no fill: a space
 
     def service(self, name: str, srvtype: str, handler: Callable) -> None:
         """Serve ``srvtype`` (``std_srvs/srv/Empty``): ``handler(request) -> response`` on DDS's thread."""
@@ -183,6 +219,7 @@ class Node:
 
         def serve(wire) -> None:
             response = handler(_body(self.distro, request_type, wire))
+            _await_reply_reader(requests, replies, wire.sample_info.publication_handle)
             replies.write(_wire(self.distro, response_type, response, wire.client_id, wire.sequence))
 
         requests = DataReader(self.participant, self._topic(f"rq{fq}Request", wire_class(self.distro, request_type)),
