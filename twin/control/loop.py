@@ -136,6 +136,12 @@ class TraceLogger:
         d = out.delta
         rows["delta_estimates"].append((d.delta1, d.delta2, d.delta3, d.delta4) if d is not None else (0.0,) * 4)
 
+    def latest(self, name: str) -> dict[str, tuple]:
+        """Plant ``name``'s last recorded row of each trace (pose, velocity, measured_*, kinematic, command),
+        for a live view during the run; empty before the first tick."""
+        rows = self._rows[name]
+        return {field: column[-1] for field, column in rows.items() if column}
+
     @property
     def traces(self) -> dict[str, PlantTrace]:
         out = {}
@@ -161,9 +167,10 @@ def _no_readings() -> dict:
 
 def run_loop(plants: Mapping[str, Plant], controllers: Mapping[str, ControllerTick], references: Sequence[Reference],
              t: np.ndarray, period_s: float, *, dynamic: bool, before_tick: Sequence[Hook] = (),
-             after_tick: Sequence[Hook] = ()) -> dict[str, PlantTrace]:
-    """Drive every plant with its controller over the ticks t[0..n]; returns each plant's trace."""
-    logger = TraceLogger(t.size, list(plants), dynamic)
+             after_tick: Sequence[Hook] = (), logger: TraceLogger | None = None) -> dict[str, PlantTrace]:
+    """Drive every plant with its controller over the ticks t[0..n]; returns each plant's trace. ``logger`` (one
+    made for these plants and ticks) lets a hook read the rows recorded so far."""
+    logger = logger if logger is not None else TraceLogger(t.size, list(plants), dynamic)
     last = t.size - 1
     # Each plant's parts bound once: this loop runs at the control rate, where lookups add up.
     lanes = [(name, plant.measure, plant.command, controllers[name].tick) for name, plant in plants.items()]

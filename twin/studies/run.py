@@ -38,18 +38,19 @@ def utc_stamp() -> str:
 
 
 def run_scenario(scenario: Scenario, *, out_dir: str | Path | None = None, duration_s: float | None = None,
-                 write: bool = True, recorders=(), model: str | Path | None = None) -> RunOutputs:
+                 write: bool = True, recorders=(), model: str | Path | None = None, watchers=()) -> RunOutputs:
     """Run a scenario (``twin.io.scenario.load_scenario``'s). Writes ``<out>/<scenario>-<UTC>.npz`` and ``.json``
     unless ``write`` is False. ``model`` replaces the scenario's MJCF (a calibrated robot, say).
 
     ``recorders`` are callables (result, stem) -> list of paths, run after the
-    arrays are written (the Rerun recording is one).
+    arrays are written (the Rerun recording is one). ``watchers`` watch the run live
+    (twin.studies.tracking.Watcher).
     """
     import json
 
     if model is not None:
         scenario = dataclasses.replace(scenario, model=Path(model))
-    result = run_tracking(scenario, duration_s=duration_s)
+    result = run_tracking(scenario, duration_s=duration_s, watchers=watchers)
     outputs = RunOutputs(result)
     if not write:
         return outputs

@@ -7,9 +7,12 @@ always measured against each plant's ground truth.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -24,9 +27,11 @@ from twin.control.loop import (
     Controller,
     DynamicCompensation,
     PlantTrace,
+    TraceLogger,
     run_loop,
 )
 from twin.control.metrics import navigation_metrics, plant_metrics, tracking_errors
+from twin.control.trajectory import Reference
 from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
 from twin.io.config import check_range
@@ -71,6 +76,61 @@ class TrackingResult:
 
     def results_dict(self) -> dict:
         return {name: trace.metrics.as_dict() for name, trace in self.plants.items()}
+
+
+def _errors_and_metrics(trace: PlantTrace, reference: Signals, t: np.ndarray, scenario: Scenario) -> None:
+    """A plant's theta unwrapped, its errors against ground truth and its metrics (and those of what it measured)."""
+    trace.pose["theta"] = np.unwrap(trace.pose["theta"])
+    trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))
+    measured = np.asarray(trace.measured_pose.array, dtype=float).copy()
+    measured[:, 2] = np.unwrap(measured[:, 2])
+    measured_errors = tracking_errors(reference.array, measured, trace.measured_velocity.array)
+    trace.metrics = plant_metrics(t, trace.errors.array, scenario.metrics.regulation_band_m,
+                                  scenario.metrics.regulation_band_rad, measured_errors)
+
+
+@dataclass
+class LiveRun:
+    """A run as it goes, for a live view (twin/io/live.py and the views beside it). Read it, never change it: the
+    twin is the one being run. At each tick the rows have grown by that tick before the watchers are shown it."""
+
+    scenario: Scenario
+    twin: Twin
+    t: np.ndarray
+    """Every tick's time [s]."""
+    references: list[Reference]
+    """The reference at every tick (known before the run)."""
+    period_s: float
+    plants: tuple[str, ...]
+    """The plants run ("twin", and "reduced" unless left out)."""
+    logger: TraceLogger
+    """Each plant's rows so far: ``logger.latest("twin")["pose"]`` is the twin's ground-truth (x, y, theta) now."""
+    sensor_rows: dict[str, list]
+    """Each of the twin's sensors' reports so far, by sensor name (empty lists without telemetry)."""
+
+
+class Watcher(Protocol):
+    """What watches a run live: started with the run, shown each tick (index, time [s]), closed at its end."""
+
+    def start(self, run: LiveRun) -> None: ...
+
+    def tick(self, k: int, t_s: float) -> None: ...
+
+    def close(self) -> None: ...
+
+
+@contextlib.contextmanager
+def _watching(watchers: Sequence[Watcher], run: LiveRun):
+    """Start each watcher; yield their tick hooks; close those started, last first, whatever happens."""
+    started: list[Watcher] = []
+    try:
+        for watcher in watchers:
+            watcher.start(run)
+            started.append(watcher)
+        yield [watcher.tick for watcher in watchers]
+    finally:
+        for watcher in reversed(started):
+            watcher.close()
 
 
 class TwinPlant:
@@ -198,7 +258,8 @@ def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
 
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
                  record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None,
-                 plants: tuple[str, ...] = PLANTS, telemetry: bool = True) -> TrackingResult:
+                 plants: tuple[str, ...] = PLANTS, telemetry: bool = True,
+                 watchers: Sequence[Watcher] = ()) -> TrackingResult:
     """Run a scenario on both plants. ``twin`` may be passed to reuse a compiled model.
 
     ``adapter(plant_name, initial_delta, period_s)`` makes a per-plant delta estimator
@@ -208,7 +269,9 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     the scenario's delta source (a sweep's stale or re-identified delta). ``plants`` names the plants to run
     (the twin always): a sweep, which reads only the twin's metrics, leaves the reduced plant out.
     ``telemetry=False`` leaves out the twin's drive, odometry and wheel-angle traces (None), which only the
-    files and recordings read; ``record_bodies`` needs them.
+    files and recordings read; ``record_bodies`` needs them. ``watchers`` (:class:`Watcher`: a live view, a
+    pacer) are started before the first tick, shown each tick after it is logged, and closed at the end; they only
+    read, so the result is the one without them.
     """
     tic = time.perf_counter()
     if record_bodies and not telemetry:
@@ -279,8 +342,12 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
             xpos_rows.append(xpos)
             xquat_rows.append(xquat)
 
-    traces = run_loop(running, controllers, ref_rows, t, period, dynamic=dynamic is not None,
-                      before_tick=[apply_events], after_tick=[log_twin] if telemetry else [])
+    logger = TraceLogger(t.size, list(running), dynamic is not None)
+    with _watching(watchers, LiveRun(scenario, twin, t, ref_rows, period, tuple(running), logger,
+                                           sensor_rows)) as hooks:
+        traces = run_loop(running, controllers, ref_rows, t, period, dynamic=dynamic is not None,
+                          before_tick=[apply_events], after_tick=([log_twin] if telemetry else []) + hooks,
+                          logger=logger)
     reference = stack_references(ref_rows)
     if telemetry:
         traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
@@ -296,13 +363,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
         bodies = {twin.mj.body(i).name: Signals(BODY_POSE, np.hstack([xpos[:, i], xquat[:, i]]))
                   for i in range(1, twin.mj.nbody)}
     for trace in traces.values():
-        trace.pose["theta"] = np.unwrap(trace.pose["theta"])
-        trace.errors = Signals(ERRORS, tracking_errors(reference.array, trace.pose.array, trace.velocity.array))
-        measured = np.asarray(trace.measured_pose.array, dtype=float).copy()
-        measured[:, 2] = np.unwrap(measured[:, 2])
-        measured_errors = tracking_errors(reference.array, measured, trace.measured_velocity.array)
-        trace.metrics = plant_metrics(t, trace.errors.array, scenario.metrics.regulation_band_m,
-                                      scenario.metrics.regulation_band_rad, measured_errors)
+        _errors_and_metrics(trace, reference, t, scenario)
     twin_trace = traces["twin"]
     if telemetry and (clearance_rows is not None or set(SWITCHES) & set(twin_trace.sensors)):
         columns = {name: twin_trace.sensors[name].signals.array[:, :n]
