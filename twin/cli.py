@@ -32,6 +32,7 @@ EXIT_BAD_INPUT = 2
 EXIT_EXPECTATION_FAILED = 1
 MAX_FIXED_DEAD_TIME_S = 1.0
 MAX_REAL_TIME_FACTOR = 100.0
+FOXGLOVE_PORT = 8765  # twin.io.foxglove_live.DEFAULT_PORT, written out: that module imports numpy (a test checks)
 # twin.reduced.excitation.KINDS, written out because that module imports numpy, which would slow `twin --help`
 # (a test checks they agree).
 SIGNALS = ["steps", "prbs", "multisine", "chirp"]
@@ -122,10 +123,44 @@ def _junit_output(text: str) -> str:
     return text
 
 
+def _pace(text: str) -> float:
+    """A real-time factor, or ``max``: not held back."""
+    if text.strip().lower() == "max":
+        return math.inf
+    return _number(0.0, MAX_REAL_TIME_FACTOR, low_open=True)(text)
+
+
 def _dead_time(text: str):
     if text == "auto":
         return text
     return _number(0.0, MAX_FIXED_DEAD_TIME_S)(text)
+
+
+VIDEO_SOURCES = (".rrd", ".yaml", ".yml")
+
+
+def _video_source(text: str) -> str:
+    text = _existing_file(text)
+    if Path(text).suffix not in VIDEO_SOURCES:
+        raise argparse.ArgumentTypeError(f"{text}: expected a recording (.rrd) or a scenario (.yaml)")
+    return text
+
+
+def _video_output(text: str) -> str:
+    text = _output_file(text)
+    if Path(text).suffix != ".mp4":
+        raise argparse.ArgumentTypeError(f"{text}: the video is an MP4: name it .mp4")
+    return text
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT, such as 1280x720, got {text!r}") from None
+    if not all(64 <= side <= 3840 and side % 2 == 0 for side in (width, height)):
+        raise argparse.ArgumentTypeError(f"each side must be even, from 64 to 3840 pixels, got {text}")
+    return width, height
 
 
 def _output_folder(text: str) -> str:
@@ -211,7 +246,7 @@ def _parser() -> argparse.ArgumentParser:
                     "reduced model's delta1..delta4, and trajectory tracking (Siwek et al. 2022).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_model_parser, _identify_parser, _calibrate_parser, _run_parser, _sweep_parser, _check_parser,
-                _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _figures_parser):
+                _ros_parser, _ros2_parser, _view_parser, _snapshot_parser, _video_parser, _figures_parser):
         add(sub)
     return parser
 
@@ -313,7 +348,23 @@ def _run_parser(sub) -> None:
     _expectation_options(p, "scenario")
     _json_option(p, " instead of the table")
     _no_record_option(p)
+    _live_options(p)
     p.set_defaults(handler=_cmd_run)
+
+
+def _live_options(p) -> None:
+    """`twin run`: watch the run as it goes (twin/io/live.py), paced for the watcher; results unchanged."""
+    g = p.add_argument_group("watching the run live (docs/recording.md, \"Watching a run\")")
+    g.add_argument("--view", action="store_true",
+                   help="show the run in MuJoCo's interactive viewer (needs a display)")
+    g.add_argument("--foxglove", nargs="?", const=FOXGLOVE_PORT, type=_number(0, 65535, integer=True),
+                   metavar="PORT", help=f"serve the run to Foxglove on ws://127.0.0.1:PORT (default "
+                                        f"{FOXGLOVE_PORT}; 0: a free port); needs pip install -e '.[foxglove]'")
+    g.add_argument("--wait-for-client", action="store_true",
+                   help="with --foxglove: start the run only once a client has subscribed")
+    g.add_argument("--real-time-factor", type=_pace, metavar="X|max",
+                   help=f"with --view or --foxglove: run X times faster than real time, (0, "
+                        f"{MAX_REAL_TIME_FACTOR:g}] (default 1), or max: as fast as it goes")
 
 
 def _sweep_parser(sub) -> None:
@@ -449,6 +500,28 @@ def _snapshot_parser(sub) -> None:
                    help=f"time to show, 0 to {MAX_DURATION_S:g} s (default: the end of the run)")
     p.add_argument("--out", required=True, metavar="PNG", type=_output_file)
     p.set_defaults(handler=_cmd_snapshot)
+
+
+def _video_parser(sub) -> None:
+    p = sub.add_parser("video", help="render a run to an MP4, headless, with MuJoCo's renderer",
+                       description="Render a run to an H.264 MP4 with MuJoCo's own renderer (headless: MUJOCO_GL=egl "
+                                   "by default, or osmesa), from a `twin run` recording (.rrd: the bodies' recorded "
+                                   "poses) or a scenario (run here). Needs pip install -e '.[video]' (PyAV).")
+    p.add_argument("source", metavar="RECORDING.rrd|SCENARIO.yaml", type=_video_source)
+    p.add_argument("--out", required=True, metavar="VIDEO.mp4", type=_video_output)
+    p.add_argument("--camera", choices=["chase", "top"], default="chase",
+                   help="chase: behind and above the robot; top: straight down on the whole run (default chase)")
+    p.add_argument("--speed", type=_number(0.0, MAX_REAL_TIME_FACTOR, low_open=True), default=1.0, metavar="X",
+                   help=f"simulated seconds per second of video, (0, {MAX_REAL_TIME_FACTOR:g}] (default 1: real "
+                        f"speed)")
+    p.add_argument("--fps", type=_number(1, 120, integer=True), default=30, metavar="N",
+                   help="frames per second of video, 1 to 120 (default 30)")
+    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH",
+                   help="frame size in pixels, even numbers from 64 to 3840 (default 1280x720)")
+    p.add_argument("--duration", type=_number(0.0, MAX_DURATION_S, low_open=True), metavar="SECONDS",
+                   help="only the run's first SECONDS (a scenario is run only that long)")
+    _model_option(p, "MJCF instead of the scenario's model (a scenario only)")
+    p.set_defaults(handler=_cmd_video)
 
 
 def _figures_parser(sub) -> None:
@@ -591,6 +664,7 @@ def _cmd_run(args) -> int:
     from twin.studies.run import run_scenario
 
     scenario = load_scenario(args.scenario)
+    live = _live_views(args, scenario)
     if scenario.payload_step is not None:
         return _run_payload_study(args, scenario)
 
@@ -604,7 +678,7 @@ def _cmd_run(args) -> int:
 
         recorders = (*recorders, lambda result, stem: [write_run_bag(result, args.bag)])
     outputs = run_scenario(scenario, out_dir=args.out, duration_s=args.duration, recorders=recorders,
-                           model=args.model)
+                           model=args.model, watchers=live.watchers)
     r = outputs.result
     outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
     text = [f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
@@ -616,7 +690,76 @@ def _cmd_run(args) -> int:
     navigation = r.results_dict()["twin"].get("navigation")
     if navigation is not None:
         text.append(format_navigation(navigation))
-    return _report_checked_run(args, r.scenario.name, outcomes, outputs.as_dict, text, outputs.paths)
+    as_dict = outputs.as_dict
+    if live.watchers:
+        text.append(live.summary())
+        as_dict = lambda: {**outputs.as_dict(), "live": live.as_dict()}  # noqa: E731
+    return _report_checked_run(args, r.scenario.name, outcomes, as_dict, text, outputs.paths)
+
+
+@dataclasses.dataclass
+class _Live:
+    """What watches a `twin run`: the views, and the pacer in front of them."""
+
+    viewer: object = None
+    foxglove: object = None
+    pacer: object = None
+
+    @property
+    def watchers(self) -> list:
+        return [w for w in (self.pacer, self.viewer, self.foxglove) if w is not None]
+
+    def as_dict(self) -> dict:
+        doc = {"real_time_factor": None if math.isinf(self.pacer.real_time_factor) else self.pacer.real_time_factor,
+               "held_s": self.pacer.waited_s}
+        if self.viewer is not None:
+            doc["viewer"] = {"opened": self.viewer.opened, "ticks_shown": self.viewer.ticks_shown}
+        if self.foxglove is not None:
+            doc["foxglove"] = {"url": self.foxglove.url, "messages": self.foxglove.messages}
+        return doc
+
+    def summary(self) -> str:
+        parts = []
+        if self.viewer is not None:
+            parts.append(f"{self.viewer.ticks_shown} ticks shown in MuJoCo's viewer")
+        if self.foxglove is not None:
+            parts.append(f"{self.foxglove.messages} messages served to Foxglove on {self.foxglove.url}")
+        return "watched live: " + "; ".join(parts)
+
+
+def _live_views(args, scenario) -> _Live:
+    """The live views `twin run` was asked for, checked and started before the run: a missing display or a port
+    in use is one line before anything runs. The Foxglove address goes to stderr, so that --json stays JSON."""
+    from twin.errors import ParameterError
+
+    if args.real_time_factor is not None and not (args.view or args.foxglove is not None):
+        raise ParameterError("real_time_factor", "only with --view or --foxglove")
+    if args.wait_for_client and args.foxglove is None:
+        raise ParameterError("wait_for_client", "only with --foxglove")
+    live = _Live()
+    if not (args.view or args.foxglove is not None):
+        return live
+    if scenario.payload_step is not None:
+        raise ParameterError("view" if args.view else "foxglove",
+                             "a payload-step study is several runs, which are not shown live")
+    from twin.io.live import Pacer
+
+    if args.view:
+        from twin.io.mujoco_viewer import MujocoViewer, check_display
+
+        check_display()
+        live.viewer = MujocoViewer()
+    if args.foxglove is not None:
+        from twin.io.foxglove_live import FoxgloveLive
+
+        live.foxglove = FoxgloveLive(args.foxglove, wait_for_subscriptions=1 if args.wait_for_client else 0)
+        url = live.foxglove.serve()
+        waiting = "; waiting for a client" if args.wait_for_client else ""
+        print(f"twin run: serving the run to Foxglove on {url} (open a Foxglove WebSocket connection to it, or "
+              f"{live.foxglove.app_url()}){waiting}", file=sys.stderr, flush=True)
+    live.pacer = Pacer(1.0 if args.real_time_factor is None else args.real_time_factor,
+                       watched=lambda: live.foxglove is not None or live.viewer.watched())
+    return live
 
 
 def _cmd_sweep(args) -> int:
@@ -788,6 +931,30 @@ def _cmd_snapshot(args) -> int:
     return 0
 
 
+#: The GL backends `twin video` renders with (MUJOCO_GL): headless EGL or OSMesa, or GLFW on a display.
+VIDEO_GL = ("egl", "osmesa", "glfw")
+
+
+def _cmd_video(args) -> int:
+    from twin.errors import ConfigError, ParameterError
+
+    if os.environ["MUJOCO_GL"].strip().lower() not in VIDEO_GL:
+        raise ConfigError(f"MUJOCO_GL={os.environ['MUJOCO_GL']}: twin video renders with MUJOCO_GL=egl (the default), "
+                          f"osmesa or glfw")
+    from twin.studies.video import make_video
+
+    if args.model is not None and Path(args.source).suffix == ".rrd":
+        raise ParameterError("model", "only with a scenario: a recording's scene is the one recorded")
+    if Path(args.source).suffix == ".rrd":
+        from twin.io.viewer import check_recording
+
+        check_recording(args.source)
+    out, frames = make_video(args.source, args.out, camera=args.camera, fps=args.fps, speed=args.speed,
+                             size=args.size, duration_s=args.duration, model=args.model)
+    print(f"wrote {out} ({frames} frames, {args.size[0]}x{args.size[1]}, {args.fps} fps, {args.speed:g}x)")
+    return 0
+
+
 def _cmd_figures(args) -> int:
     from twin.io.figures import write_figures
 
@@ -806,7 +973,11 @@ FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "wo
          "cmd_topic": "--cmd-topic", "odom_topic": "--odom-topic", "time_source": "--time", "start_s": "--start",
          "end_s": "--end", "command_timeout_s": "--command-timeout",
          # twin.ros2.graph.graph_options'
-         "namespace": "--namespace", "distro": "--distro"}
+         "namespace": "--namespace", "distro": "--distro",
+         # twin run's live views, twin video's options
+         "view": "--view", "foxglove": "--foxglove", "real_time_factor": "--real-time-factor",
+         "wait_for_client": "--wait-for-client", "camera": "--camera", "size": "--size", "speed": "--speed",
+         "fps": "--fps", "model": "--model"}
 
 
 def _message(exc) -> str:
@@ -819,9 +990,11 @@ def _message(exc) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    # No command renders through MuJoCo's OpenGL (snapshots use Rerun's viewer): without a GL backend,
-    # `import mujoco` skips loading glfw, a quarter of its import time. A user's own MUJOCO_GL wins.
-    os.environ.setdefault("MUJOCO_GL", "disable")
+    # Only `twin video` (headless: EGL) and `twin run --view` (GLFW) render through MuJoCo's OpenGL (snapshots use
+    # Rerun's viewer): for the others, without a GL backend `import mujoco` skips loading glfw, a quarter of its
+    # import time. A user's own MUJOCO_GL wins.
+    os.environ.setdefault("MUJOCO_GL", "egl" if args.command == "video" else
+                          "glfw" if getattr(args, "view", False) else "disable")
     from twin.errors import TwinError
 
     command = " ".join(filter(None, (args.command, getattr(args, "ros_command", None))))  # `twin ros base`
