@@ -9,6 +9,8 @@
 - ``bags``, ``rosmsg``: ROS 1 and ROS 2 bags in and out, messages serialised in bulk; ``kobuki_msgs``: the
   Kobuki's own messages, registered from the package's .msg files in ``msg/``, and what the base puts in them;
 - ``recording``, ``viewer``: Rerun recordings, their playback and headless snapshots;
+- ``live``, ``mujoco_viewer``, ``foxglove_live``: watching a run as it goes (the pace, MuJoCo's viewer, a
+  Foxglove server); ``video``: a run rendered headless by MuJoCo and encoded as an MP4;
 - ``figures``: paper-style PNGs (matplotlib).
 
 May import: the core, ``twin.reduced``, ``twin.control`` and ``twin.robot``. Never ``twin.studies``,

@@ -25,12 +25,13 @@ import numpy as np
 from twin.errors import ParameterError
 
 #: The paths' colours (RGBA), as in the Rerun recording: the reference grey, the twin orange.
-REFERENCE_RGBA = np.array([0.78, 0.78, 0.78, 1.0], dtype=np.float32)
+REFERENCE_RGBA = np.array([0.35, 0.35, 0.35, 1.0], dtype=np.float32)
 PATH_RGBA = np.array([1.0, 0.55, 0.0, 1.0], dtype=np.float32)
 #: The most segments each path is drawn with, and their width [m].
 MAX_SEGMENTS = 1500
 LINE_WIDTH_M = 0.006
-PATH_HEIGHT_M = 0.003
+#: Heights [m] of the reference and of the driven path: apart, so that neither hides the other where they meet.
+REFERENCE_HEIGHT_M, PATH_HEIGHT_M = 0.002, 0.006
 #: How long [s] closing waits for the viewer's thread to end (a guard against a hang, no speed requirement).
 CLOSE_TIMEOUT_S = 30.0
 
@@ -113,19 +114,19 @@ class MujocoViewer:
                 self._polyline(_decimate(ref, min(MAX_SEGMENTS, self._capacity // 2)), REFERENCE_RGBA)
         self._last_point = None
 
-    def _segment(self, a, b, rgba) -> None:
+    def _segment(self, a, b, rgba, height_m: float) -> None:
         scene = self.handle.user_scn
         if scene.ngeom >= self._capacity:
             return
         geom = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
         mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, LINE_WIDTH_M,
-                             np.array([a[0], a[1], PATH_HEIGHT_M]), np.array([b[0], b[1], PATH_HEIGHT_M]))
+                             np.array([a[0], a[1], height_m]), np.array([b[0], b[1], height_m]))
         scene.ngeom += 1
 
     def _polyline(self, points: np.ndarray, rgba) -> None:
         for a, b in zip(points[:-1], points[1:], strict=True):
-            self._segment(a, b, rgba)
+            self._segment(a, b, rgba, REFERENCE_HEIGHT_M)
 
     def tick(self, k: int, t_s: float) -> None:
         if not self.watched():
@@ -135,7 +136,7 @@ class MujocoViewer:
             if k % self.trail_every == 0:
                 x, y, _ = self._logger.latest("twin")["pose"]
                 if self._last_point is not None:
-                    self._segment(self._last_point, (x, y), PATH_RGBA)
+                    self._segment(self._last_point, (x, y), PATH_RGBA, PATH_HEIGHT_M)
                 self._last_point = (x, y)
         self.handle.sync()
         self.ticks_shown += 1

@@ -34,13 +34,15 @@ from twin.errors import ConfigError, ParameterError
 from twin.io.atomic import atomic_path
 
 CAMERAS = ("chase", "top")
-REFERENCE_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
+REFERENCE_RGBA = np.array([0.35, 0.35, 0.35, 1.0], dtype=np.float32)
 PATH_RGBA = np.array([1.0, 0.4, 0.0, 1.0], dtype=np.float32)
 #: The most segments each path is drawn with, and their width [px]: GL lines (capsules, measured, cost ten
 #: times a frame's rendering on Mesa's software rasteriser).
 MAX_SEGMENTS = 400
 LINE_WIDTH_PX = 3.0
-PATH_HEIGHT_M = 0.004
+#: Heights [m] of the reference and of the driven path above the floor: apart, so that the driven path is not
+#: hidden in the reference where the two coincide (at one height, the one drawn first won the depth test).
+REFERENCE_HEIGHT_M, PATH_HEIGHT_M = 0.002, 0.006
 #: The chase camera: distance [m] from a point above the base, elevation [deg], that point's height [m].
 CHASE = (1.8, -22.0, 0.25)
 #: Margin [m] around the run's extent in the top view.
@@ -260,14 +262,14 @@ def _decimate(points: np.ndarray, most: int) -> np.ndarray:
     return np.vstack([points[::step], points[-1:]])
 
 
-def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray) -> None:
+def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray, height_m: float) -> None:
     for a, b in zip(points[:-1], points[1:], strict=True):
         if scene.ngeom >= scene.maxgeom:
             return
         geom = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
         mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, LINE_WIDTH_PX,
-                             np.array([a[0], a[1], PATH_HEIGHT_M]), np.array([b[0], b[1], PATH_HEIGHT_M]))
+                             np.array([a[0], a[1], height_m]), np.array([b[0], b[1], height_m]))
         scene.ngeom += 1
 
 
@@ -345,9 +347,9 @@ def render_video(scene: Scene, out: str | Path, *, camera: str = "chase", fps: i
                     _chase(cam, scene.base[i])
                 renderer.update_scene(data, cam)
                 if len(reference):
-                    _add_polyline(renderer.scene, reference, REFERENCE_RGBA)
+                    _add_polyline(renderer.scene, reference, REFERENCE_RGBA, REFERENCE_HEIGHT_M)
                 trail = np.vstack([scene.base[:i + 1:stride, :2], scene.base[i:i + 1, :2]])
-                _add_polyline(renderer.scene, trail, PATH_RGBA)
+                _add_polyline(renderer.scene, trail, PATH_RGBA, PATH_HEIGHT_M)
                 frame = av.VideoFrame.from_ndarray(renderer.render(), format="rgb24")
                 for packet in stream.encode(frame):
                     container.mux(packet)
