@@ -992,7 +992,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     # Only `twin video` (headless: EGL) and `twin run --view` (GLFW) render through MuJoCo's OpenGL (snapshots use
     # Rerun's viewer): for the others, without a GL backend `import mujoco` skips loading glfw, a quarter of its
-    # import time. A user's own MUJOCO_GL wins.
+    # import time. A user's own MUJOCO_GL wins; ours is taken back at the end, so that a process calling main()
+    # more than once (the tests) does not hand one command's backend to the next or to its subprocesses.
+    own_gl = "MUJOCO_GL" not in os.environ
     os.environ.setdefault("MUJOCO_GL", "egl" if args.command == "video" else
                           "glfw" if getattr(args, "view", False) else "disable")
     from twin.errors import TwinError
@@ -1006,6 +1008,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"twin {command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if own_gl:
+            os.environ.pop("MUJOCO_GL", None)
 
 
 if __name__ == "__main__":
