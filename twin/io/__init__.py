@@ -12,6 +12,8 @@
   data set's logs; ``convert``: logs that are not bags (MRCLAM, CSV, TUM and motion-capture poses) to a bag or
   the two-stream CSV (``twin convert``);
 - ``recording``, ``viewer``: Rerun recordings, their playback and headless snapshots;
+- ``live``, ``mujoco_viewer``, ``foxglove_live``: watching a run as it goes (the pace, MuJoCo's viewer, a
+  Foxglove server); ``video``: a run rendered headless by MuJoCo and encoded as an MP4;
 - ``figures``: paper-style PNGs (matplotlib).
 
 May import: the core, ``twin.reduced``, ``twin.control`` and ``twin.robot``. Never ``twin.studies``,
