@@ -202,6 +202,43 @@ def test_figures(recorded, tmp_path):
         assert np.asarray(Image.open(p)).std() > 5
 
 
+def test_figures_show_both_plants_and_the_settled_errors(recorded, tmp_path, monkeypatch):
+    """The twin and the reduced model are drawn so that both show where they agree (solid and wide under dashed
+    and narrow), the distance between them has its own panel, and each error has a zoom on the settled window
+    whose scale is that of the table's settled maxima (milli-units), not the transient's."""
+    from twin.io import figures
+    from twin.io.results import save_npz
+
+    result, _, _ = recorded
+    npz = save_npz(result, tmp_path / "run.npz")
+    shown = {}
+    save = figures._save
+
+    def keep(fig, target, plt, dpi=130):
+        shown[target.name] = [(ax, ax.get_title()) for ax in fig.axes]
+        for ax in fig.axes:  # read the limits before the figure is closed
+            ax._kept_ylim = ax.get_ylim()
+        return save(fig, target, plt, dpi)
+
+    monkeypatch.setattr(figures, "_save", keep)
+    figures.write_figures(npz, tmp_path / "fig")
+    paths = shown["paper_circle-paths.png"]
+    top = paths[0][0]
+    styles = {line.get_label(): (line.get_linestyle(), line.get_linewidth()) for line in top.get_lines()}
+    assert styles["twin"][0] == "-" and styles["reduced"][0] != "-" and styles["twin"][1] > styles["reduced"][1]
+    assert any("twin - reduced" in title for _, title in paths)
+    settled = result.t >= result.t[-1] / 2
+    for name, keys in (("pose-errors", ("e_x_m", "e_y_m", "e_theta_rad")), ("velocity-errors", ("e_v_m_s",
+                                                                                                "e_omega_rad_s"))):
+        axes = [ax for ax, _ in shown[f"paper_circle-{name}.png"]]
+        wholes, zooms = axes[0::2], axes[1::2]
+        for key, whole, zoom in zip(keys, wholes, zooms, strict=True):
+            top_settled = 1e3 * np.max(np.abs(result.plants["twin"].errors[key][settled]))
+            lo, hi = zoom._kept_ylim
+            assert top_settled <= max(abs(lo), abs(hi)) <= 3 * top_settled, (name, key)  # the zoom is the settled
+            assert np.ptp(whole._kept_ylim) > 10 * np.ptp(zoom._kept_ylim) / 1e3, (name, key)  # the whole run's
+
+
 def _headless_viewers() -> set[int]:
     """PIDs of running headless Rerun viewers (Linux /proc)."""
     pids = set()

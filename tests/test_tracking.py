@@ -234,6 +234,11 @@ def test_cli_run_json(tmp_path):
         assert set(res["rms"]) == set(res["max_abs"])
         assert "mean_position_error_m" in res and "regulation_time_s" in res
     assert set(doc["delta_used"]) == {"delta1", "delta2", "delta3", "delta4"}
+    # where the run came from: the scenario, the model file (whose physics gave the analytic delta), the profile
+    prov = doc["provenance"]
+    assert Path(prov["scenario"]).resolve() == (SCENARIOS / "paper_circle.yaml").resolve()
+    assert Path(prov["model"]).name == "scene.xml" and prov["drive_profile"] == "paper"
+    assert prov["delta_source"] == f"analytic: the physics of {prov['model']}" == doc["delta_source"]
     assert all(Path(p).is_file() for p in doc["outputs"])
     from twin.io.results import load_npz
     run = load_npz(next(p for p in doc["outputs"] if p.endswith(".npz")))
@@ -369,3 +374,55 @@ def test_bad_duration_override(tmp_path):
 
 def test_missing_scenario(tmp_path):
     assert_one_line_error(run_cli("run", str(tmp_path / "nope.yaml")), "nope.yaml", "not found")
+
+
+def _table_results(transient_s: float):
+    """Both plants' metrics of made-up errors: a position and heading that drop to their steady values at 1 s,
+    and an e_omega whose transient decays with ``transient_s`` from there (0: none at all)."""
+    from twin.control.metrics import plant_metrics
+
+    t = np.arange(0.0, 20.0 + 1e-9, 0.02)
+    e = np.zeros((t.size, 5))
+    e[:, 0] = np.where(t < 1.0, 0.05, 1e-4)
+    e[:, 2] = np.where(t < 1.0, 0.3, -2e-4)
+    e[:, 4] = 1e-3 + (0.2 * np.exp(-(t - 1.0) / transient_s) if transient_s else 0.0)
+    m = plant_metrics(t, e, 0.01, 0.02).as_dict()
+    return {"twin": m, "reduced": m}
+
+
+def test_the_metrics_table_names_its_windows_as_the_json_and_expect_do():
+    """One vocabulary: the table's rows are 'from t_reg' and 'settled', and the legend under it says what each
+    window is (with this run's numbers) and which --json keys, also valid expect: paths, hold it."""
+    from twin.control.metrics import WINDOWS, format_metrics_table
+    from twin.io.expectations import METRICS, parse_scenario_expectations
+
+    results = _table_results(transient_s=1.0)
+    lines = format_metrics_table(results, duration_s=20.0).splitlines()
+    row = {line[:36].strip(): line[36:].split() for line in lines[2:] if line[:36].strip()}
+    m = results["twin"]
+    assert [float(x) for x in row["twin, from t_reg"][:5]] == pytest.approx(list(m["max_abs"].values()), abs=1e-5)
+    assert [float(x) for x in row["twin, settled"]] == pytest.approx(list(m["settled"]["max_abs"].values()), abs=1e-5)
+    assert float(row["twin, from t_reg"][5]) == pytest.approx(m["regulation_time_s"], abs=0.01)
+    legend = {line.split()[0] if not line.startswith("from t_reg") else "from t_reg": line for line in lines
+              if line.startswith(("from t_reg", "settled ", "t_reg ", "paper "))}
+    assert set(legend) == {"from t_reg", "settled", "t_reg", "paper"}
+    assert "t >= 10 s" in legend["settled"] and "t >= 15 s" in legend["from t_reg"]  # halves and quarters of 20 s
+    assert "10 mm" in legend["t_reg"] and "0.02 rad" in legend["t_reg"]
+    for window, keys in WINDOWS.items():
+        assert window in legend and keys in legend[window]
+        for key in keys.split(", "):
+            assert key in METRICS and key in m  # a --json key of the plant, and a metric expect: takes
+    parse_scenario_expectations({"twin": {"settled": {"max_abs": {"e_omega_rad_s": {"max": 1}}},
+                                          "max_abs": {"e_omega_rad_s": {"max": 1}}}})
+
+
+def test_the_table_says_when_from_t_reg_still_holds_the_transient():
+    """e_omega's transient outlasts t_reg (which bounds position and heading only): the table says so for e_omega
+    and for no other error; without that transient it says nothing."""
+    from twin.control.metrics import format_metrics_table
+
+    slow = format_metrics_table(_table_results(transient_s=1.0), duration_s=20.0)
+    note = [line for line in slow.splitlines() if line.startswith("note")]
+    assert len(note) == 1 and note[0].split("maximum in ")[1].startswith("twin e_omega; reduced e_omega. ")
+    assert not [line for line in format_metrics_table(_table_results(transient_s=0.0)).splitlines()
+                if line.startswith("note")]

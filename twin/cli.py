@@ -607,11 +607,13 @@ def _cmd_run(args) -> int:
                            model=args.model)
     r = outputs.result
     outcomes = [] if args.no_expect else evaluate(r.scenario.expectations, r.results_dict())
+    from twin.io.provenance import provenance_line
+
     text = [f"scenario {r.scenario.name}: {r.t[-1]:.0f} s simulated in {r.wall_s:.2f} s "
-            f"({r.t[-1] / r.wall_s:.0f}x real time), delta from {r.delta_source}",
-            format_metrics_table(r.results_dict())]
+            f"({r.t[-1] / r.wall_s:.0f}x real time)", provenance_line(r.provenance()),
+            format_metrics_table(r.results_dict(), duration_s=float(r.t[-1]))]
     if r.scenario.controller.behaviour == "random_walker":
-        text[1] = ("the random walker tracks no path: the tracking errors against the scenario's trajectory say "
+        text[2] = ("the random walker tracks no path: the tracking errors against the scenario's trajectory say "
                    "nothing (twin run --json has them); its run is the navigation figures below")
     navigation = r.results_dict()["twin"].get("navigation")
     if navigation is not None:

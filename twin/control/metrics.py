@@ -264,12 +264,62 @@ def _frame_of(m) -> dict:
             "settled": settled.as_dict() if isinstance(settled, _Record) else settled}
 
 
-def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "reduced")) -> str:
-    """Both plants' steady-state maxima beside the paper's simulation and laboratory figures."""
-    cols = [("e_x [m]", "e_x_m"), ("e_y [m]", "e_y_m"), ("e_theta [rad]", "e_theta_rad"),
-            ("e_v [m/s]", "e_v_m_s"), ("e_omega [rad/s]", "e_omega_rad_s")]
+#: The names of the two windows every table, ``--json`` key and ``expect:`` path uses (docs/control.md):
+#: (the table's word, the JSON keys measured over it).
+WINDOWS = {"from t_reg": "max_abs, rms, mean_position_error_m, max_position_error_m", "settled": "settled"}
+#: A from-t_reg maximum this many times its settled one is the end of the transient, not the steady state.
+TRANSIENT_FACTOR = 3.0
+
+
+def window_legend(duration_s: float | None = None, band_m: float | None = None,
+                  band_rad: float | None = None) -> list[str]:
+    """The lines under a metrics table that define its windows, t_reg and the paper's rows, with the run's
+    numbers where they are known."""
+    half = "t >= T/2" if duration_s is None else f"t >= {duration_s / 2:g} s"
+    quarter = "t >= 3T/4" if duration_s is None else f"t >= {0.75 * duration_s:g} s"
+    m = "10 mm" if band_m is None else f"{1e3 * band_m:g} mm"
+    rad = "0.02 rad" if band_rad is None else f"{band_rad:g} rad"
+    return [
+        f"from t_reg        t >= t_reg to the end (for a plant that never regulates: the last quarter, {quarter}); "
+        f"--json and expect: {WINDOWS['from t_reg']}",
+        f"settled           the second half of the run, {half}; --json and expect: {WINDOWS['settled']}.*",
+        f"t_reg             the first time after which |e_xy| <= {m} and |e_theta| <= {rad} hold to the end "
+        f"(--json regulation_time_s; scenario metrics.regulation_band_m, _rad)",
+        "paper             the maxima the paper reports (section 3); it does not say over which window: read them "
+        "against 'settled'",
+    ]
+
+
+def transient_note(results: dict, plants: tuple[str, ...]) -> list[str]:
+    """A line naming, per plant, the errors whose from-t_reg maximum is more than TRANSIENT_FACTOR times its
+    settled one: the end of the transient, since t_reg bounds only the position and the heading."""
+    late = []
+    for plant in plants:
+        m = results[plant]
+        if m["regulation_time_s"] is None:
+            continue
+        keys = [label.split()[0] for label, key in _COLUMNS
+                if m["max_abs"][key] > TRANSIENT_FACTOR * m["settled"]["max_abs"][key]]
+        if keys:
+            late.append(f"{plant} {', '.join(keys)}")
+    if not late:
+        return []
+    return [f"note              from t_reg still holds the end of the transient (t_reg bounds only |e_xy| and "
+            f"|e_theta|): over {TRANSIENT_FACTOR:g}x the settled maximum in {'; '.join(late)}. The settled rows "
+            f"are the steady state."]
+
+
+_COLUMNS = (("e_x [m]", "e_x_m"), ("e_y [m]", "e_y_m"), ("e_theta [rad]", "e_theta_rad"),
+            ("e_v [m/s]", "e_v_m_s"), ("e_omega [rad/s]", "e_omega_rad_s"))
+
+
+def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "reduced"),
+                         duration_s: float | None = None) -> str:
+    """Both plants' maxima over the two windows (``WINDOWS``) beside the paper's simulation and laboratory
+    figures, with the legend that defines the windows and t_reg. ``duration_s``: the run's, for the legend."""
+    cols = _COLUMNS
     head = (
-        f"{'max |error| after regulation':<30}"
+        f"{'max |error|':<36}"
         + "".join(f"{c[0]:>16}" for c in cols)
         + f"{'t_reg [s]':>11}{'mean |e_xy| [m]':>17}"
     )
@@ -277,23 +327,31 @@ def format_metrics_table(results: dict, plants: tuple[str, ...] = ("twin", "redu
     for plant in plants:
         m = results[plant]
         t_reg = "never" if m["regulation_time_s"] is None else f"{m['regulation_time_s']:.2f}"
-        lines.append(f"{plant:<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols)
+        lines.append(f"{plant + ', from t_reg':<36}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols)
                      + f"{t_reg:>11}{m['mean_position_error_m']:>17.5f}")
     for plant in plants:
         m = results[plant]["settled"]
-        lines.append(f"{plant + ', second half of run':<30}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols))
+        lines.append(f"{plant + ', settled':<36}" + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols))
+    seen = False
     for plant in plants:
         frame = results[plant].get("controller_frame")
         frame = frame.as_dict() if isinstance(frame, _Record) else frame
         if frame is not None and frame != _frame_of(results[plant]):
+            seen = True
             m = frame["settled"]
             t_reg = "never" if frame["regulation_time_s"] is None else f"{frame['regulation_time_s']:.2f}"
-            lines.append(f"{plant + ', as the controller saw it':<30}"
+            lines.append(f"{plant + ', settled, controller frame':<36}"
                          + "".join(f"{m['max_abs'][k]:>16.5f}" for _, k in cols) + f"{t_reg:>11}")
     for name, paper in (("paper, simulation", PAPER_SIMULATION), ("paper, laboratory", PAPER_LABORATORY)):
         mean = paper.get("mean_position_error_m")
-        lines.append(f"{name:<30}" + "".join(f"{paper[k]:>16.5f}" for _, k in cols)
+        lines.append(f"{name:<36}" + "".join(f"{paper[k]:>16.5f}" for _, k in cols)
                      + f"{paper['regulation_time_s']:>11.2f}" + (f"{mean:>17.5f}" if mean else f"{'-':>17}"))
+    first = results[plants[0]]
+    legend = window_legend(duration_s, first.get("regulation_band_m"), first.get("regulation_band_rad"))
+    if seen:
+        legend.append("controller frame  the same errors against the pose the controller was given (its odometry), "
+                      "t_reg its own; --json and expect: controller_frame.*")
+    lines += [""] + legend + transient_note(results, plants)
     return "\n".join(lines)
 
 

@@ -36,7 +36,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 import yaml
 
-from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION, format_navigation
+from twin.control.metrics import ERROR_KEYS, PAPER_LABORATORY, PAPER_SIMULATION, format_navigation, window_legend
 from twin.io.atomic import atomic_path
 from twin.robot.build import OUTLINE, WHEELS, load_twin
 
@@ -302,7 +302,7 @@ def _link_latest(final: Path, latest: Path) -> Path:
 def _metrics_markdown(result) -> str:
     """Both plants beside the paper, as a markdown table (narrow enough for the viewer's panel)."""
     res = result.results_dict()
-    head = ["", "twin", "reduced", "twin 2nd half", "paper sim.", "paper lab."]
+    head = ["", "twin, from t_reg", "reduced, from t_reg", "twin, settled", "paper sim.", "paper lab."]
     rows = []
     for key in ERROR_KEYS:
         rows.append(
@@ -337,8 +337,9 @@ def _metrics_markdown(result) -> str:
     if result.scenario.controller.behaviour == "random_walker":
         return (f"# {result.scenario.name}\n\nA random walker tracks no path: its errors against the scenario's "
                 f"trajectory say nothing.\n{world}")
-    return (f"# {result.scenario.name}\n\nMaxima after the regulation time (errors against ground truth; "
-            f"units m, rad, m/s, rad/s).\n\n" + "\n".join(lines) + "\n" + world)
+    legend = window_legend(float(result.t[-1]), res["twin"]["regulation_band_m"], res["twin"]["regulation_band_rad"])
+    return (f"# {result.scenario.name}\n\nMaximum errors against ground truth (units m, rad, m/s, rad/s).\n\n"
+            + "\n".join(lines) + "\n\n```\n" + "\n".join(legend) + "\n```\n" + world)
 
 
 def write_tracking_recording(result, path: str | Path, mj: mujoco.MjModel | None = None,

@@ -41,6 +41,7 @@ def save_npz(result, path: str | Path, extra_meta: dict | None = None) -> Path:
         "delta_used": result.delta_used.as_dict(),
         "delta_source": result.delta_source,
         "delta_analytic": result.delta_analytic.as_dict(),
+        "provenance": result.provenance(),
         "results": result.results_dict(),
         "wall_s": result.wall_s,
         "signals": {key: list(s.names) for key, s in series.items() if isinstance(s, Signals)},

@@ -27,6 +27,7 @@ class RunOutputs:
             "results": self.result.results_dict(),
             "delta_used": self.result.delta_used.as_dict(),
             "delta_source": self.result.delta_source,
+            "provenance": self.result.provenance(),
             "delta_analytic": self.result.delta_analytic.as_dict(),
             "wall_s": self.result.wall_s,
             "real_time_factor": float(self.result.t[-1] / self.result.wall_s),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +31,7 @@ from twin.control.metrics import navigation_metrics, plant_metrics, tracking_err
 from twin.control.trajectory import stack as stack_references
 from twin.errors import ConfigError, ParameterError
 from twin.io.config import check_range
+from twin.io.provenance import provenance, shown
 from twin.io.scenario import Scenario
 from twin.io.scenario_schema import ControllerSpec, PoseSource
 from twin.limits import MAX_DURATION_S
@@ -68,6 +70,13 @@ class TrackingResult:
     """The twin's fixed frames (/tf_static): the footprint to the base, the base to each sensor's site."""
     drive: DriveParams | None = None
     """The twin's drive parameters (battery, encoders, motors), for what a bag's core state reports."""
+    model_path: Path | None = None
+    """The MJCF the twin was compiled from."""
+
+    def provenance(self) -> dict:
+        """The model file, the scenario, the drive profile and delta's source (twin.io.provenance)."""
+        return provenance(model=self.model_path, scenario=self.scenario.path,
+                          drive_profile=self.scenario.drive.profile, delta_source=self.delta_source)
 
     def results_dict(self) -> dict:
         return {name: trace.metrics.as_dict() for name, trace in self.plants.items()}
@@ -229,6 +238,8 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
         delta, delta_source = controller_delta, "given"
     else:
         delta, delta_source = spec.dynamic.delta.value(twin.model.delta), spec.dynamic.delta.description
+        if spec.dynamic.delta.source == "analytic":
+            delta_source = f"analytic: the physics of {shown(twin.model.path)}"
     n = int(round(duration * spec.rate_Hz))
     t = np.arange(n + 1) * period
 
@@ -312,4 +323,5 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
             wheel_drops=columns.get("wheel_drops"),
             clearance_m=np.array(clearance_rows) if clearance_rows is not None else None))
     return TrackingResult(scenario, t, reference, traces, delta, delta_source, twin.model.delta,
-                          time.perf_counter() - tic, bodies, twin.physics.static_frames(), twin.model.drive)
+                          time.perf_counter() - tic, bodies, twin.physics.static_frames(), twin.model.drive,
+                          twin.model.path)
