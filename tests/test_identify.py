@@ -157,8 +157,11 @@ def test_poor_excitation_is_flagged():
     v = np.r_[0.0, simulate(t, u, 0.2, 1 / 1.2, 0.0)] + np.r_[0.0, rng.normal(0, 0.01, t.size - 1)]
     om = np.r_[0.0, simulate(t, w, 0.2, 1 / 1.2, 0.0)] + np.r_[0.0, rng.normal(0, 0.03, t.size - 1)]
     result = identify(VelocityRecord(t, u, w, v, om, source="poor"), starts=2)
-    assert any("ill-conditioned v channel" in note for note in result.warnings)
-    assert any("ill-conditioned omega channel" in note for note in result.warnings)
+    # the inertias are unresolved, the gains are not, and the two are not confounded (|corr| < 0.3): the warning
+    # names the slow commands, not an inability to separate the pair
+    for name in ("v", "omega"):
+        note = next(n for n in result.warnings if n.startswith(f"poorly determined {name} channel"))
+        assert "too slowly against the channel's time constant" in note and "separate" not in note
 
 
 def test_fit_percent_of_a_known_error():

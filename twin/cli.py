@@ -264,9 +264,10 @@ def _identify_parser(sub) -> None:
                         "them (the default for the twin and for odometry with child frame base_footprint), or "
                         "'instant' (the default for other logs)")
     p.add_argument("--save", metavar="PATH.yaml", type=_output_file,
-                   help="write the identified delta here (default recordings/identified_delta.yaml)")
+                   help="write the identified delta here (default: a new recordings/identified_delta-<UTC>.yaml "
+                        "each run, copied to recordings/identified_delta.yaml, the latest)")
     _json_option(p, " instead of tables")
-    _no_record_option(p)
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd) and its picture (.png)")
     _log_source_options(p, "reading the log (with --data)", window=True)
     p.set_defaults(handler=_cmd_identify)
 
@@ -511,18 +512,28 @@ def _identify_twin(args):
         twin = scenario_twin(scenario, load_twin(args.model or scenario.model, world=scenario.world))
     return identify_twin(args.model, starts=args.starts, seed=args.seed, duration_s=args.duration,
                          signal=args.signal, validation_signal=args.validation_signal,
-                         measurement=args.measurement or "mean", twin=twin)
+                         measurement=args.measurement or "mean", twin=twin, scenario=args.scenario)
 
 
 def _cmd_identify(args) -> int:
-    from twin.io.datafiles import save_delta
+    from twin.io.atomic import write_text
+    from twin.io.datafiles import LATEST_DELTA_FILE, save_delta, unused_path
+    from twin.studies.run import utc_stamp
 
     report = _identify_log(args) if args.data else _identify_twin(args)
     report.form = args.form  # a way of printing: the saved delta stays eq21, the form every scenario reads
-    save = args.save or "recordings/identified_delta.yaml"
-    path = save_delta(save, report.result.delta, source=report.source, ci95=report.result.ci95,
+    stamp = utc_stamp()
+    # Each run its own file; without --save also copied to the latest's stable name, which scenarios may name.
+    target = Path(args.save) if args.save else unused_path(
+        LATEST_DELTA_FILE.with_name(f"{LATEST_DELTA_FILE.stem}-{stamp}{LATEST_DELTA_FILE.suffix}"))
+    path = save_delta(target, report.result.delta, source=report.source, ci95=report.result.ci95,
                       validation=report.validation.as_dict(), dead_time_s=report.result.dead_time_s)
+    saved = {"delta_file": str(path), "latest": None}
     outputs = [path]
+    if not args.save:
+        write_text(LATEST_DELTA_FILE, path.read_text())
+        saved["latest"] = str(LATEST_DELTA_FILE)
+        outputs.append(LATEST_DELTA_FILE)
     if args.bag:
         from twin.io.bags import write_excitation_bag
 
@@ -531,19 +542,27 @@ def _cmd_identify(args) -> int:
         outputs.append(write_excitation_bag(report.excitation_runs["validation"],
                                             bag.with_name(f"{bag.stem}-validation{bag.suffix}")))
     if not args.no_record:
+        from twin.io.figures import write_identification_figure
         from twin.io.recording import write_identification_recording
-        from twin.studies.run import utc_stamp
 
-        folder = Path(save).parent
-        outputs += write_identification_recording(report, folder / f"identify-{utc_stamp()}.rrd")
+        rrd = unused_path(path.parent / f"identify-{stamp}.rrd")
+        outputs += write_identification_recording(report, rrd)
+        outputs.append(write_identification_figure(report, rrd.with_suffix(".png")))
     if args.json:
         out = report.as_dict()
+        out["saved"] = saved
         out["outputs"] = [str(p) for p in outputs]
         print(json.dumps(out, indent=2))
     else:
+        print(report.provenance_text())
         print(report.tables())
         for p in outputs:
-            print(f"wrote {p}")
+            note = ""
+            if str(p) == saved["delta_file"]:
+                note = " (delta; a scenario names it as delta: {source: file, path: ...})"
+            elif str(p) == saved["latest"]:
+                note = " (the same, under the latest's name)"
+            print(f"wrote {p}{note}")
     return 0
 
 

@@ -68,6 +68,21 @@ def save_delta(path: str | Path, delta: Delta, *, source: dict, ci95: dict | Non
     return write_text(path, text)
 
 
+#: `twin identify` writes each run's delta to recordings/identified_delta-<UTC>.yaml and copies it here, the
+#: latest, which scenarios may name (scenarios/README.md).
+LATEST_DELTA_FILE = Path("recordings") / "identified_delta.yaml"
+
+
+def unused_path(path: str | Path) -> Path:
+    """``path``, or ``<stem>-2<suffix>``, ``-3`` ... when it exists: two runs in one second keep both files."""
+    path = Path(path)
+    candidate, n = path, 1
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}-{n}{path.suffix}")
+    return candidate
+
+
 def load_delta(path: str | Path, where: str = "delta file") -> Delta:
     return load_delta_file(path, where)[0]
 

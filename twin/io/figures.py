@@ -24,6 +24,8 @@ STYLES = {"twin": {"color": COLORS["twin"], "lw": 2.2, "ls": "-", "zorder": 2},
 #: (column, label, unit over the whole run, scale and unit over the settled window)
 POSE_ROWS = (("e_x_m", "e_x", "m", 1e3, "mm"), ("e_y_m", "e_y", "m", 1e3, "mm"),
              ("e_theta_rad", "e_theta", "rad", 1e3, "mrad"))
+#: The most of a part (fitted, held out) `twin identify`'s picture shows [s]: enough transients to judge by eye.
+SHOWN_S = 30.0
 #: Position errors below this [mm] are drawn at it on the log scale (the reduced plant reaches 1e-12 mm).
 FLOOR_MM = 1e-6
 VELOCITY_ROWS = (("e_v_m_s", "e_v", "m/s", 1e3, "mm/s"), ("e_omega_rad_s", "e_omega", "rad/s", 1e3, "mrad/s"))
@@ -153,22 +155,36 @@ def write_identification_figure(report, target: str | Path) -> Path:
             t_meas, measured = data["measured"]
             t_pred, predicted = data["predicted"]
             t_cmd, command = data["command"]
-            lo, hi = float(t_meas[0]), float(t_meas[-1])
-            keep = (t_cmd >= lo) & (t_cmd <= hi)
-            ax.step(t_cmd[keep], command[keep], where="post", color=COLORS["command"], lw=1.0, label="command")
-            ax.plot(t_meas, measured, color=COLORS["odometry"], lw=2.0, alpha=0.7, label="measured")
-            ax.plot(t_pred, predicted, color=COLORS["reduced"], lw=1.0, ls=(0, (4, 2)),
-                    label="reduced model, identified delta")
+            lo, end = float(t_meas[0]), float(t_meas[-1])
+            hi = min(end, lo + SHOWN_S)  # a long log's samples would fill the panel: its first SHOWN_S seconds
+            shown = (f", its first {SHOWN_S:g} s of {end - lo:.0f} s shown" if hi < end else "")
+            for tt, yy, style in ((t_cmd, command, dict(color=COLORS["command"], lw=1.0, label="command",
+                                                        drawstyle="steps-post", zorder=1)),
+                                  (t_meas, measured, dict(color=COLORS["odometry"], lw=1.4, alpha=0.75,
+                                                          label="measured", zorder=2)),
+                                  (t_pred, predicted, dict(color=COLORS["reduced"], lw=1.0, ls=(0, (4, 2)),
+                                                           label="reduced model, identified delta", zorder=3))):
+                keep = (tt >= lo) & (tt <= hi)
+                ax.plot(tt[keep], np.asarray(yy)[keep], **style)
             fit = reading["fit"][channel]["fitted_part_percent" if part == "fit" else "held_out_percent"]
             which = "fitted part" if part == "fit" else "held out"
-            ax.set_title(f"{channel}, {which}: fit {fit:.1f} %", fontsize=10)
+            # the text's warning: a held-out part whose command holds one level makes its fit say little
+            excitation = reading["excitation"][channel]["held_out"]
+            barely = (f" (barely excited: the command varies {100 * excitation['variation']:.1f} % about its level)"
+                      if part == "validation" and excitation["barely_excited"] else "")
+            ax.set_title(f"{channel}, {which}: fit {fit:.1f} %{barely}{shown}", fontsize=10,
+                         color="tab:red" if barely else "black")
             ax.set_ylabel(f"{channel} [{units[channel]}]")
             ax.grid(alpha=0.3)
             _plain(ax)
         axes[-1, col].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=8, loc="upper right")
-    fig.suptitle("twin identify: " + report.provenance_text(), fontsize=10)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=9, frameon=False)
+    prov = report.provenance()
+    where = "; ".join(f"{k.replace('_', ' ')} {prov[k]}" for k in ("log", "scenario", "model", "drive_profile")
+                      if prov.get(k))
+    fig.suptitle(f"twin identify: delta {prov['delta_source']}\n{where}", fontsize=10)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     return _save(fig, Path(target), plt)
 
 

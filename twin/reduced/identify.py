@@ -364,12 +364,26 @@ def run_protocol(problems: dict, starts_list: list[Delta], source: str, *, measu
         i, j = index[keys[0]], index[keys[1]]
         corr[i, j] = corr[j, i] = r
         relative = half / np.array([mean[k] for k in keys])
-        if (not np.isfinite(r) or abs(r) > ILL_CONDITIONED_CORRELATION or not np.all(np.isfinite(relative))
-                or np.max(relative) > POORLY_DETERMINED_RELATIVE_CI):
+        confounded = not np.isfinite(r) or abs(r) > ILL_CONDITIONED_CORRELATION
+        wide = not np.all(np.isfinite(relative)) or np.max(relative) > POORLY_DETERMINED_RELATIVE_CI
+        if confounded:
             notes.append(f"ill-conditioned {name} channel: corr({keys[0]}, {keys[1]}) = {r:.4f}, 95 % CI "
                          f"+/-{100 * relative[0]:.3g} % and +/-{100 * relative[1]:.3g} %; the excitation is too "
                          f"poor to separate {keys[0]} (inertia) from {keys[1]} (gain) — use commands that change "
                          f"faster than the robot's time constant")
+        elif wide:
+            inertia_wide, gain_wide = (bool(x > POORLY_DETERMINED_RELATIVE_CI) or not np.isfinite(x) for x in relative)
+            ci = (f"95 % CI +/-{100 * relative[0]:.3g} % ({keys[0]}) and +/-{100 * relative[1]:.3g} % ({keys[1]}), "
+                  f"not confounded (corr {r:+.4f})")
+            if inertia_wide and not gain_wide:
+                why = (f"the commands change too slowly against the channel's time constant "
+                       f"({mean[keys[0]] / mean[keys[1]]:.3g} s) to show its inertia — use commands that change "
+                       f"faster than that")
+            elif gain_wide and not inertia_wide:
+                why = "the commands are held too briefly to show the steady gain — hold them for a few time constants"
+            else:
+                why = "the log holds too little response against its noise — record longer, or with larger commands"
+            notes.append(f"poorly determined {name} channel: {ci}; {why}")
         left_out = len(starts_list) - len(idx)
         if left_out:
             counts = {s: sum(f.status == s for f in fits[name]) for s in STATUSES[1:]}

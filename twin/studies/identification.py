@@ -7,6 +7,7 @@ JSON, the YAML file and the recording all consume.
 
 from __future__ import annotations
 
+import textwrap
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,7 @@ import numpy as np
 from twin.errors import ParameterError
 from twin.io.bags import LogSource, command_timeout_text, read_log
 from twin.io.config import check_range
+from twin.io.provenance import provenance, provenance_line
 from twin.limits import MAX_DURATION_S, MAX_SEED, MAX_STARTS, MIN_IDENTIFICATION_DURATION_S
 from twin.reduced.events import RobotLog
 from twin.reduced.excitation import ExcitationKind, ExcitationSpec
@@ -24,12 +26,13 @@ from twin.reduced.identify import (
     CHANNELS,
     IdentificationResult,
     Validation,
+    fit_percent,
     identify,
     predict,
     relative_difference,
     validate,
 )
-from twin.reduced.logfit import ChannelData, DeadTime, LogIdentification, identify_log
+from twin.reduced.logfit import GAP_LIMIT_S, ChannelData, DeadTime, LogIdentification, identify_log
 from twin.reduced.model import DELTA_KEYS, PAPER_TABLE2_DELTA, Delta, Form
 from twin.reduced.record import VelocityRecord
 from twin.robot.sim import Twin
@@ -39,6 +42,18 @@ from twin.studies.excitation_run import run_excitation
 HOLDOUT_FRACTION = 0.3
 #: A dead time given instead of searched [s].
 MAX_FIXED_DEAD_TIME_S = 1.0
+#: A command whose standard deviation is below this fraction of its RMS holds one level (a constant speed with
+#: small corrections): the channel is barely excited there, and a fit% over it measures noise about that level.
+BARELY_EXCITED_VARIATION = 0.1
+#: A held-out fit this many points below the fitted part's is a warning: the model predicts less than it fitted.
+HELD_OUT_SHORTFALL_POINTS = 2.0
+#: Two measurement models whose residual sums of squares differ by less than this fraction fit alike.
+MEASUREMENT_TIE_RELATIVE = 0.01
+#: Why the paper's Table 2 is no yardstick for a fit here (docs/model.md, "Table 2 under the paper's two
+#: equations"); the printed line adds this fit's own numbers.
+TABLE2_REASON = ("Table 2 is the paper's own laboratory fit, whose delta3, delta4 < 1 no Appendix-1 physics with "
+                 "positive parameters gives (docs/model.md, \"Table 2 under the paper's two equations\"): a "
+                 "difference of robots and readings of eq. (5), not a failure of this fit")
 
 
 @dataclass
@@ -80,13 +95,78 @@ class IdentifyReport:
             "warnings": r["warnings"],
             "measurement": r["measurement"],
             "source": self.source,
+            "provenance": self.provenance(),
+            "reading": self.reading(),
             "timings_s": self.timings_s,
         })
         return out
 
     def tables(self) -> str:
-        """The Table-2-shaped table and the comparison, as the terminal prints them."""
+        """The Table-2-shaped table, the comparison and their reading, as the terminal prints them."""
+        return self.tables_before_reading() + "\n\n" + format_reading(self)
+
+    def tables_before_reading(self) -> str:
         return format_table2(self) + "\n\n" + format_comparison(self)
+
+    # ------------------------------------------------------------ provenance and reading
+    def provenance(self) -> dict:
+        """Where the data and delta came from (twin.io.provenance)."""
+        s = self.source
+        return provenance(model=s.get("model"), scenario=s.get("scenario"), drive_profile=s.get("drive_profile"),
+                          delta_source=f"identified here from the twin's {s['excitation']} excitation (seed "
+                                       f"{s['seed']}, {s['duration_s']:g} s; held out: {s['validation_excitation']}, "
+                                       f"seed {s['validation_seed']})")
+
+    def provenance_text(self) -> str:
+        return provenance_line(self.provenance())
+
+    def held_out_text(self) -> str:
+        s = self.source
+        return f"the twin's {s['validation_excitation']} excitation, seed {s['validation_seed']}"
+
+    def fit_parts(self) -> dict[str, dict[str, float]]:
+        """Per channel, the fit [%] on the held-out part and on the fitted part (the fit's own data)."""
+        fitted = validate(self.fit_record, self.result.delta, self.result.measurement)
+        v = self.validation
+        return {"v": {"held_out_percent": v.fit_v_percent, "fitted_part_percent": fitted.fit_v_percent},
+                "omega": {"held_out_percent": v.fit_omega_percent, "fitted_part_percent": fitted.fit_omega_percent}}
+
+    def commands(self) -> dict[str, dict[str, np.ndarray]]:
+        """Per part (fitted, held_out), per channel, the command in force at each measurement instant."""
+        return {part: {"v": record.v_cmd[:-1], "omega": record.omega_cmd[:-1]}
+                for part, record in (("fitted", self.fit_record), ("held_out", self.validation_record))}
+
+    def reading(self) -> dict:
+        """What the tables mean, as data (``--json`` ``reading``; docs/identification.md): the fits and what they
+        measure, how much each channel's command varied, the starts' spread beside the statistical interval, and
+        the Table 2 comparison with its reason. ``notes`` are the lines printed under the tables."""
+        res = self.result
+        fits = self.fit_parts()
+        excitation = {part: {name: command_variation(u) for name, u in channels.items()}
+                      for part, channels in self.commands().items()}
+        excitation = {name: {part: excitation[part][name] for part in excitation} for name in ("v", "omega")}
+        half = {k: (res.ci95[k][1] - res.ci95[k][0]) / 2 for k in DELTA_KEYS}
+        mine, paper = self.result.delta.in_form(self.form), Delta.from_form(PAPER_TABLE2_DELTA.as_array(), self.form)
+        ratio = {"v": paper.time_constant_v_s / mine.time_constant_v_s,
+                 "omega": paper.time_constant_omega_s / mine.time_constant_omega_s}
+        out = {
+            "fit": {"definition": "100 (1 - |y - y_hat| / |y - mean(y)|), y the measured velocity, y_hat the reduced "
+                                  "model's prediction from the commands alone",
+                    "held_out": self.held_out_text(), **fits},
+            "excitation": {"barely_excited_below": BARELY_EXCITED_VARIATION, **excitation},
+            "uncertainty": {"spread_across_starts_std": res.std.as_dict(), "ci95_half_width": half,
+                            "ci95_half_width_percent": {k: 100 * half[k] / getattr(res.delta, k) for k in DELTA_KEYS},
+                            "ci_method": res.ci_method, "converged_starts": dict(res.consensus),
+                            "starts": len(res.starts)},
+            "table2": {"relative_difference": self.comparison()["identified_vs_paper"],
+                       "time_constant_ratio": ratio, "reason": TABLE2_REASON},
+        }
+        if self.delta_analytic is not None:
+            diff = relative_difference(res.delta, self.delta_analytic)
+            outside = [k for k in DELTA_KEYS if abs(getattr(res.delta, k) - getattr(self.delta_analytic, k)) > half[k]]
+            out["analytic"] = {"relative_difference": diff, "outside_ci95": outside}
+        out["notes"] = reading_notes(self, out)
+        return out
 
     def series(self) -> dict:
         """part (fit, validation) -> channel (v, omega) -> {measured, predicted, command: (t [s], values)}."""
@@ -111,8 +191,9 @@ class IdentifyReport:
 def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s: float = 60.0,
                   signal: ExcitationKind = "multisine", validation_signal: ExcitationKind = "steps",
                   measurement: Measurement = "mean",
-                  twin=None) -> IdentifyReport:
-    """Excite the twin, identify from its odometry, validate on another signal and seed."""
+                  twin=None, scenario: str | Path | None = None) -> IdentifyReport:
+    """Excite the twin, identify from its odometry, validate on another signal and seed. ``scenario`` names the
+    file ``twin`` was built from, for the provenance."""
     if signal == validation_signal:
         raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
     check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
@@ -132,7 +213,8 @@ def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s
     source = {"kind": "identified", "model": str(twin.model.path),
               "drive_profile": "paper" if profile is None else "kobuki", "excitation": signal, "seed": seed,
               "duration_s": duration_s, "validation_excitation": validation_signal,
-              "validation_seed": seed + 1, "measurement": measurement}
+              "validation_seed": seed + 1, "measurement": measurement,
+              "scenario": None if scenario is None else str(scenario)}
     return IdentifyReport(result, validation, fit_run.record, val_run.record, twin.model.delta, source,
                           {"excitation_runs": t_sim, "fit": t_fit, "total": time.perf_counter() - tic},
                           {"fit": fit_run, "validation": val_run})
@@ -171,16 +253,53 @@ class LogIdentifyReport(IdentifyReport):
         })
         return out
 
-    def tables(self) -> str:
+    def provenance(self) -> dict:
+        return provenance(model=None, scenario=None, drive_profile=None, log=self.log.meta.get("path"),
+                          delta_source=f"identified here from the log's first {100 * (1 - HOLDOUT_FRACTION):.0f} %")
+
+    def held_out_text(self) -> str:
+        return (f"the last {100 * HOLDOUT_FRACTION:.0f} % of the log (t >= {self.found.fit_end_s:.2f} s), which the "
+                f"fit did not see")
+
+    def _parts(self) -> dict[str, list]:
         f = self.found
-        lines = [super().tables(), ""]
+        return {"fitted": [s for s in f.segments if s.end_s <= f.fit_end_s + 1e-9],
+                "held_out": [s for s in f.segments if s.start_s >= f.fit_end_s - 1e-9]}
+
+    def fit_parts(self) -> dict[str, dict[str, float]]:
+        f, delta = self.found, self.result.delta
+        out = {}
+        for name, _, _, keys in CHANNELS:
+            data = ChannelData(self.log, name, self._parts()["fitted"], f.measurement)
+            predicted = data.residuals(f.dead_time_s[name], getattr(delta, keys[0]), getattr(delta, keys[1]))
+            out[name] = {"held_out_percent": self.validation.as_dict()[f"fit_{name}_percent"],
+                         "fitted_part_percent": fit_percent(data.target, predicted + data.target)}
+        return out
+
+    def commands(self) -> dict[str, dict[str, np.ndarray]]:
+        c, m = self.log.commands, self.log.measurements
+        out = {}
+        for part, segments in self._parts().items():
+            keep = np.zeros(m.t_s.size, dtype=bool)
+            for seg in segments:
+                keep |= (m.t_s >= seg.start_s) & (m.t_s <= seg.end_s)
+            which = np.searchsorted(c.t_s, m.t_s[keep], side="right") - 1
+            out[part] = {name: np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
+                         for name in ("v", "omega")}
+        return out
+
+    def tables_before_reading(self) -> str:
+        f = self.found
+        lines = [super().tables_before_reading(), ""]
         meta = self.log.meta
-        lines.append(f"log: {meta.get('path')} ({meta.get('format')}), commands {meta.get('cmd_topic')} "
-                     f"({meta.get('n_cmd')}), odometry {meta.get('odom_topic')} ({meta.get('n_odom')}), "
-                     f"time from {meta.get('time_source')}")
+        lines.append(log_text(meta))
         lines.append(command_timeout_text(self.log.timeout_s))
-        lines.append(f"segments: {len(f.segments)} ({len(f.gaps)} gaps over the limit); fitted up to "
-                     f"{f.fit_end_s:.2f} s, held out after; measurement model: {f.measurement}")
+        gaps = len(f.gaps)
+        split = (f"{gaps} gap{'' if gaps == 1 else 's'} of over {GAP_LIMIT_S:g} s in a stream split the log" if gaps
+                 else f"no gap of over {GAP_LIMIT_S:g} s in either stream")
+        lines.append(f"segments: {len(f.segments)} ({split}; fitted up to {f.fit_end_s:.2f} s, held out after, each "
+                     f"part simulated from its own first sample); measurement model: {f.measurement} "
+                     f"({self.source['measurement_chosen']})")
         for name, value in f.dead_time_s.items():
             ci = f.dead_time_ci95[name]
             interval = f" (95 % CI {1e3 * ci[0]:.1f} .. {1e3 * ci[1]:.1f} ms)" if ci else " (given)"
@@ -191,10 +310,8 @@ class LogIdentifyReport(IdentifyReport):
                          f"omega {w['fit_omega_percent']:.2f} %")
         ev = f.measurement_evidence
         if ev:
-            better = min(ev, key=ev.get)
-            lines.append("measurement models: residual sum of squares " + ", ".join(
-                f"{k} {v:.4g}" for k, v in ev.items()) + f": the data prefer '{better}'")
-        return "\n".join(lines)
+            lines.append(measurement_evidence_text(ev))
+        return lines[0] + "\n\n" + wrapped(lines[2:])
 
     def series(self) -> dict:
         f, delta = self.found, self.result.delta
@@ -261,16 +378,15 @@ def format_table2(report: IdentifyReport) -> str:
                      + f"{s.seconds * 1e3:>11.2f}{s.iterations:>6}  {_status_cell(s)}")
     mean_ms = 1e3 * sum(s.seconds for s in res.starts) / len(res.starts)
     lines.append("-" * len(head))
-    counts = ", ".join(f"{k} {n}" for k, n in res.consensus.items())
-    lines.append(
-        f"{'Consensus (' + counts + ')':<30}"
-        + "".join(f"{x:>11.4f}" for x in res.delta.as_array())
-        + f"{mean_ms:>11.2f}"
-    )
-    lines.append(f"{'Variance':<30}" + "".join(f"{x:>11.2e}" for x in res.variance.as_array()))
-    lines.append(f"{'Standard deviation':<30}" + "".join(f"{x:>11.2e}" for x in res.std.as_array()))
-    lines.append(f"{'95 % CI half-width':<30}" + "".join(f"{(res.ci95[k][1] - res.ci95[k][0]) / 2:>11.2e}"
-                                                         for k in DELTA_KEYS))
+    lines.append(f"{'Mean of the converged starts':<30}" + "".join(f"{x:>11.4f}" for x in res.delta.as_array())
+                 + f"{mean_ms:>11.2f}")
+    lines.append(f"{'Variance across starts':<30}" + "".join(f"{x:>11.2e}" for x in res.variance.as_array()))
+    lines.append(f"{'Std. deviation across starts':<30}" + "".join(f"{x:>11.2e}" for x in res.std.as_array()))
+    lines.append(f"{'95 % CI half-width (stat.)':<30}" + "".join(f"{(res.ci95[k][1] - res.ci95[k][0]) / 2:>11.2e}"
+                                                                 for k in DELTA_KEYS))
+    counts = ", ".join(f"{n} of {len(res.starts)} ({k})" for k, n in res.consensus.items())
+    lines.append(wrapped([f"converged starts per channel: {counts}; the spread across them says they reached one "
+                          f"minimum, the 95 % CI ({res.ci_method}) is delta's statistical uncertainty"]))
     return "\n".join(lines)
 
 
@@ -286,7 +402,7 @@ def format_comparison(report: IdentifyReport) -> str:
     # Every row in eq21, the project's form; Table 2's printed numbers read in the chosen form.
     rows = [("identified (consensus)", res.delta), ("equation error", res.equation_error)]
     if report.delta_analytic is not None:
-        rows.append(("analytic (twin model)", report.delta_analytic))
+        rows.append(("analytic (model physics)", report.delta_analytic))
     rows.append(("paper Table 2", Delta.from_form(PAPER_TABLE2_DELTA.as_array(), form)))
     lines = []
     if form != "eq21":
@@ -304,10 +420,107 @@ def format_comparison(report: IdentifyReport) -> str:
     for name, diff in report.comparison().items():
         label = "rel. diff " + name.split("_vs_")[1]
         lines.append(f"{label:<26}" + "".join(f"{100 * diff[k]:>10.2f}%" for k in DELTA_KEYS))
-    v = report.validation
-    lines += ["", f"held-out fit: v {v.fit_v_percent:.2f} %, omega {v.fit_omega_percent:.2f} %"]
     corr = res.correlation
-    lines.append(f"correlation: delta1-delta3 {corr[0, 2]:+.3f}, delta2-delta4 {corr[1, 3]:+.3f}")
-    for note in res.warnings:
-        lines.append(f"warning: {note}")
+    lines.append("")
+    lines.append(wrapped([f"correlation of the estimates: delta1-delta3 {corr[0, 2]:+.3f}, delta2-delta4 "
+                          f"{corr[1, 3]:+.3f} (near +/-1: the channel's inertia and gain cannot be told apart)"]))
+    lines += [wrapped([f"warning: {note}"]) for note in res.warnings]
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------- reading
+def command_variation(u: np.ndarray) -> dict:
+    """How much a command varies about its level: mean, standard deviation, RMS, their ratio std/RMS (0 for a
+    constant command, 1 for one about zero) and whether that is below BARELY_EXCITED_VARIATION."""
+    u = np.asarray(u, dtype=float)
+    rms = float(np.sqrt(np.mean(u ** 2))) if u.size else 0.0
+    std = float(np.std(u)) if u.size else 0.0
+    variation = std / rms if rms > 0 else 0.0
+    return {"command_mean": float(np.mean(u)) if u.size else 0.0, "command_std": std, "command_rms": rms,
+            "variation": variation, "barely_excited": bool(variation < BARELY_EXCITED_VARIATION)}
+
+
+def _signed_percent(values: dict, digits: int = 0) -> str:
+    return ", ".join(f"{100 * values[k]:+.{digits}f} %" for k in DELTA_KEYS)
+
+
+UNITS = {"v": "m/s", "omega": "rad/s"}
+
+
+def reading_notes(report: IdentifyReport, reading: dict) -> list[str]:
+    """The plain-language lines under the tables, from ``reading`` (IdentifyReport.reading's data)."""
+    fit, exc, unc, t2 = reading["fit"], reading["excitation"], reading["uncertainty"], reading["table2"]
+    lines = [f"held-out fit: v {fit['v']['held_out_percent']:.2f} %, omega {fit['omega']['held_out_percent']:.2f} % "
+             f"(on the fitted part: v {fit['v']['fitted_part_percent']:.2f} %, omega "
+             f"{fit['omega']['fitted_part_percent']:.2f} %)",
+             f"fit = 100 (1 - |y - y_hat| / |y - mean(y)|) over {fit['held_out']}: the share of the measured "
+             f"velocity's swing about its mean that delta predicts from the commands alone (100 %: every sample, "
+             f"0 %: no better than the mean); good is close to the fitted part's, delta then predicting data it did "
+             f"not see as well as the data it was fitted on"]
+    for name in ("v", "omega"):
+        f = fit[name]
+        held = exc[name]["held_out"]
+        if held["barely_excited"]:
+            lines.append(f"warning: {name} is barely excited in the held-out part: its command varies by "
+                         f"{100 * held['variation']:.1f} % of its level (std {held['command_std']:.3g} about "
+                         f"{held['command_mean']:.3g} {UNITS[name]}; under {100 * BARELY_EXCITED_VARIATION:g} % counts "
+                         f"as barely), so the measured {name} there is mostly noise about one level and its fit "
+                         f"({f['held_out_percent']:.1f} %) says little about delta: judge delta by its 95 % interval "
+                         f"(below), or hold out a part where the command moves")
+        elif f["held_out_percent"] < f["fitted_part_percent"] - HELD_OUT_SHORTFALL_POINTS:
+            lines.append(f"warning: the held-out {name} fit is {f['fitted_part_percent'] - f['held_out_percent']:.1f} "
+                         f"points below the fitted part's: delta predicts unseen data less well than it fits (the held-"
+                         f"out part differs, or the model misses something there)")
+    ci = unc["ci95_half_width_percent"]
+    spread = max(unc["spread_across_starts_std"].values())
+    lines.append("uncertainty: 95 % CI +/-" + ", +/-".join(f"{ci[k]:.2g} %" for k in DELTA_KEYS)
+                 + f" of delta1..delta4 ({unc['ci_method']}: from the residuals, their correlation included). The "
+                   f"spread across the starts (std up to {spread:.2g}) is not an uncertainty: it only says the "
+                   f"starts reached the same minimum.")
+    if "analytic" in reading:
+        a = reading["analytic"]
+        where = (f"{', '.join(a['outside_ci95'])} outside {'its' if len(a['outside_ci95']) == 1 else 'their'} 95 % "
+                 f"interval: a bias of the first-order model, which the interval does not cover "
+                 f"(docs/identification.md)" if a["outside_ci95"] else "each within its 95 % interval")
+        lines.append(f"against the model's physics (analytic delta): {_signed_percent(a['relative_difference'], 2)}; "
+                     f"{where}")
+    ratio = t2["time_constant_ratio"]
+    lines.append(f"paper's Table 2: delta differs by {_signed_percent(t2['relative_difference'])} and its time "
+                 f"constants are {ratio['v']:.3g}x (v) and {ratio['omega']:.3g}x (omega) this fit's: {t2['reason']}")
+    return lines
+
+
+def wrapped(notes: list[str], width: int = 116) -> str:
+    """Notes as the terminal prints them: each wrapped, its continuation lines indented."""
+    return "\n".join(textwrap.fill(note, width=width, subsequent_indent="    ", break_on_hyphens=False)
+                     for note in notes)
+
+
+def format_reading(report: IdentifyReport) -> str:
+    return wrapped(report.reading()["notes"])
+
+
+def log_text(meta: dict) -> str:
+    """Which log, which topics (or CSV columns), how many messages, and whose clock, in words."""
+    if meta.get("format") == "csv":
+        return (f"log: {meta.get('path')} (CSV): columns t, v_cmd, omega_cmd, v, omega, {meta.get('n_cmd')} rows, "
+                f"times from its t column")
+    clock = meta.get("time_source") or {}
+    words = {"header": "header stamps", "receive": "the bag's receive times"}
+    return (f"log: {meta.get('path')} ({meta.get('format')}): commands {meta.get('cmd_topic')} ({meta.get('n_cmd')} "
+            f"messages, {words.get(clock.get('commands'), clock.get('commands'))}), odometry {meta.get('odom_topic')} "
+            f"({meta.get('n_odom')} messages, {words.get(clock.get('odometry'), clock.get('odometry'))})")
+
+
+def measurement_evidence_text(evidence: dict) -> str:
+    """The two measurement models' residual sums of squares, and whether the data tell them apart."""
+    best = min(evidence, key=evidence.get)
+    worst = max(evidence, key=evidence.get)
+    gap = (evidence[worst] - evidence[best]) / evidence[worst] if evidence[worst] > 0 else 0.0
+    sums = ", ".join(f"{k} {v:.4g}" for k, v in evidence.items())
+    if gap < MEASUREMENT_TIE_RELATIVE:
+        verdict = (f"{100 * gap:.2g} % apart, under {100 * MEASUREMENT_TIE_RELATIVE:g} %: the data cannot tell "
+                   f"them apart")
+    else:
+        verdict = f"'{best}' fits {100 * gap:.2g} % better: the data prefer it"
+    return f"measurement models (residual sum of squares): {sums}; {verdict}"
