@@ -111,33 +111,13 @@ def part_sets(nominal) -> None:
 
 
 def part_figure(nominal, path: str) -> None:
-    """The held-out 30 % of the calm log: the robot's odometry, the nominal twin and the calibrated twin."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """The held-out 30 % of the calm log: the robot's odometry, the nominal twin and the calibrated twin, drawn as
+    `twin calibrate` draws its calibration.png (twin.io.figures.write_calibration_figure)."""
+    from twin.io.figures import write_calibration_figure
 
     log, _ = robot_log(nominal)
     result = calibrate(None, log=log)
-    v = result.validation
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for ax, channel, unit in ((axes[0], "v", "m/s"), (axes[1], "omega", "rad/s")):
-        t, measured = result.series[f"velocity/log/{channel}"]
-        keep = t > t[0] + 0.7 * (t[-1] - t[0])
-        for who, style in (("log", dict(color="tab:green", lw=2.0, alpha=0.6, label="robot's odometry")),
-                           ("nominal", dict(color="0.45", lw=1.0, ls="--", label="nominal twin")),
-                           ("calibrated", dict(color="tab:orange", lw=1.0, label="calibrated twin"))):
-            tt, values = result.series[f"velocity/{who}/{channel}"]
-            ax.plot(tt[keep], values[keep], **style)
-        key = "v" if channel == "v" else "omega"
-        ax.set_ylabel(f"{channel} [{unit}]")
-        ax.set_title(f"held-out {channel}: calibrated {v[f'fit_{key}_percent']:.1f} %, nominal "
-                     f"{v[f'nominal_fit_{key}_percent']:.1f} %", fontsize=9)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    print(f"wrote {path}")
+    print(f"wrote {write_calibration_figure(result, path)}")
 
 
 def main() -> None:

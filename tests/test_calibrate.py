@@ -10,6 +10,7 @@ battery, 60 s of random steps (0.3 m/s, 1.5 rad/s), its odometry from the encode
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import mujoco
 import pytest
@@ -93,10 +94,32 @@ def test_the_calibrated_model_is_an_mjcf_every_command_takes(calibrated, tmp_pat
     assert ran.returncode in (0, 1), ran.stderr  # runs (a 2 s run may fail the scenario's expectations)
     assert json.loads(ran.stdout)["delta_analytic"]["delta1"] == pytest.approx(doc["delta_calibrated"]["delta1"],
                                                                                 rel=1e-5)
+    # the run names the model it ran, and that its delta is that model's physics
+    prov = json.loads(ran.stdout)["provenance"]
+    assert Path(prov["model"]).resolve() == Path(path).resolve() and prov["model"] in prov["delta_source"]
     assert json.loads((out / "calibration.json").read_text())["parameters"] == doc["parameters"]
     from twin.io.viewer import check_recording
 
     assert check_recording(out / "calibration.rrd") == out / "calibration.rrd"
+    assert (out / "calibration.png").stat().st_size > 10_000  # its picture, beside it
+
+
+def test_the_report_reads_without_the_docs(calibrated, robot_bag):
+    """Provenance (the log, the model started from) and a reading of the held-out table in --json, the same that
+    the text prints: the points gained over the nominal twin and the distance to the log's own delta, from the
+    validation's own numbers; the steps log is not barely excited where it was held out."""
+    doc, _ = calibrated
+    assert doc["provenance"]["log"] == str(robot_bag) and Path(doc["provenance"]["model"]).name == "scene.xml"
+    reading, v = doc["reading"], doc["validation"]
+    for c in ("v", "omega"):
+        assert reading["fit"]["gain_over_nominal_points"][c] == pytest.approx(
+            v[f"fit_{c}_percent"] - v[f"nominal_fit_{c}_percent"])
+        assert reading["fit"]["behind_the_logs_own_delta_points"][c] == pytest.approx(
+            v[f"identified_delta_fit_{c}_percent"] - v[f"fit_{c}_percent"])
+        assert not reading["excitation"][c]["barely_excited"] and reading["excitation"][c]["variation"] > 0.5
+    notes = " ".join(reading["notes"])
+    assert f"{reading['fit']['gain_over_nominal_points']['v']:+.1f} (v)" in notes and "t >= 42.00 s" in notes
+    assert not any(n.startswith("warning") for n in reading["notes"])
 
 
 def test_calibration_through_a_dead_time(nominal_model):

@@ -299,3 +299,39 @@ def test_ray_address_that_does_not_answer(tmp_path):
     proc = run_cli("sweep", str(path), "--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--out",
                    str(tmp_path / "o"), hang_guard_s=300)
     assert_one_line_error(proc, "--ray-address", "no Ray cluster answers")
+
+
+def test_the_delta_plot_reads_in_percent_of_the_nominal_delta(tmp_path, monkeypatch):
+    """delta-vs-<field>.png: each delta as its change in percent of the nominal robot's, on one scale for the four,
+    no axis offset over a label, and a 0.1 % difference between analytic and re-identified drawn small (an axis
+    of at least 2 points, and of the largest change)."""
+    from twin.studies import sweep_report
+
+    nominal = Delta(0.2, 0.2, 1.16, 1.16)
+    rows = []
+    for kg in (0.0, 1.0, 2.0, 5.0):
+        analytic = {"delta1": 0.2 * (1 + 0.02 * kg), "delta2": 0.2 * (1 + 0.01 * kg), "delta3": 1.16, "delta4": 1.16}
+        rows.append({"status": "ok", "payload_kg": kg, **{f"{k}_analytic": v for k, v in analytic.items()},
+                     **{f"{k}_identified": v * 1.001 for k, v in analytic.items()},
+                     **{f"{s}_max_position_error_m": 1e-4 for s in ("a_stale", "b_reidentified", "c_online")}})
+    kept = {}
+    save = sweep_report._save
+
+    def keep(fig, target, plt):
+        fig.canvas.draw()
+        kept[target.name] = [(ax.get_ylabel(), ax.get_ylim(), ax.yaxis.get_offset_text().get_text(),
+                              [line.get_ydata() for line in ax.get_lines()]) for ax in fig.axes]
+        return save(fig, target, plt)
+
+    monkeypatch.setattr(sweep_report, "_save", keep)
+    sweep_report.write_plots(tiny_sweep({"payload_kg": [0.0, 1.0, 2.0, 5.0]}), rows, tmp_path, nominal)
+    axes = kept["delta-vs-payload_kg.png"]
+    for (label, (lo, hi), offset, lines), key in zip(axes, ("delta1", "delta2", "delta3", "delta4"), strict=True):
+        assert label == f"{key}: change [%]" and offset == ""
+        assert hi - lo >= 2.0
+        analytic, identified = lines[0], lines[1]
+        expect = [100 * (r[f"{key}_analytic"] / getattr(nominal, key) - 1) for r in rows]
+        np.testing.assert_allclose(analytic, expect, atol=1e-9)
+        np.testing.assert_allclose(identified - analytic, 0.1 * (1 + np.asarray(expect) / 100), atol=1e-9)
+    assert 10.1 < np.ptp(axes[0][1]) < 13.0  # delta1 moves 0 .. +10 %: the axis is the data's, not the minimum
+    assert all(ax[1] == axes[0][1] for ax in axes)  # one scale for the four

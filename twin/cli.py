@@ -152,8 +152,9 @@ def _out_folder_option(p, default: str) -> None:
     p.add_argument("--out", metavar="DIR", type=_output_folder, help=f"output folder (default {default})")
 
 
-def _no_record_option(p) -> None:
-    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd)")
+def _no_record_option(p, picture: bool = False) -> None:
+    p.add_argument("--no-record", action="store_true",
+                   help="skip the Rerun recording (.rrd)" + (" and its picture (.png)" if picture else ""))
 
 
 def _junit_option(p, help: str = "write the expectations' results as a JUnit XML report") -> None:
@@ -267,7 +268,7 @@ def _identify_parser(sub) -> None:
                    help="write the identified delta here (default: a new recordings/identified_delta-<UTC>.yaml "
                         "each run, copied to recordings/identified_delta.yaml, the latest)")
     _json_option(p, " instead of tables")
-    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording (.rrd) and its picture (.png)")
+    _no_record_option(p, picture=True)
     _log_source_options(p, "reading the log (with --data)", window=True)
     p.set_defaults(handler=_cmd_identify)
 
@@ -292,7 +293,7 @@ def _calibrate_parser(sub) -> None:
     _seed_option(p, "the random starts")
     _workers_option(p, 2, f"processes for the Jacobian's rollouts, 1 to {MAX_WORKERS} (default 2)")
     _json_option(p, " instead of the report")
-    _no_record_option(p)
+    _no_record_option(p, picture=True)
     _log_source_options(p, "reading the log", window=False)
     p.set_defaults(handler=_cmd_calibrate)
 
@@ -580,10 +581,12 @@ def _cmd_calibrate(args) -> int:
                        workers=args.workers)
     outputs = [result.model_path]
     if not args.no_record:
+        from twin.io.figures import write_calibration_figure
         from twin.io.recording import write_calibration_recording
 
         outputs += write_calibration_recording(result.series, result.costs, out / "calibration.rrd",
                                                title=f"twin calibrate {args.log}")
+        outputs.append(write_calibration_figure(result, out / "calibration.png"))
     from twin.io.atomic import write_text
 
     doc = result.as_dict()
@@ -651,8 +654,10 @@ def _cmd_sweep(args) -> int:
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
     outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
+    from twin.io.provenance import provenance_line
+
     text = [f"sweep {spec.name}: {len(outcome.rows)} variants ({outcome.ran} run, {outcome.skipped} already "
-            f"done) in {outcome.wall_s:.1f} s", format_summary(spec, outcome.rows)]
+            f"done) in {outcome.wall_s:.1f} s", provenance_line(outcome.provenance), format_summary(spec, outcome.rows)]
     return _report_checked_run(args, spec.name, outcomes, outcome.as_dict, text, outcome.outputs)
 
 

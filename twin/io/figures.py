@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.io.atomic import atomic_path
+from twin.io.provenance import shown as shown_path
 from twin.io.results import load_npz
 
 COLORS = {"reference": "0.5", "twin": "tab:orange", "reduced": "tab:blue", "odometry": "tab:green",
@@ -189,14 +190,19 @@ def write_identification_figure(report, target: str | Path) -> Path:
 
 
 def write_calibration_figure(result, target: str | Path) -> Path:
-    """`twin calibrate`'s picture: the held-out part of the log (v and omega), the robot's odometry beside the
-    nominal and the calibrated twin, their held-out fits in the titles."""
+    """`twin calibrate`'s picture: the held-out part of the log (v and omega; its first SHOWN_S seconds), the
+    robot's odometry beside the nominal and the calibrated twin, their held-out fits in the titles."""
     plt = _pyplot()
     v = result.validation
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    shown = ""
     for ax, channel, unit in ((axes[0], "v", "m/s"), (axes[1], "omega", "rad/s")):
         t, _ = result.series[f"velocity/log/{channel}"]
-        keep = t >= result.fit_end_s if result.fit_end_s is not None else t > t[0] + 0.7 * (t[-1] - t[0])
+        start = result.fit_end_s if result.fit_end_s is not None else float(t[0] + 0.7 * (t[-1] - t[0]))
+        end = min(float(t[-1]), start + SHOWN_S)
+        keep = (t > start) & (t <= end)
+        if end < t[-1]:
+            shown = f" (its first {SHOWN_S:g} s of {t[-1] - start:.0f} s shown)"
         for who, style in (("log", dict(color=COLORS["odometry"], lw=2.2, alpha=0.6, label="robot's odometry")),
                            ("nominal", dict(color="0.4", lw=1.0, ls=(0, (4, 2)), label="nominal twin")),
                            ("calibrated", dict(color=COLORS["twin"], lw=1.0, label="calibrated twin"))):
@@ -208,8 +214,13 @@ def write_calibration_figure(result, target: str | Path) -> Path:
                      f"{v[f'identified_delta_fit_{channel}_percent']:.1f} %", fontsize=9)
         ax.grid(alpha=0.3)
         _plain(ax)
-    axes[0].legend(fontsize=8, loc="upper right")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=9, frameon=False)
     axes[1].set_xlabel("t [s] (the log's clock)")
-    fig.suptitle(f"twin calibrate: {result.source.get('log')}", fontsize=10)
-    fig.tight_layout()
+    prov = result.provenance()
+    written = (shown_path(result.model_path) if result.model_path is not None
+               else "not written" + ("" if result.passed else " (a check failed)"))
+    fig.suptitle(f"twin calibrate: the held-out part of {prov['log']}{shown}\nnominal model {prov['model']}; "
+                 f"calibrated model {written}", fontsize=10)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     return _save(fig, Path(target), plt)

@@ -48,6 +48,7 @@ from twin.robot.sim import build_twin
 from twin.robot.summary import model_summary
 from twin.robot.tunable import TIED, TUNABLE, read_values, spec_edit
 from twin.studies.calibration_result import CalibrationResult, Check, ParameterEstimate, checks_pass
+from twin.studies.identification import command_variation, held_commands
 from twin.studies.log_replay import LogDrive, predict
 from twin.studies.pool import process_pool
 from twin.studies.separability import analytic_for, least_separable, structurally_tangled
@@ -249,7 +250,9 @@ def calibrate(source: LogSource | str | Path | None = None, *, params: tuple[str
         timings_s={"identify": t_identify, "fit": t_fit, "total": time.perf_counter() - tic},
         source={"log": str(LogSource.of(source).path) if source is not None else log.source,
                 "model": str(model_path), "params": list(params), "command_timeout_s": log.timeout_s},
-        checks=checks)
+        checks=checks, fit_end_s=reduced.fit_end_s,
+        excitation={name: command_variation(u) for name, u in held_commands(
+            log, log.measurements.t_s > reduced.fit_end_s).items()})
 
 
 def _read(source: LogSource | str | Path | None, log: RobotLog | None) -> RobotLog:

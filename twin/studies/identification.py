@@ -277,15 +277,13 @@ class LogIdentifyReport(IdentifyReport):
         return out
 
     def commands(self) -> dict[str, dict[str, np.ndarray]]:
-        c, m = self.log.commands, self.log.measurements
+        m = self.log.measurements
         out = {}
         for part, segments in self._parts().items():
             keep = np.zeros(m.t_s.size, dtype=bool)
             for seg in segments:
                 keep |= (m.t_s >= seg.start_s) & (m.t_s <= seg.end_s)
-            which = np.searchsorted(c.t_s, m.t_s[keep], side="right") - 1
-            out[part] = {name: np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0)
-                         for name in ("v", "omega")}
+            out[part] = held_commands(self.log, keep)
         return out
 
     def tables_before_reading(self) -> str:
@@ -440,6 +438,29 @@ def command_variation(u: np.ndarray) -> dict:
             "variation": variation, "barely_excited": bool(variation < BARELY_EXCITED_VARIATION)}
 
 
+def held_commands(log: RobotLog, keep: np.ndarray) -> dict[str, np.ndarray]:
+    """Per channel, the last command sent before each measurement instant that ``keep`` selects (0 before the
+    first): what the robot was asked to do at the samples a fit compares."""
+    c, m = log.commands, log.measurements
+    which = np.searchsorted(c.t_s, m.t_s[keep], side="right") - 1
+    return {name: np.where(which >= 0, c.channel(name)[np.clip(which, 0, None)], 0.0) for name in ("v", "omega")}
+
+
+def barely_excited_notes(excitation: dict[str, dict], fits: dict[str, float], where: str) -> list[str]:
+    """The warning for each channel whose command held one level in ``where`` (command_variation's per channel)
+    and whose fit [%] there (``fits``) therefore says little."""
+    lines = []
+    for name, held in excitation.items():
+        if held["barely_excited"]:
+            lines.append(f"warning: {name} is barely excited in {where}: its command varies by "
+                         f"{100 * held['variation']:.1f} % of its level (std {held['command_std']:.3g} about "
+                         f"{held['command_mean']:.3g} {UNITS[name]}; under {100 * BARELY_EXCITED_VARIATION:g} % counts "
+                         f"as barely), so the measured {name} there is mostly noise about one level and its fit "
+                         f"({fits[name]:.1f} %) says little about the model: judge it by its 95 % intervals, or hold "
+                         f"out a part where the command moves")
+    return lines
+
+
 def _signed_percent(values: dict, digits: int = 0) -> str:
     return ", ".join(f"{100 * values[k]:+.{digits}f} %" for k in DELTA_KEYS)
 
@@ -457,17 +478,14 @@ def reading_notes(report: IdentifyReport, reading: dict) -> list[str]:
              f"velocity's swing about its mean that delta predicts from the commands alone (100 %: every sample, "
              f"0 %: no better than the mean); good is close to the fitted part's, delta then predicting data it did "
              f"not see as well as the data it was fitted on"]
+    lines += barely_excited_notes({name: exc[name]["held_out"] for name in ("v", "omega")},
+                                  {name: fit[name]["held_out_percent"] for name in ("v", "omega")},
+                                  "the held-out part")
     for name in ("v", "omega"):
         f = fit[name]
-        held = exc[name]["held_out"]
-        if held["barely_excited"]:
-            lines.append(f"warning: {name} is barely excited in the held-out part: its command varies by "
-                         f"{100 * held['variation']:.1f} % of its level (std {held['command_std']:.3g} about "
-                         f"{held['command_mean']:.3g} {UNITS[name]}; under {100 * BARELY_EXCITED_VARIATION:g} % counts "
-                         f"as barely), so the measured {name} there is mostly noise about one level and its fit "
-                         f"({f['held_out_percent']:.1f} %) says little about delta: judge delta by its 95 % interval "
-                         f"(below), or hold out a part where the command moves")
-        elif f["held_out_percent"] < f["fitted_part_percent"] - HELD_OUT_SHORTFALL_POINTS:
+        if exc[name]["held_out"]["barely_excited"]:
+            continue
+        if f["held_out_percent"] < f["fitted_part_percent"] - HELD_OUT_SHORTFALL_POINTS:
             lines.append(f"warning: the held-out {name} fit is {f['fitted_part_percent'] - f['held_out_percent']:.1f} "
                          f"points below the fitted part's: delta predicts unseen data less well than it fits (the held-"
                          f"out part differs, or the model misses something there)")

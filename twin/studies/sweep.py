@@ -17,7 +17,7 @@ import os
 import socket
 import time
 from concurrent.futures import as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
@@ -25,11 +25,13 @@ import numpy as np
 
 from twin.errors import ConfigError, ParameterError, TwinError
 from twin.io.atomic import atomic_path, write_text
+from twin.io.provenance import provenance, shown
 from twin.io.recording import write_tracking_recording
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
 from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
 from twin.reduced.model import Delta
+from twin.robot.build import DEFAULT_MODEL
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
 from twin.robot.sim import build_twin
 from twin.studies.identification import identify_twin
@@ -51,7 +53,8 @@ COLUMN_DOCS = {
     "delta1_analytic": "delta1 [s] from the perturbed twin's physics (likewise delta2 [s], delta3, delta4 [-])",
     "delta1_identified": "delta1 [s] re-identified on the perturbed twin by the Table 2 protocol",
     "fit_v_percent": "held-out fit of the re-identified model, v [%] (likewise omega)",
-    "a_stale_max_position_error_m": "(a) the nominal robot's analytic delta: max position error over the 2nd half [m]",
+    "a_stale_max_position_error_m": "(a) the nominal robot's analytic delta: max position error, settled (the 2nd "
+                                    "half) [m]",
     "b_reidentified_max_position_error_m": "(b) re-identified delta: the same [m]",
     "c_online_max_position_error_m": "(c) on-line adaptation from the nominal delta: the same [m]",
     "*_mean_position_error_m": "mean position error after the regulation time [m]",
@@ -277,11 +280,14 @@ class SweepOutcome:
     ran: int
     wall_s: float
     outputs: list[Path]
+    provenance: dict = field(default_factory=dict)
+    """The scenario, the model every variant perturbs, its drive profile and the three studies' delta
+    (twin.io.provenance)."""
 
     def as_dict(self) -> dict:
         return {"sweep": self.spec.name, "out": str(self.out_dir), "variants": len(self.rows), "ran": self.ran,
                 "skipped": self.skipped, "wall_s": self.wall_s, "outputs": [str(p) for p in self.outputs],
-                "rows": self.rows}
+                "provenance": self.provenance, "rows": self.rows}
 
 
 def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
@@ -360,9 +366,15 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     rows = [all_rows[k] for k in keys if k in all_rows]
     outputs = [out / RESULTS, out / SIDECAR]
     if plots:
-        outputs += write_plots(spec, rows, out)
+        outputs += write_plots(spec, rows, out, nominal)
     if record:
         outputs += write_sweep_recording(spec, rows, out)
+    ident = spec.identification
+    model_file = model_path if model_path is not None else DEFAULT_MODEL
+    where = provenance(model=model_file, scenario=spec.scenario_path, drive_profile=scenario.drive.profile,
+                         delta_source=f"(a) the nominal robot's analytic delta, the physics of {shown(model_file)}; "
+                                      f"(b) re-identified on each variant ({ident.signal}, {ident.duration_s:g} s, "
+                                      f"seed {ident.seed}); (c) adapted on line ({spec.adaptation}) from (a)'s")
     return SweepOutcome(
-        spec, out, rows, len(spec.variants) - len(tasks), len(tasks), time.perf_counter() - tic, outputs
+        spec, out, rows, len(spec.variants) - len(tasks), len(tasks), time.perf_counter() - tic, outputs, where
     )

@@ -8,7 +8,7 @@ import numpy as np
 
 from twin.io.atomic import atomic_path
 from twin.io.recording import TIMELINE, recording_stream
-from twin.reduced.model import DELTA_KEYS
+from twin.reduced.model import DELTA_KEYS, Delta
 from twin.studies.sweep_spec import STUDIES, TRACE_DIR
 
 STUDY_LABELS = {"a_stale": "(a) stale delta", "b_reidentified": "(b) re-identified", "c_online": "(c) on-line"}
@@ -34,10 +34,21 @@ def format_summary(spec, rows: list[dict]) -> str:
         lines.append(cells + f"{row.get('status', ''):>8}")
         if row.get("status") == "error":
             lines.append(f"    error: {row.get('error')}")
+    lines += ["", "d1, d3 an. / id.: the variant's analytic delta (its physics) and the delta re-identified on it",
+              "a, b, c max|e_xy|: the maximum position error of " + ", ".join(STUDY_LABELS.values())
+              + ", settled (the second half of each tracking run; results.csv *_max_position_error_m)"]
     return "\n".join(lines)
 
 
-def write_plots(spec, rows: list[dict], out: Path) -> list[Path]:
+#: The delta plot's y axis (one for the four) spans at least this many percentage points, so that a 0.1 %
+#: difference looks small.
+MIN_PERCENT_SPAN = 2.0
+
+
+def write_plots(spec, rows: list[dict], out: Path, nominal: Delta | None = None) -> list[Path]:
+    """Per swept field: delta-vs-<field>.png, each delta's change in percent of the nominal robot's analytic delta
+    (``nominal``; the first variant's analytic delta when not given), analytic and re-identified; and
+    tracking-vs-<field>.png, the three studies' max position error."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,27 +57,47 @@ def write_plots(spec, rows: list[dict], out: Path) -> list[Path]:
     ok = [r for r in rows if r.get("status") == "ok"]
     paths = []
     folder = out / "plots"
+    if not ok:
+        return paths
+    if nominal is None:
+        nominal = Delta(*(_f(ok[0], f"{k}_analytic") for k in DELTA_KEYS))
+    base = nominal.as_dict()
     for field in spec.swept_fields:
         x = np.array([_f(r, field) for r in ok])
         order = np.argsort(x)
-        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        # one percent scale for the four, so that their changes compare at a glance
+        fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True, sharey=True)
+        every = []
         for ax, key in zip(axes.ravel(), DELTA_KEYS, strict=True):
-            ax.plot(x[order], [_f(ok[i], f"{key}_analytic") for i in order], "-", color="0.3", label="analytic")
-            ax.plot(x[order], [_f(ok[i], f"{key}_identified") for i in order], "o", color="tab:orange",
-                    label="re-identified")
-            ax.set_ylabel(key)
+            analytic = np.array([100 * (_f(ok[i], f"{key}_analytic") / base[key] - 1) for i in order])
+            identified = np.array([100 * (_f(ok[i], f"{key}_identified") / base[key] - 1) for i in order])
+            ax.plot(x[order], analytic, "-", color="0.3", label="analytic (the variant's physics)")
+            ax.plot(x[order], identified, "o", color="tab:orange", label="re-identified", ms=5)
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            every += [analytic, identified]
+            ax.ticklabel_format(axis="both", style="plain", useOffset=False)
+            ax.set_ylabel(f"{key}: change [%]")
+            ax.set_title(f"{key} (nominal {base[key]:.5g})", fontsize=9)
             ax.grid(alpha=0.3)
-        axes[0, 0].legend()
+        values = np.concatenate(every)
+        values = values[np.isfinite(values)]
+        if values.size:
+            mid = 0.5 * (values.min() + values.max())
+            half = max(0.5 * (values.max() - values.min()) * 1.15, MIN_PERCENT_SPAN / 2)
+            axes[0, 0].set_ylim(mid - half, mid + half)
+        axes[0, 0].legend(fontsize=8)
         for ax in axes[1]:
             ax.set_xlabel(field)
-        fig.suptitle(f"{spec.name}: delta against {field}")
+        fig.suptitle(f"{spec.name}: delta against {field}, in percent of the nominal robot's analytic delta")
+        fig.tight_layout()
         paths.append(_save(fig, folder / f"delta-vs-{field}.png", plt))
         fig, ax = plt.subplots(figsize=(7, 4))
         for study in STUDIES:
             ax.plot(x[order], [1e3 * _f(ok[i], f"{study}_max_position_error_m") for i in order], "o-",
                     label=STUDY_LABELS[study])
         ax.set_xlabel(field)
-        ax.set_ylabel("max position error, 2nd half [mm]")
+        ax.set_ylabel("max position error, settled (2nd half) [mm]")
+        ax.ticklabel_format(axis="both", style="plain", useOffset=False)
         ax.grid(alpha=0.3)
         ax.legend()
         ax.set_title(f"{spec.name}: tracking against {field}")
