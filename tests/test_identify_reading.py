@@ -77,6 +77,8 @@ def test_command_variation():
     assert command_variation(np.full(50, 0.3))["barely_excited"]
     assert command_variation(np.sin(np.linspace(0, 20, 500)))["variation"] == pytest.approx(1.0, abs=0.02)
     assert not command_variation(0.1 + 0.05 * np.sign(np.sin(np.linspace(0, 20, 500))))["barely_excited"]
+    assert command_variation(np.zeros(0)) == {"command_mean": None, "command_std": None, "command_rms": None,
+                                              "variation": None, "barely_excited": False}
 
 
 def test_the_reading_labels_the_spread_and_the_interval_and_gives_table2_its_reason(steady_tail):

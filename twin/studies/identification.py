@@ -429,13 +429,16 @@ def format_comparison(report: IdentifyReport) -> str:
 # --------------------------------------------------------------------- reading
 def command_variation(u: np.ndarray) -> dict:
     """How much a command varies about its level: mean, standard deviation, RMS, their ratio std/RMS (0 for a
-    constant command, 1 for one about zero) and whether that is below BARELY_EXCITED_VARIATION."""
+    constant command, 1 for one about zero) and whether that is below BARELY_EXCITED_VARIATION; None for no
+    samples."""
     u = np.asarray(u, dtype=float)
-    rms = float(np.sqrt(np.mean(u ** 2))) if u.size else 0.0
-    std = float(np.std(u)) if u.size else 0.0
+    if not u.size:  # no samples (a log with nothing held out): nothing to say
+        return {"command_mean": None, "command_std": None, "command_rms": None, "variation": None,
+                "barely_excited": False}
+    rms, std = float(np.sqrt(np.mean(u ** 2))), float(np.std(u))
     variation = std / rms if rms > 0 else 0.0
-    return {"command_mean": float(np.mean(u)) if u.size else 0.0, "command_std": std, "command_rms": rms,
-            "variation": variation, "barely_excited": bool(variation < BARELY_EXCITED_VARIATION)}
+    return {"command_mean": float(np.mean(u)), "command_std": std, "command_rms": rms, "variation": variation,
+            "barely_excited": bool(variation < BARELY_EXCITED_VARIATION)}
 
 
 def held_commands(log: RobotLog, keep: np.ndarray) -> dict[str, np.ndarray]:

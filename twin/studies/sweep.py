@@ -57,11 +57,11 @@ COLUMN_DOCS = {
                                     "half) [m]",
     "b_reidentified_max_position_error_m": "(b) re-identified delta: the same [m]",
     "c_online_max_position_error_m": "(c) on-line adaptation from the nominal delta: the same [m]",
-    "*_mean_position_error_m": "mean position error after the regulation time [m]",
-    "*_max_e_theta_rad": "max heading error over the 2nd half [rad]",
-    "*_rms_e_v_m_s": "RMS speed error after the regulation time [m/s]",
-    "*_controller_frame_max_position_error_m": "max position error over the 2nd half against the pose the controller "
-                                               "was given (its odometry, or ground truth) [m]",
+    "*_mean_position_error_m": "mean position error from t_reg (the regulation time) on [m]",
+    "*_max_e_theta_rad": "max heading error, settled (the 2nd half) [rad]",
+    "*_rms_e_v_m_s": "RMS speed error from t_reg on [m/s]",
+    "*_controller_frame_max_position_error_m": "max position error, settled (the 2nd half), against the pose the "
+                                               "controller was given (its odometry, or ground truth) [m]",
     "status": "ok or error",
     "error": "the one-line error of a failed variant",
     "seconds": "wall time of the variant [s] (the only column that differs between runs)",
