@@ -3,8 +3,9 @@ controller node in the loop, and the base node's CPU at real time.
 
 Run from the ROS venv (README, "ROS 1"):  python bench/bench_ros.py [--trials 30]
 
-- latency: a rospy node waits until /odom reads rest, publishes 0.3 m/s once, and times (wall clock) the
-  first /odom whose linear velocity exceeds 1 mm/s; median and 95th percentile over the trials.
+- latency: a rospy node waits until /odom has read rest for ten messages in a row, publishes 0.3 m/s once,
+  and times (wall clock) the first /odom whose linear velocity exceeds 10 mm/s (above the encoders' one-tick
+  blip at rest, 4.3 mm/s, which an earlier version's 1 mm/s timed); median and 95th percentile over the trials.
 - real-time factor: `twin ros base --sim-time --real-time-factor F` with `twin ros controller` on
   paper_circle for 30 simulated seconds, for rising F; the achieved factor is the base's simulated time over
   its wall time, with its overrun count and the controller's settled error.
@@ -30,10 +31,11 @@ PROBE = """
 import sys, time, rospy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-state = {"v": None, "t": None}
+state = {"v": None, "t": None, "rest": 0}
 def on_odom(m):
     state["v"] = m.twist.twist.linear.x
     state["t"] = time.monotonic()
+    state["rest"] = state["rest"] + 1 if abs(state["v"]) < 0.005 else 0
 rospy.init_node("latency_probe")
 pub = rospy.Publisher("/mobile_base/commands/velocity", Twist, queue_size=1)
 rospy.Subscriber("/odom", Odometry, on_odom, queue_size=1)
@@ -41,12 +43,13 @@ rospy.sleep(1.5)
 out = []
 for k in range(int(sys.argv[1])):
     pub.publish(Twist())
-    while state["v"] is None or abs(state["v"]) > 1e-4:
+    state["rest"] = 0
+    while state["rest"] < 10:  # ten packets in a row at rest: the encoders blip one tick (4.3 mm/s) at rest
         pub.publish(Twist()); time.sleep(0.02)
     time.sleep(0.013 * (k % 7))  # spread the command's phase over the 20 ms tick
     msg = Twist(); msg.linear.x = 0.3
     t0 = time.monotonic(); pub.publish(msg)
-    while not (state["v"] is not None and state["v"] > 1e-3 and state["t"] > t0):
+    while not (state["v"] is not None and state["v"] > 0.01 and state["t"] > t0):
         time.sleep(0.0005)
     out.append(state["t"] - t0)
     pub.publish(Twist())
@@ -125,12 +128,15 @@ def cpu(env, seconds: float = 20.0) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--latency-only", action="store_true")
     args = ap.parse_args()
     env, master = _master()
     try:
         lat = latency(env, args.trials) * 1e3
         print(f"command-to-odometry latency over {lat.size} commands: median {np.median(lat):.1f} ms, "
-              f"p95 {np.percentile(lat, 95):.1f} ms, max {lat.max():.1f} ms")
+              f"p95 {np.percentile(lat, 95):.1f} ms, min {lat.min():.1f} ms, max {lat.max():.1f} ms")
+        if args.latency_only:
+            return
         for factor in (1.0, 5.0, 10.0, 20.0, 50.0):
             r = rtf(env, factor)
             print(f"real-time factor asked {r['asked']:5.1f}: achieved {r['achieved']:5.2f}, overruns "

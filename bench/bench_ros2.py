@@ -4,8 +4,10 @@ importable). The ROS 1 figures it compares with are bench/bench_ros.py's (docs/r
 
 Run:  python bench/bench_ros2.py [--trials 30]      (the ros2 extra: pip install -e '.[ros2]')
 
-- latency: a DDS node waits until odom reads rest, publishes 0.3 m/s once on commands/velocity, and times
-  (wall clock) the first odom whose linear velocity exceeds 1 mm/s; median and 95th percentile over the trials.
+- latency: a DDS node waits until odom has read rest for REST_MESSAGES messages in a row, publishes 0.3 m/s
+  once on commands/velocity, and times (wall clock) the first odom whose linear velocity exceeds MOVED_M_S;
+  median and 95th percentile over the trials. At rest the encoders' odometry blips to one tick per packet,
+  4.3 mm/s: a threshold below that (an earlier version's 1 mm/s) timed blips, not the command.
 - real-time factor: `twin ros2 base --sim-time --real-time-factor F` with `twin ros2 controller` on paper_circle
   for 30 simulated seconds, for rising F; then `--lockstep` (no pacing: as fast as the two nodes go). The
   achieved factor is the base's simulated time over its wall time; the overruns, the lock-step timeouts and
@@ -17,7 +19,6 @@ import json
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -27,6 +28,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 SCENARIO = ROOT / "scenarios" / "paper_circle.yaml"
 DOMAIN = 77
+#: Above one encoder tick per 20 ms packet (2578.33 ticks a turn of a 35 mm wheel: 4.3 mm/s), below the command.
+MOVED_M_S = 0.01
+REST_M_S = 0.005
+REST_MESSAGES = 10
 
 
 def _twin(*args):
@@ -49,12 +54,12 @@ def latency(trials: int) -> np.ndarray:
     base = _twin("ros2", "base", "--domain-id", str(DOMAIN))
     node = dds.Node("latency_probe", dds.GraphOptions(DOMAIN))
     kit = Ros2Kit()
-    state = {"v": None, "t": 0.0}
-    arrived = threading.Event()
+    state = {"v": None, "t": 0.0, "rest": 0}
 
     def on_odom(msg):
-        state["v"], state["t"] = msg.twist.twist.linear.x, time.monotonic()
-        arrived.set()
+        v = msg.twist.twist.linear.x
+        state["v"], state["t"] = v, time.monotonic()
+        state["rest"] = state["rest"] + 1 if abs(v) < REST_M_S else 0
 
     pub = node.publisher("commands/velocity", fill.TWIST)
     node.subscription("odom", fill.ODOMETRY, on_odom)
@@ -63,13 +68,14 @@ def latency(trials: int) -> np.ndarray:
         while state["v"] is None or not pub.get_matched_subscriptions():
             time.sleep(0.05)
         for k in range(trials):
-            while abs(state["v"]) > 1e-4:
+            state["rest"] = 0
+            while state["rest"] < REST_MESSAGES:
                 pub.write(fill.twist(kit, 0.0, 0.0))
                 time.sleep(0.02)
             time.sleep(0.013 * (k % 7))  # spread the command's phase over the 20 ms tick
             t0 = time.monotonic()
             pub.write(fill.twist(kit, 0.3, 0.0))
-            while not (state["v"] > 1e-3 and state["t"] > t0):
+            while not (state["v"] > MOVED_M_S and state["t"] > t0):
                 time.sleep(0.0005)
             out.append(state["t"] - t0)
             pub.write(fill.twist(kit, 0.0, 0.0))
@@ -106,10 +112,13 @@ def _row(ros: str, r: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--latency-only", action="store_true")
     args = ap.parse_args()
     lat = latency(args.trials) * 1e3
     print(f"command-to-odometry latency over DDS, {lat.size} commands: median {np.median(lat):.1f} ms, "
-          f"p95 {np.percentile(lat, 95):.1f} ms, max {lat.max():.1f} ms")
+          f"p95 {np.percentile(lat, 95):.1f} ms, min {lat.min():.1f} ms, max {lat.max():.1f} ms")
+    if args.latency_only:
+        return
     for factor in (1.0, 5.0, 10.0, 20.0, 50.0, None):
         print(_row("ros2", rtf("ros2", factor)), flush=True)
     try:

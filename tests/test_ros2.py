@@ -74,6 +74,11 @@ def _messages_of_a_base(distro: str) -> dict[str, list]:
     for msg in [*events, kit.new(fill.CLOCK, clock=stamp), fill.twist(kit, 0.25, -0.5),
                 types.new(distro, "std_msgs/msg/Empty")]:
         out.setdefault(type(msg).__idl_typename__, []).append(msg)
+    gid = types.new(distro, "rmw_dds_common/msg/Gid", data=list(range(dds.GID_SIZE[distro])))
+    node = types.new(distro, "rmw_dds_common/msg/NodeEntitiesInfo", node_namespace="/", node_name="kobuki",
+                     reader_gid_seq=[gid, gid], writer_gid_seq=[gid])
+    info = types.new(distro, dds.PARTICIPANT_INFO, gid=gid, node_entities_info_seq=[node])
+    out.setdefault(type(info).__idl_typename__, []).append(info)
     for srv in ("std_srvs/srv/Empty", "twin_msgs/srv/Step"):
         for half in ("_Request", "_Response"):
             msg = types.new(distro, srv + half)
@@ -89,7 +94,7 @@ def test_every_message_the_base_sends_is_rosbags_cdr(distro):
                     graph=dds.GraphOptions(_domain(), "/", distro))
     node = base.open()
     try:
-        written = {w.topic.data_type.__idl_typename__ for w in node._writers if hasattr(w, "topic")}
+        written = {w.topic.data_type.__idl_typename__ for w in [*node._writers, node._discovery]}
     finally:
         node.close()
     assert written - set(sent) == set(), "a writer's type is not covered here"
@@ -130,6 +135,13 @@ def test_a_service_request_carries_rmw_cyclonedds_header():
                    + b"\0\0\0")
     step = dds.wire_class("jazzy", "twin_msgs/srv/Step_Request")(client_id=1, sequence=2, steps=25)
     assert step.serialize()[20:24] == (25).to_bytes(4, "little")
+    # a reply: the same header, then the response as rosbags serialises it (the header keeps its 8-alignment)
+    store = types.typestore("jazzy")
+    reply = types.new("jazzy", "twin_msgs/srv/Step_Response", success=True, message="stepped", time_s=0.05)
+    wire = dds.wire_class("jazzy", "twin_msgs/srv/Step_Response")(client_id=9, sequence=3, success=True,
+                                                                   message="stepped", time_s=0.05)
+    body = bytes(store.serialize_cdr(types.to_rosbags("jazzy", reply), "twin_msgs/srv/Step_Response"))
+    assert wire.serialize() == body[:4] + (9).to_bytes(8, "little") + (3).to_bytes(8, "little") + body[4:]
 
 
 @pytest.mark.parametrize("distro", types.DISTROS)

@@ -644,9 +644,13 @@ def _identify_twin(args):
 def _cmd_identify(args) -> int:
     from twin.io.atomic import write_text
     from twin.io.datafiles import LATEST_DELTA_FILE, save_delta, unused_path
+    from twin.io.progress import Progress
     from twin.studies.run import utc_stamp
 
+    progress = Progress("twin identify")
+    progress.stage(f"fitting delta to {args.data}" if args.data else "the twin's excitation runs and the fit")
     report = _identify_log(args) if args.data else _identify_twin(args)
+    progress.stage("fitted: the files, the recording and the figure" if not args.no_record else "fitted: the files")
     report.form = args.form  # a way of printing: the saved delta stays eq21, the form every scenario reads
     stamp = utc_stamp()
     # Each run its own file; without --save also copied to the latest's stable name, which scenarios may name.
