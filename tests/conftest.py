@@ -1,3 +1,4 @@
+import re
 import subprocess
 import sys
 
@@ -19,9 +20,18 @@ def run_cli(*args, cwd=None, hang_guard_s=None):
                           timeout=hang_guard_s)
 
 
+#: A progress line of a long job (twin/io/progress.py): stderr carries them before an error found late.
+PROGRESS_LINE = re.compile(r"^twin [a-z0-9 ]+: \[ *[0-9.]+ s\] ")
+
+
+def error_lines(stderr: str) -> list[str]:
+    """stderr's lines but the progress lines."""
+    return [line for line in stderr.splitlines() if line.strip() and not PROGRESS_LINE.match(line)]
+
+
 def assert_one_line_error(proc, *fragments):
     assert proc.returncode == 2, proc.stderr + proc.stdout
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    lines = error_lines(proc.stderr)
     assert len(lines) == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     for fragment in fragments:

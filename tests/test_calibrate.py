@@ -15,7 +15,7 @@ from pathlib import Path
 import mujoco
 import pytest
 
-from tests.conftest import assert_one_line_error, run_cli
+from tests.conftest import assert_one_line_error, error_lines, run_cli
 from twin.io.bags import write_log_bag
 from twin.reduced.events import RobotLog, Stream
 from twin.reduced.excitation import ExcitationSpec
@@ -209,7 +209,7 @@ def test_a_calibration_that_fails_its_own_checks_exits_1_and_writes_no_model(rob
     (out / "calibrated_model.xml").write_text("<mujoco/>")  # an earlier run's model must not stay beside it
     proc = run_cli("calibrate", str(robot_bag), "--params", "kPT", "--out", str(out), "--starts", "1")
     assert proc.returncode == 1, proc.stderr
-    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in proc.stderr and len(error_lines(proc.stderr)) == 1
     assert "fails 3 of its own checks" in proc.stderr and "delta agrees with the log's" in proc.stderr
     assert "FAILED held-out omega fit" in proc.stdout
     doc = json.loads((out / "calibration.json").read_text())

@@ -9,6 +9,7 @@ import io
 from pathlib import Path
 
 import pytest
+from conftest import error_lines
 
 from twin import cli, limits
 from twin.reduced.excitation import KINDS
@@ -227,7 +228,7 @@ def test_bad_option_value(tmp_path, command, option, argv, fragment):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     before = sorted(p.name for p in tmp_path.rglob("*"))
     code, err = run(argv, tmp_path)
-    lines = [line for line in err.splitlines() if line.strip()]
+    lines = error_lines(err)
     assert code == 2, err
     assert len(lines) == 1 and "Traceback" not in err, err
     assert fragment in lines[0], lines[0]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import error_lines, run_cli
 from test_logs import MRCLAM, PIONEER
 
 import twin.io.convert as cv
@@ -42,7 +42,7 @@ def _main(*argv):
 def _assert_refused(tmp_path, argv, *fragments):
     before = sorted(p.name for p in tmp_path.rglob("*"))
     code, err = _main("convert", *argv)
-    lines = [line for line in err.splitlines() if line.strip()]
+    lines = error_lines(err)
     assert code == 2, err
     assert len(lines) == 1 and "Traceback" not in err, err
     for fragment in fragments:

@@ -648,7 +648,8 @@ def _cmd_identify(args) -> int:
     from twin.studies.run import utc_stamp
 
     progress = Progress("twin identify")
-    progress.stage(f"fitting delta to {args.data}" if args.data else "the twin's excitation runs and the fit")
+    if not args.data:  # a log is read (and refused, as bad input, in one line) before anything is said
+        progress.stage("the twin's excitation runs and the fit")
     report = _identify_log(args) if args.data else _identify_twin(args)
     progress.stage("fitted: the files, the recording and the figure" if not args.no_record else "fitted: the files")
     report.form = args.form  # a way of printing: the saved delta stays eq21, the form every scenario reads
