@@ -189,9 +189,11 @@ def test_a_session_without_pacing_must_be_lockstepped(model):
 class FakeControllerIO:
     def __init__(self):
         self.commands = []
+        self.answered = threading.Semaphore(0)
 
     def publish_command(self, v_m_s, omega_rad_s):
         self.commands.append((v_m_s, omega_rad_s))
+        self.answered.release()
 
     def now_s(self):
         return 0.0
@@ -231,8 +233,14 @@ def test_a_rate_that_divides_the_odometry_rate_answers_in_lockstep_between_its_t
     spec = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller, rate_Hz=25.0))
     tracker = Tracker(spec, duration_s=0.2, answer_every=True)
     io = FakeControllerIO()
-    feeder = threading.Thread(target=lambda: [
-        (tracker.odometry(PlanarState(0.0, -0.05, 0.0, 0.0, 0.0, 0.02 * k)), time.sleep(0.01)) for k in range(12)])
+
+    def feed():  # as a lock-stepped base: the next state once the last one is answered
+        for k in range(11):
+            tracker.odometry(PlanarState(0.0, -0.05, 0.0, 0.0, 0.0, 0.02 * k))
+            if not io.answered.acquire(timeout=30):
+                return
+
+    feeder = threading.Thread(target=feed, daemon=True)
     feeder.start()
     report = tracker.run(io)
     feeder.join()
@@ -246,17 +254,19 @@ def test_the_controller_node_ends_when_the_base_is_reset():
     from twin.state import PlanarState
 
     tracker = Tracker(load_scenario(ROOT / "scenarios" / "paper_circle.yaml"), answer_every=True)
+    io = FakeControllerIO()
 
-    def feed():
+    def feed():  # as a lock-stepped base, then a reset
         for t in (0.0, 0.02, 0.04, 0.0):
             tracker.odometry(PlanarState(0.0, -0.05, 0.0, 0.0, 0.0, t))
-            time.sleep(0.05)
+            if not io.answered.acquire(timeout=30):
+                return
 
-    feeder = threading.Thread(target=feed)
+    feeder = threading.Thread(target=feed, daemon=True)
     feeder.start()
     with pytest.raises(BaseReset, match="went back from 0.040 s to 0.000 s"):
-        tracker.run(FakeControllerIO())
-    feeder.join()
+        tracker.run(io)
+    feeder.join(30)
 
 
 def test_a_lockstepped_base_waits_for_a_new_controller_when_the_last_one_leaves(model):

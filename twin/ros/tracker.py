@@ -45,6 +45,8 @@ LOST_ODOMETRY_S = 0.5
 #: is still starting on a loaded machine).
 FIRST_ODOMETRY_TIMEOUT_S = 10.0
 FIRST_ODOMETRY_LOCKSTEP_S = 120.0
+#: Lock-stepped, no odometry for this long [s of wall-clock time] means the base has gone (or is paused that long).
+LOST_ODOMETRY_LOCKSTEP_S = 60.0
 
 
 class NodeStopped(TwinError):
@@ -173,16 +175,24 @@ class Tracker:
         times, refs, measured, truths, ages = [], [], [], [], []
         previous = (0.0, 0.0)
         sent = used = seen = 0
-        start = last_stamp = None
+        start = last_stamp = waited = None
         try:
             while not (self._stop.is_set() or not io.running()):
                 with self._fresh:
                     if self._count == seen:
                         self._fresh.wait(timeout=LOST_ODOMETRY_S)
                     if self._count == seen:
-                        if self.answer_every:
-                            continue  # lock-stepped: the base waits for us, however long its ticks take
-                        raise LostOdometry(f"odometry lost for more than {LOST_ODOMETRY_S:g} s: the robot was stopped")
+                        if not self.answer_every:
+                            raise LostOdometry(f"odometry lost for more than {LOST_ODOMETRY_S:g} s: the robot was "
+                                               f"stopped")
+                        # lock-stepped: the base waits for us, however long its ticks take (or a pause), up to a
+                        # minute: a base that is gone must not hang its controller for ever
+                        waited = (waited or time.monotonic())
+                        if time.monotonic() - waited > LOST_ODOMETRY_LOCKSTEP_S:
+                            raise LostOdometry(f"no odometry for {LOST_ODOMETRY_LOCKSTEP_S:g} s of wall-clock time "
+                                               f"(lock-stepped): the base is gone or paused; the robot was stopped")
+                        continue
+                    waited = None
                     odom, truth, seen = self._odom, self._truth, self._count
                 if last_stamp is not None and odom.time_s < last_stamp - 1e-9:
                     raise BaseReset(f"the base's time went back from {last_stamp:.3f} s to {odom.time_s:.3f} s (a "
