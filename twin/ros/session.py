@@ -283,6 +283,7 @@ class BaseSession:
                 self._cond.wait(min(0.05, REPEAT_S))
             if not self._answered_once and time.monotonic() > repeat_at:
                 repeat_at += REPEAT_S
+                io.check()  # waiting for a controller without end: not on a graph that has gone
                 self._publish(again=True)
 
     def _serve(self) -> bool:
