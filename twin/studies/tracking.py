@@ -265,6 +265,14 @@ def check_control_period(rate_Hz: float, physics_step_s: float) -> float:
     return period
 
 
+def _check_run_options(record_bodies: bool, telemetry: bool, plants: tuple[str, ...]) -> None:
+    if record_bodies and not telemetry:
+        raise ValueError("run_tracking: record_bodies needs telemetry")
+    unknown = sorted(set(plants) - set(PLANTS))
+    if unknown or "twin" not in plants:
+        raise ValueError(f"run_tracking: plants must include twin, from {PLANTS}; got {plants!r}")
+
+
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
                  record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None,
                  plants: tuple[str, ...] = PLANTS, telemetry: bool = True,
@@ -283,11 +291,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     read, so the result is the one without them.
     """
     tic = time.perf_counter()
-    if record_bodies and not telemetry:
-        raise ValueError("run_tracking: record_bodies needs telemetry")
-    unknown = sorted(set(plants) - set(PLANTS))
-    if unknown or "twin" not in plants:
-        raise ValueError(f"run_tracking: plants must include twin, from {PLANTS}; got {plants!r}")
+    _check_run_options(record_bodies, telemetry, plants)
     spec = scenario.controller
     duration = scenario.duration_s if duration_s is None else duration_s
     check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
