@@ -26,6 +26,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+from bench_ros import _stop  # noqa: E402 - the same way of ending a node
+
 SCENARIO = ROOT / "scenarios" / "paper_circle.yaml"
 DOMAIN = 77
 #: Above one encoder tick per 20 ms packet (2578.33 ticks a turn of a 35 mm wheel: 4.3 mm/s), below the command.
@@ -37,13 +40,6 @@ REST_MESSAGES = 10
 def _twin(*args):
     return subprocess.Popen([sys.executable, "-m", "twin.cli", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-
-
-def _stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
-    return out
 
 
 def latency(trials: int) -> np.ndarray:

@@ -103,15 +103,20 @@ def _existing_target(text: str) -> str:
 BAG_EXTENSIONS = (".bag", ".mcap", ".db3")
 
 
-def _bag_output(text: str) -> str:
+def _file_output(text: str, extensions: tuple[str, ...], kind: str) -> str:
+    """A file to write of one of ``extensions``, not a folder, in an existing folder."""
     path = Path(text)
-    if path.suffix not in BAG_EXTENSIONS:
-        raise argparse.ArgumentTypeError(f"{text}: unknown bag extension (expected {', '.join(BAG_EXTENSIONS)})")
+    if path.suffix not in extensions:
+        raise argparse.ArgumentTypeError(f"{text}: unknown {kind} extension (expected {', '.join(extensions)})")
     if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a bag file name")
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a {kind} file name")
     if not path.parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
     return text
+
+
+def _bag_output(text: str) -> str:
+    return _file_output(text, BAG_EXTENSIONS, "bag")
 
 
 LOG_EXTENSIONS = (*BAG_EXTENSIONS, ".csv")
@@ -121,14 +126,7 @@ HALF_WINDOW_S, MAX_HALF_WINDOW_S = 0.05, 1.0
 
 def _log_output(text: str) -> str:
     """A log to write: a bag file (.bag, .mcap, .db3) or the two-stream CSV (.csv), in an existing folder."""
-    path = Path(text)
-    if path.suffix not in LOG_EXTENSIONS:
-        raise argparse.ArgumentTypeError(f"{text}: unknown log extension (expected {', '.join(LOG_EXTENSIONS)})")
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a log file name")
-    if not path.parent.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
-    return text
+    return _file_output(text, LOG_EXTENSIONS, "log")
 
 
 def _junit_output(text: str) -> str:
