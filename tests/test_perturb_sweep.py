@@ -196,7 +196,9 @@ def test_killed_sweep_resumes_with_every_variant_exactly_once(tmp_path):
         "identification: {duration_s: 4, starts: 1}\n"
         "grid: {payload_kg: [0, 1, 2, 3, 4, 5]}\n")
     out = tmp_path / "out"
-    args = [sys.executable, "-m", "twin.cli", "sweep", str(sweep), "--out", str(out), "--workers", "2", "--json"]
+    # One variant per task (the local pool) lands its rows one by one; a batch lands its variants together.
+    args = [sys.executable, "-m", "twin.cli", "sweep", str(sweep), "--out", str(out), "--workers", "2", "--json",
+            "--backend", "local"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     results = out / RESULTS
     deadline = time.monotonic() + 120

@@ -427,8 +427,12 @@ def _sweep_parser(sub) -> None:
     p.add_argument("sweep", metavar="SWEEP.yaml", type=_existing_file)
     _model_option(p, "MJCF every variant perturbs, instead of the scenario's model (a `twin calibrate` model, say)")
     _workers_option(p, None, f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
-    p.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local process pool (default) or a Ray cluster")
+    p.add_argument("--backend", choices=["auto", "batch", "local", "ray"], default="auto",
+                   help="batch: variants stepped together in each worker (twin/batch); local: one variant per "
+                        "worker process; ray: a Ray cluster; auto (default): batch where the scenario allows it, "
+                        "else local")
+    p.add_argument("--threads", type=_number(1, MAX_WORKERS, integer=True), default=1, metavar="N",
+                   help="physics threads in each batch (the batch backend; default 1)")
     p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out, skipping finished variants")
     _out_folder_option(p, "recordings/sweeps/<name>")
@@ -873,7 +877,8 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.sweep)
     out = args.out or f"recordings/sweeps/{spec.name}"
     outcome = run_sweep(spec, out, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
-                        resume=args.resume, progress=Progress("twin sweep"), model_path=args.model)
+                        resume=args.resume, progress=Progress("twin sweep"), model_path=args.model,
+                        threads=args.threads)
     outcomes = [] if args.no_expect else evaluate_sweep(spec.expectations, outcome.rows)
     from twin.io.provenance import provenance_line
 
@@ -1079,6 +1084,7 @@ def _cmd_figures(args) -> int:
 #: parameter (twin.errors.ParameterError) becomes the flag the user typed. The library never names a flag.
 FLAGS = {"duration_s": "--duration", "starts": "--starts", "seed": "--seed", "workers": "--workers",
          "at_s": "--at", "ray_address": "--ray-address", "backend": "--backend", "out_dir": "--out",
+         "threads": "--threads",
          "validation_signal": "--validation-signal", "params": "--params", "dead_time_s": "--dead-time",
          "resume": "--resume",
          # twin.io.bags.LogSource's fields

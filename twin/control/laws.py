@@ -52,25 +52,53 @@ def _gains(ref: Reference, zeta: float, b: float):
     return k1, k2, k1, 2.0 * zeta * wn_dot, b * sign(ref.v) * ref.v_dot, 2.0 * zeta * wn_dot
 
 
+def klancar_law(ref: Reference, x, y, theta, v, omega, zeta: float, b: float, cos=math.cos, sin=math.sin):
+    """Klancar's law on a pose and velocity, as scalars (``math``'s cos and sin) or as numpy arrays of many robots
+    (numpy's): one body of arithmetic, so that a batch of variants (twin/batch) computes what the scalar law does,
+    operation for operation. Returns (u_v, u_w, u_v_dot, u_w_dot)."""
+    dx, dy = ref.x - x, ref.y - y
+    c, s = cos(theta), sin(theta)
+    e1, e2, e3 = c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - theta)
+    k1, k2, k3, k1d, k2d, k3d = _gains(ref, zeta, b)
+    sv = sign(ref.v)
+    e1d = omega * e2 - v + ref.v * cos(e3)
+    e2d = -omega * e1 + ref.v * sin(e3)
+    e3d = ref.omega - omega
+    u_v = ref.v * cos(e3) + k1 * e1
+    u_w = ref.omega + k2 * sv * e2 + k3 * e3
+    u_v_dot = ref.v_dot * cos(e3) - ref.v * sin(e3) * e3d + k1d * e1 + k1 * e1d
+    u_w_dot = ref.omega_dot + sv * (k2d * e2 + k2 * e2d) + k3d * e3 + k3 * e3d
+    return u_v, u_w, u_v_dot, u_w_dot
+
+
+def paper_law(ref: Reference, x, y, theta, v, omega, zeta: float, b: float, cos=math.cos, sin=math.sin):
+    """Eqs. (8)-(9) as printed (:class:`PaperAsPrinted`) on scalars or arrays, as :func:`klancar_law`."""
+    dx, dy = ref.x - x, ref.y - y
+    c, s = math.cos(ref.theta), math.sin(ref.theta)
+    ex, ey, eth = c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - theta)
+    # rates: d/dt of R(theta_r) (p_r - p), with p' = (v cos theta, v sin theta)
+    ddx = ref.v * math.cos(ref.theta) - v * cos(theta)
+    ddy = ref.v * math.sin(ref.theta) - v * sin(theta)
+    exd = ref.omega * ey + c * ddx + s * ddy
+    eyd = -ref.omega * ex - s * ddx + c * ddy
+    ethd = ref.omega - omega
+    k1, k2, k3, k1d, k2d, k3d = _gains(ref, zeta, b)
+    sv = sign(ref.v)
+    return (-k1 * ex, -sv * k2 * ey - k3 * eth,
+            -(k1d * ex + k1 * exd), -sv * (k2d * ey + k2 * eyd) - (k3d * eth + k3 * ethd))
+
+
 @dataclass(frozen=True)
 class Klancar:
     """Klancar et al. 2005: v = v_r cos e3 + k1 e1,  w = w_r + k2 sign(v_r) e2 + k3 e3."""
 
     zeta: float
     b: float
+    arrays = staticmethod(klancar_law)
+    """The same law on arrays of robots (twin/batch)."""
 
     def __call__(self, ref: Reference, m: PlanarState) -> KinematicOutput:
-        e1, e2, e3 = robot_frame_errors(ref, m)
-        k1, k2, k3, k1d, k2d, k3d = _gains(ref, self.zeta, self.b)
-        s = sign(ref.v)
-        e1d = m.omega * e2 - m.v + ref.v * math.cos(e3)
-        e2d = -m.omega * e1 + ref.v * math.sin(e3)
-        e3d = ref.omega - m.omega
-        u_v = ref.v * math.cos(e3) + k1 * e1
-        u_w = ref.omega + k2 * s * e2 + k3 * e3
-        u_v_dot = ref.v_dot * math.cos(e3) - ref.v * math.sin(e3) * e3d + k1d * e1 + k1 * e1d
-        u_w_dot = ref.omega_dot + s * (k2d * e2 + k2 * e2d) + k3d * e3 + k3 * e3d
-        return KinematicOutput(u_v, u_w, u_v_dot, u_w_dot)
+        return KinematicOutput(*klancar_law(ref, m.x, m.y, m.theta, m.v, m.omega, self.zeta, self.b))
 
 
 @dataclass(frozen=True)
@@ -86,21 +114,11 @@ class PaperAsPrinted:
 
     zeta: float
     b: float
+    arrays = staticmethod(paper_law)
+    """The same law on arrays of robots (twin/batch)."""
 
     def __call__(self, ref: Reference, m: PlanarState) -> KinematicOutput:
-        dx, dy = ref.x - m.x, ref.y - m.y
-        c, s = math.cos(ref.theta), math.sin(ref.theta)
-        ex, ey, eth = c * dx + s * dy, -s * dx + c * dy, wrap(ref.theta - m.theta)
-        # rates: d/dt of R(theta_r) (p_r - p), with p' = (v cos theta, v sin theta)
-        ddx = ref.v * math.cos(ref.theta) - m.v * math.cos(m.theta)
-        ddy = ref.v * math.sin(ref.theta) - m.v * math.sin(m.theta)
-        exd = ref.omega * ey + c * ddx + s * ddy
-        eyd = -ref.omega * ex - s * ddx + c * ddy
-        ethd = ref.omega - m.omega
-        k1, k2, k3, k1d, k2d, k3d = _gains(ref, self.zeta, self.b)
-        sv = sign(ref.v)
-        return KinematicOutput(-k1 * ex, -sv * k2 * ey - k3 * eth,
-                               -(k1d * ex + k1 * exd), -sv * (k2d * ey + k2 * eyd) - (k3d * eth + k3 * ethd))
+        return KinematicOutput(*paper_law(ref, m.x, m.y, m.theta, m.v, m.omega, self.zeta, self.b))
 
 
 KINEMATIC_MODES = {"klancar": Klancar, "paper": PaperAsPrinted}

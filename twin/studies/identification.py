@@ -188,21 +188,28 @@ class IdentifyReport:
         return out
 
 
+def excitation_specs(signal: ExcitationKind, validation_signal: ExcitationKind, duration_s: float, starts: int,
+                     seed: int) -> tuple[ExcitationSpec, ExcitationSpec]:
+    """The fitted and the held-out excitation of :func:`identify_twin` (the held-out one on the next seed), its
+    settings checked."""
+    if signal == validation_signal:
+        raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
+    check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
+    check_range("starts", starts, 1, MAX_STARTS)
+    check_range("seed", seed, 0, MAX_SEED)
+    return (ExcitationSpec(kind=signal, duration_s=duration_s, seed=seed),
+            ExcitationSpec(kind=validation_signal, duration_s=duration_s, seed=seed + 1))
+
+
 def identify_twin(model_path=None, *, starts: int = 4, seed: int = 0, duration_s: float = 60.0,
                   signal: ExcitationKind = "multisine", validation_signal: ExcitationKind = "steps",
                   measurement: Measurement = "mean",
                   twin=None, scenario: str | Path | None = None) -> IdentifyReport:
     """Excite the twin, identify from its odometry, validate on another signal and seed. ``scenario`` names the
     file ``twin`` was built from, for the provenance."""
-    if signal == validation_signal:
-        raise ParameterError("validation_signal", f"must differ from the fitted signal ({signal}) to be held out")
-    check_range("duration_s", duration_s, MIN_IDENTIFICATION_DURATION_S, MAX_DURATION_S)
-    check_range("starts", starts, 1, MAX_STARTS)
-    check_range("seed", seed, 0, MAX_SEED)
+    fit_spec, val_spec = excitation_specs(signal, validation_signal, duration_s, starts, seed)
     tic = time.perf_counter()
     twin = twin or Twin.load(model_path)
-    fit_spec = ExcitationSpec(kind=signal, duration_s=duration_s, seed=seed)
-    val_spec = ExcitationSpec(kind=validation_signal, duration_s=duration_s, seed=seed + 1)
     fit_run = run_excitation(twin, fit_spec)
     val_run = run_excitation(twin, val_spec)
     t_sim = time.perf_counter() - tic

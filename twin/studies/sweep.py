@@ -65,7 +65,8 @@ COLUMN_DOCS = {
                                                "controller was given (its odometry, or ground truth) [m]",
     "status": "ok or error",
     "error": "the one-line error of a failed variant",
-    "seconds": "wall time of the variant [s] (the only column that differs between runs)",
+    "seconds": "wall time of the variant [s] (the only column that differs between runs; in a batch, the batch's "
+               "time over its variants)",
 }
 
 
@@ -213,8 +214,12 @@ def _cell(value) -> str:
 
 
 # ------------------------------------------------------------------ backends
-Backend = Literal["local", "ray"]
-"""Where the variants run: a local process pool, or a Ray cluster."""
+Backend = Literal["auto", "batch", "local", "ray"]
+"""Where the variants run: batches stepped together in each worker process of a local pool (twin/batch), one
+variant per task of a local process pool, or one per task of a Ray cluster; ``auto``: batch where the scenario
+allows it (twin.batch.sweep.scenario_unbatchable), else local."""
+#: The most variants one batch steps together: a batch's rows land together, so a kill loses at most this many.
+MAX_BATCH = 250
 
 
 def _check_ray_address(address: str, timeout_s: float = 3.0) -> None:
@@ -242,6 +247,36 @@ def _run_local(tasks, workers, on_row):
         futures = [pool.submit(run_variant, t) for t in tasks]
         for future in as_completed(futures):
             on_row(future.result())
+
+
+def _run_batches(tasks, workers, threads, on_rows):
+    from twin.batch.sweep import run_batch
+
+    size = min(MAX_BATCH, -(-len(tasks) // workers))
+    batches = [tasks[i:i + size] for i in range(0, len(tasks), size)]
+    if workers == 1 or len(batches) == 1:
+        for batch in batches:
+            on_rows(run_batch(batch, threads))
+        return
+    with process_pool(min(workers, len(batches)), preload=("twin.batch.sweep",)) as pool:
+        futures = [pool.submit(run_batch, batch, threads) for batch in batches]
+        for future in as_completed(futures):
+            on_rows(future.result())
+
+
+def resolve_backend(backend: Backend, scenario, record_variants: bool) -> Backend:
+    """``auto`` made batch or local for this sweep; ``batch`` refused, naming why, where the scenario does not allow
+    it."""
+    if backend not in ("auto", "batch"):
+        return backend
+    from twin.batch.sweep import scenario_unbatchable
+
+    reason = scenario_unbatchable(scenario, record_variants)
+    if reason is None:
+        return "batch"
+    if backend == "batch":
+        raise ParameterError("backend", f"batch: {reason}; run it with --backend local")
+    return "local"
 
 
 def _run_ray(tasks, workers, address, on_row):
@@ -291,10 +326,12 @@ class SweepOutcome:
                 "provenance": self.provenance, "rows": self.rows}
 
 
-def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
+def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "auto",
               ray_address: str | None = None, resume: bool = False, progress: Progress | None = None,
-              plots: bool = True, record: bool = True, model_path: str | Path | None = None) -> SweepOutcome:
-    """Run every variant of ``spec``; ``model_path`` replaces the scenario's model (a calibrated robot, say)."""
+              plots: bool = True, record: bool = True, model_path: str | Path | None = None,
+              threads: int = 1) -> SweepOutcome:
+    """Run every variant of ``spec``; ``model_path`` replaces the scenario's model (a calibrated robot, say).
+    ``threads``: the physics threads of each batch (the batch backend)."""
     tic = time.perf_counter()
     out = Path(out_dir)
     if workers is None:
@@ -302,7 +339,9 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     if not 1 <= workers <= MAX_WORKERS:
         raise ParameterError("workers", f"must be in [1, {MAX_WORKERS}], got {workers}")
     if backend not in get_args(Backend):
-        raise ParameterError("backend", f"must be local or ray, got {backend!r}")
+        raise ParameterError("backend", f"must be one of {', '.join(get_args(Backend))}, got {backend!r}")
+    if not 1 <= threads <= MAX_WORKERS:
+        raise ParameterError("threads", f"must be in [1, {MAX_WORKERS}], got {threads}")
     if ray_address and backend != "ray":
         raise ParameterError("ray_address", "only with the ray backend")
     if backend == "ray" and ray_address:
@@ -312,9 +351,12 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     if (out / RESULTS).exists() and not resume:
         raise ParameterError("resume", f"{out / RESULTS} exists: resume to continue that sweep, or choose another "
                                        f"output folder")
+    scenario = load_scenario(spec.scenario_path)
+    backend = resolve_backend(backend, scenario, spec.record_variants)
+    if threads > 1 and backend != "batch":
+        raise ParameterError("threads", "only with the batch backend")
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
-    scenario = load_scenario(spec.scenario_path)
     if model_path is None:
         model_path = scenario.model
     model_path = None if model_path is None else str(model_path)
@@ -359,6 +401,8 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         if tasks:
             if backend == "ray":
                 _run_ray(tasks, workers, ray_address, on_row)
+            elif backend == "batch":
+                _run_batches(tasks, workers, threads, lambda rows: [on_row(row) for row in rows])
             else:
                 _run_local(tasks, workers, on_row)
     finally:

@@ -1,0 +1,139 @@
+"""The batch backend (twin/batch): each variant's numbers are the unbatched path's.
+
+The unbatched path is the reference: each variant run alone by twin.studies.sweep.run_variant, its excitation by
+run_excitation, its tracking by run_tracking. The physics calls are the same per variant; the per-tick arithmetic
+is numpy instead of Python's floats, in the same order. On this machine every row came out bit-identical
+(docs/performance.md); the tolerance is the goldens' cross-CPU one for sweep rows (tests/test_golden.py), since
+numpy's sin, cos and arctan2 may take other kernels than libm's on another CPU.
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+from twin.batch.lanes import TwinBatch, unbatchable
+from twin.batch.runs import excite, track
+from twin.batch.sweep import run_batch
+from twin.io.scenario import load_scenario
+from twin.reduced.adaptive import MartinsAdaptive
+from twin.reduced.excitation import ExcitationSpec
+from twin.robot.perturb import Perturbation, perturbed_twin_model
+from twin.robot.sim import build_twin
+from twin.studies.excitation_run import run_excitation
+from twin.studies.sweep import VariantTask, run_variant
+from twin.studies.tracking import run_tracking, scenario_twin
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SWEEP_CIRCLE = str(SCENARIOS / "sweep_circle.yaml")
+#: tests/test_golden.py's tolerance for sweep rows across CPUs (relative, floored at 1e-6 in SI units).
+REL = 3e-7
+FLOOR = 1e-6
+#: One variant per perturbation kind, a 3 V battery (the exact per-step path), and one that fails (identification
+#: finds no first-order response through a nanometre odometry radius).
+VARIANTS = [{}, {"payload_kg": 3.0, "payload_x_m": 0.05}, {"wheel_wear_left_mm": 2.0, "wheel_wear_right_mm": 0.5},
+            {"tyre_friction": 0.3}, {"viscous_friction_N_m_s": 0.02},
+            {"torque_constant_scale": 0.8, "resistance_scale": 1.3}, {"battery_V": 3.0},
+            {"odometry_wheel_radius_m": 0.036}, {"odometry_wheel_radius_m": 1e-9}]
+
+
+def _tasks(adaptation="rls", seconds=4.0):
+    nominal = tuple(perturbed_twin_model(Perturbation()).delta.as_array())
+    ident = {"signal": "multisine", "validation_signal": "steps", "duration_s": seconds, "starts": 1, "seed": 0}
+    return [VariantTask(f"v{i}", v, SWEEP_CIRCLE, seconds, ident, adaptation, nominal, None)
+            for i, v in enumerate(VARIANTS)]
+
+
+def _differences(batched: dict, alone: dict) -> dict:
+    assert batched.keys() - {"seconds"} == alone.keys() - {"seconds"}
+    out = {}
+    for key, value in alone.items():
+        if key == "seconds":
+            continue
+        if isinstance(value, float):
+            out[key] = abs(batched[key] - value) / max(abs(value), FLOOR)
+        else:
+            assert batched[key] == value, key
+    return out
+
+
+@pytest.fixture(scope="module")
+def rows():
+    tasks = _tasks()
+    return run_batch(tasks), [run_variant(t) for t in tasks], run_batch(tasks, threads=2)
+
+
+def test_every_perturbation_kind_gives_the_unbatched_row(rows):
+    batched, alone, _ = rows
+    assert [r["status"] for r in alone] == ["ok"] * 8 + ["error"]
+    for b, a in zip(batched, alone, strict=False):
+        worst = _differences(b, a)
+        assert max(worst.values()) <= REL, (a["variant"], max(worst, key=worst.get))
+    assert "no start of the v channel converged" in batched[-1]["error"]
+
+
+def test_threads_change_nothing(rows):
+    batched, _, threaded = rows
+    for b, t in zip(batched, threaded, strict=False):
+        assert {k: v for k, v in b.items() if k != "seconds"} == {k: v for k, v in t.items() if k != "seconds"}
+
+
+def test_excitation_records_are_the_twins_own_bit_for_bit_and_the_exact_path_runs():
+    """The record's v and omega are odometry increments over the period (no sin or cos): equal on any CPU. The 3 V
+    battery puts chunks past half the battery, which the batch rolls back and runs by the twin's own exact code."""
+    models = [perturbed_twin_model(Perturbation(**p)) for p in ({}, {"battery_V": 3.0}, {"payload_kg": 5.0})]
+    spec = ExcitationSpec(kind="steps", duration_s=3.0, seed=4)
+    batch = TwinBatch([build_twin(m) for m in models], period_steps=10)
+    records = excite(batch, spec)
+    assert batch.rolled_back > 0 and all(batch.alive)
+    for model, record in zip(models, records, strict=False):
+        alone = run_excitation(build_twin(model), spec).record
+        assert np.array_equal(record.v, alone.v) and np.array_equal(record.omega, alone.omega)
+
+
+def test_martins_tracking_follows_the_unbatched_run():
+    """Martins' adaptation chatters into a limit cycle after seconds (docs/performance.md), where a last-bit
+    difference grows: 2 s of it, before the growth, at the sweep rows' tolerance."""
+    scenario = load_scenario(SWEEP_CIRCLE)
+    models = [perturbed_twin_model(Perturbation(**p)) for p in ({}, {"payload_kg": 4.0})]
+    nominal = models[0].delta
+    batch = TwinBatch([scenario_twin(scenario, m) for m in models], period_steps=10)
+    results = track(batch, scenario, np.array([nominal.as_array()] * 2), "martins", duration_s=2.0)
+    for model, result in zip(models, results, strict=False):
+        alone = run_tracking(scenario, duration_s=2.0, twin=scenario_twin(scenario, model), controller_delta=nominal,
+                             adapter=lambda name, d, period: MartinsAdaptive(d, period), plants=("twin",),
+                             telemetry=False, record_bodies=False)
+        for name in ("pose", "velocity", "command"):
+            mine, theirs = getattr(result.plants["twin"], name).array, getattr(alone.plants["twin"], name).array
+            assert np.max(np.abs(mine - theirs) / np.maximum(np.abs(theirs), FLOOR)) <= REL, name
+
+
+def test_a_diverging_variant_is_masked_and_the_others_go_on():
+    """A twin whose state turns non-finite stops with the unbatched path's error; the batch steps the rest."""
+    scenario = load_scenario(SWEEP_CIRCLE)
+    twins = [scenario_twin(scenario, perturbed_twin_model(Perturbation())) for _ in range(2)]
+    batch = TwinBatch(twins, period_steps=10)
+    batch.reset(0.0, 0.0, 0.0)
+    batch.command(np.array([0.1, 0.1]), np.zeros(2))
+    batch.advance()
+    twins[0].data.qvel[0] = math.nan
+    for _ in range(3):
+        batch.advance()
+    assert list(batch.alive) == [False, True]
+    assert batch.errors[0].startswith("MuJoCo warning") or "non-finite" in batch.errors[0]
+    assert batch.truth[0][1] > 0.0  # the other twin drove on
+    assert batch.step_count == 40
+
+
+def test_what_cannot_be_batched_says_why(tmp_path):
+    kobuki = build_twin(perturbed_twin_model(Perturbation()), profile=load_scenario(
+        SCENARIOS / "kobuki_circle.yaml").drive.kobuki)
+    assert "profile" in unbatchable(kobuki, 10)
+    sweep = tmp_path / "k.yaml"
+    sweep.write_text(f"name: k\nscenario: {SCENARIOS / 'kobuki_circle.yaml'}\ntracking_duration_s: 2\n"
+                     "identification: {duration_s: 4, starts: 1}\ngrid: {payload_kg: [0]}\n")
+    proc = run_cli("sweep", str(sweep), "--backend", "batch", "--out", str(tmp_path / "out"))
+    assert_one_line_error(proc, "--backend", "batch: drive.profile is not paper", "--backend local")
+    assert not (tmp_path / "out").exists()
