@@ -55,10 +55,13 @@ def _fail(row: dict, exc: Exception) -> None:
         row.update(status="error", error=f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
 
 
-def run_batch(tasks: list[VariantTask], threads: int = 1) -> list[dict]:
+def run_batch(tasks: list[VariantTask], threads: int = 1, timings: dict | None = None) -> list[dict]:
     """Every variant of ``tasks`` (one sweep's: one scenario, identification and adaptation), stepped together;
-    their rows, in order. A variant whose twin cannot run in a batch runs unbatched (run_variant)."""
+    their rows, in order. A variant whose twin cannot run in a batch runs unbatched (run_variant). ``timings``, when
+    given, receives the wall time of each stage [s]: build (models and twins), excite, fit, track (its twins' builds
+    included), alone (variants run unbatched)."""
     tic = time.perf_counter()
+    clock = _Clock(timings)
     if not tasks:
         return []
     first = tasks[0]
@@ -86,12 +89,15 @@ def run_batch(tasks: list[VariantTask], threads: int = 1) -> list[dict]:
             lanes.append(i)
         except Exception as exc:  # a variant's failure must not stop the others (run_variant's rule)
             _fail(rows[i], exc)
+    clock("build")
     for i in alone:
         rows[i] = run_variant(tasks[i])
-    identified = _identify(tasks, rows, lanes, ident_twins, ident, period_steps, threads)
+    clock("alone")
+    identified = _identify(tasks, rows, lanes, ident_twins, ident, period_steps, threads, clock)
     ident_twins.clear()  # the identification twins' memory, before the tracking twins are built
     lanes = [i for i in lanes if i in identified]
     _track(tasks, rows, lanes, scenario, models, radii, identified, period_steps, threads)
+    clock("track")
     share = (time.perf_counter() - tic) / len(tasks)
     for i, row in enumerate(rows):
         if i not in alone:
@@ -99,7 +105,20 @@ def run_batch(tasks: list[VariantTask], threads: int = 1) -> list[dict]:
     return rows
 
 
-def _identify(tasks, rows, lanes, twins, ident, period_steps, threads) -> dict[int, np.ndarray]:
+class _Clock:
+    """Stage times into a dict, each call the time since the last."""
+
+    def __init__(self, into: dict | None):
+        self.into, self.last = into, time.perf_counter()
+
+    def __call__(self, stage: str) -> None:
+        now = time.perf_counter()
+        if self.into is not None:
+            self.into[stage] = self.into.get(stage, 0.0) + now - self.last
+        self.last = now
+
+
+def _identify(tasks, rows, lanes, twins, ident, period_steps, threads, clock) -> dict[int, np.ndarray]:
     """The Table 2 protocol on every lane's twin: both excitations stepped together, then each fit. Returns each
     surviving lane's identified delta."""
     if not lanes:
@@ -117,6 +136,7 @@ def _identify(tasks, rows, lanes, twins, ident, period_steps, threads) -> dict[i
         held = excite(batch, val_spec)
     finally:
         batch.close()
+    clock("excite")
     out = {}
     for j, i in enumerate(lanes):
         if fitted[j] is None or held[j] is None:
@@ -133,6 +153,7 @@ def _identify(tasks, rows, lanes, twins, ident, period_steps, threads) -> dict[i
         rows[i]["fit_v_percent"] = validation.fit_v_percent
         rows[i]["fit_omega_percent"] = validation.fit_omega_percent
         out[i] = result.delta.as_array()
+    clock("fit")
     return out
 
 

@@ -1,0 +1,203 @@
+"""Variants stepped as a batch (twin/batch) against bare physics and against the process pool (issue #27).
+
+    python bench/bench_batch.py scan [--sizes 1 10 100 1000] [--tracking 4 --identification 3]
+    python bench/bench_batch.py threads [--size 100]
+    python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
+
+- scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core (twin.batch.sweep.run_batch:
+  the builds, both excitations, the fits, (a), (b), (c)), its time per variant over the bare physics of one variant
+  (mj_step over the variant's simulated time, ten steps per call, on its own driven model from the settled robot,
+  for up to 10 of the N variants); each N in its own process, whose maximum resident set over N is the memory per
+  variant (beside N = 1's, the process's own).
+- threads: one batch on 2 physics threads against 1, beside bare mj_step of the same models on 2 threads against 1
+  (the machine's own ceiling).
+- montecarlo: `twin sweep` of the Monte-Carlo (durations shortened as given) end to end as a process, batch against
+  the local process pool, on the same workers; the two results tables compared row by row.
+
+Durations are shortened from the sweep file's (60 s tracking, 30 s identification) so that a thousand variants fit
+in minutes on two cores; the ratios are per simulated second. Bytecode is compiled first (the machine sets
+PYTHONDONTWRITEBYTECODE).
+"""
+
+from __future__ import annotations
+
+import argparse
+import compileall
+import csv
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import mujoco
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+SWEEP = ROOT / "scenarios" / "sweeps" / "monte_carlo.yaml"
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_twin import settled_data  # noqa: E402
+
+
+def _spec(samples: int, tracking_s: float, ident_s: float):
+    from twin.studies.sweep_spec import parse_sweep
+
+    raw = yaml.safe_load(SWEEP.read_text())
+    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
+    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
+    raw["random"] = {**raw["random"], "samples": samples}
+    return parse_sweep(raw)
+
+
+def _tasks(spec):
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.studies.sweep import VariantTask
+
+    nominal = tuple(perturbed_twin_model(Perturbation()).delta.as_array())
+    return [VariantTask(spec.variant_key(v), v, str(spec.scenario_path), spec.tracking_duration_s,
+                        spec.identification.__dict__, spec.adaptation, nominal, None) for v in spec.variants]
+
+
+def _bare_models(tasks, count: int):
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.robot.sim import build_twin
+
+    step = max(1, len(tasks) // count)
+    twins = [build_twin(perturbed_twin_model(Perturbation.from_mapping(t.perturbation))) for t in tasks[::step][:count]]
+    out = []
+    for twin in twins:
+        d = settled_data(twin)
+        d.ctrl[list(twin.model.loop_actuators)] = (0.1, 0.1)
+        out.append((twin.mj, d))
+    return out
+
+
+def _bare(pairs, simulated_s: float, threads: int = 1) -> float:
+    """Seconds of bare mj_step per variant: each model stepped over simulated_s, ten steps per call."""
+    steps = int(round(simulated_s / pairs[0][0].opt.timestep)) // 10
+
+    def run(part):
+        for m, d in part:
+            for _ in range(steps):
+                mujoco.mj_step(m, d, nstep=10)
+
+    tic = time.perf_counter()
+    if threads == 1:
+        run(pairs)
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(run, [pairs[i::threads] for i in range(threads)]))
+    return (time.perf_counter() - tic) / len(pairs)
+
+
+def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dict:
+    from twin.batch.sweep import run_batch
+
+    spec = _spec(n, tracking_s, ident_s)
+    tasks = _tasks(spec)
+    simulated = 3 * tracking_s + 2 * ident_s
+    run_batch(_tasks(_spec(1, 2.0, 2.0)))  # imports and caches, off the clock
+    stages: dict = {}
+    tic = time.perf_counter()
+    rows = run_batch(tasks, threads, stages)
+    wall = time.perf_counter() - tic
+    rss_MB = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+    bare = min(_bare(_bare_models(tasks, min(n, 10)), simulated) for _ in range(2))
+    return {"variants": n, "simulated_s_per_variant": simulated, "threads": threads, "wall_s": round(wall, 2),
+            "per_variant_s": round(wall / n, 4), "bare_per_variant_s": round(bare, 4),
+            "ratio": round(wall / n / bare, 3), "ok": sum(r["status"] == "ok" for r in rows),
+            "stages_s_per_variant": {k: round(v / n, 4) for k, v in stages.items()},
+            # The stepping alone: both excitations and (a), (b), (c), their tracking twins' builds included.
+            "stepping_ratio": round((stages["excite"] + stages["track"]) / n / bare, 3),
+            "max_resident_MB": round(rss_MB, 1)}
+
+
+def _child(args: list[str]) -> dict:
+    out = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def scan(sizes, tracking_s, ident_s) -> list[dict]:
+    rows = []
+    for n in sizes:
+        row = _child(["one", str(n), str(tracking_s), str(ident_s)])
+        rows.append(row)
+        print(json.dumps(row), file=sys.stderr)
+    base = rows[0]["max_resident_MB"] if rows[0]["variants"] == 1 else None
+    for row in rows:
+        if base is not None and row["variants"] > 1:
+            row["resident_MB_per_variant"] = round((row["max_resident_MB"] - base) / (row["variants"] - 1), 2)
+    return rows
+
+
+def threads(size, tracking_s, ident_s) -> dict:
+    one = _child(["one", str(size), str(tracking_s), str(ident_s), "1"])
+    two = _child(["one", str(size), str(tracking_s), str(ident_s), "2"])
+    pairs = _bare_models(_tasks(_spec(8, tracking_s, ident_s)), 8)
+    b1, b2 = _bare(pairs, 20.0, 1), _bare(pairs, 20.0, 2)
+    return {"batch_1_thread_s": one["wall_s"], "batch_2_threads_s": two["wall_s"],
+            "batch_speedup": round(one["wall_s"] / two["wall_s"], 3), "bare_speedup": round(b1 / b2, 3)}
+
+
+def montecarlo(samples, workers, tracking_s, ident_s) -> dict:
+    raw = yaml.safe_load(SWEEP.read_text())
+    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
+    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
+    raw["random"] = {**raw["random"], "samples": samples}
+    raw.pop("expect", None)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mc.yaml"
+        path.write_text(yaml.safe_dump(raw))
+        tables = {}
+        for backend in ("batch", "local"):
+            folder = Path(tmp) / backend
+            tic = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "twin.cli", "sweep", str(path), "--backend", backend, "--workers",
+                            str(workers), "--out", str(folder), "--json"], check=True, capture_output=True)
+            out[f"{backend}_s"] = round(time.perf_counter() - tic, 1)
+            with open(folder / "results.csv") as handle:
+                tables[backend] = {r["variant"]: r for r in csv.DictReader(handle)}
+        worst = 0.0
+        for key, row in tables["local"].items():
+            other = tables["batch"][key]
+            for col, value in row.items():
+                if col in ("seconds", "variant", "status", "error") or value == "":
+                    continue
+                a, b = float(other[col]), float(value)
+                worst = max(worst, abs(a - b) / max(abs(b), 1e-6))
+        out.update(variants=samples, workers=workers, simulated_s_per_variant=3 * tracking_s + 2 * ident_s,
+                   local_over_batch=round(out["local_s"] / out["batch_s"], 3), rows_max_relative_difference=worst,
+                   same_status=all(tables["batch"][k]["status"] == r["status"] for k, r in tables["local"].items()))
+    return out
+
+
+def main() -> None:
+    compileall.compile_dir(str(ROOT / "twin"), quiet=1)
+    if sys.argv[1] == "one":  # a child: one batch size
+        n, tracking, ident = int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+        print(json.dumps(one_size(n, tracking, ident, int(sys.argv[5]) if len(sys.argv) > 5 else 1)))
+        return
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("part", choices=["scan", "threads", "montecarlo"])
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 100, 1000])
+    p.add_argument("--size", type=int, default=100)
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--tracking", type=float, default=4.0)
+    p.add_argument("--identification", type=float, default=3.0)
+    a = p.parse_args()
+    if a.part == "scan":
+        result = scan(a.sizes, a.tracking, a.identification)
+    elif a.part == "threads":
+        result = threads(a.size, a.tracking, a.identification)
+    else:
+        result = montecarlo(a.samples, a.workers, a.tracking, a.identification)
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
