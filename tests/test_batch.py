@@ -17,6 +17,7 @@ from conftest import assert_one_line_error, run_cli
 from twin.batch.lanes import TwinBatch, unbatchable
 from twin.batch.runs import excite, track
 from twin.batch.sweep import run_batch
+from twin.errors import PhysicsError
 from twin.io.scenario import load_scenario
 from twin.reduced.adaptive import MartinsAdaptive
 from twin.reduced.excitation import ExcitationSpec
@@ -111,18 +112,26 @@ def test_martins_tracking_follows_the_unbatched_run():
 
 
 def test_a_diverging_variant_is_masked_and_the_others_go_on():
-    """A twin whose state turns non-finite stops with the unbatched path's error; the batch steps the rest."""
+    """A twin whose physics turns non-finite (a NaN damping in its model) stops with the unbatched path's error; the
+    batch steps the rest."""
     scenario = load_scenario(SWEEP_CIRCLE)
     twins = [scenario_twin(scenario, perturbed_twin_model(Perturbation())) for _ in range(2)]
     batch = TwinBatch(twins, period_steps=10)
     batch.reset(0.0, 0.0, 0.0)
     batch.command(np.array([0.1, 0.1]), np.zeros(2))
     batch.advance()
-    twins[0].data.qvel[0] = math.nan
+    twins[0].mj.dof_damping[:] = math.nan
     for _ in range(3):
         batch.advance()
     assert list(batch.alive) == [False, True]
-    assert batch.errors[0].startswith("MuJoCo warning") or "non-finite" in batch.errors[0]
+    alone = scenario_twin(scenario, perturbed_twin_model(Perturbation()))
+    alone.reset(0.0, 0.0, 0.0)
+    alone.command(0.1, 0.0)
+    alone.step(10)
+    alone.mj.dof_damping[:] = math.nan
+    with pytest.raises(PhysicsError) as raised:
+        alone.step(30)
+    assert batch.errors[0] == str(raised.value).splitlines()[0]
     assert batch.truth[0][1] > 0.0  # the other twin drove on
     assert batch.step_count == 40
 

@@ -27,8 +27,16 @@ from twin.robot.paper_drive import NEAR_LIMIT, PaperPD
 from twin.robot.physics import STATE_SPEC
 from twin.robot.sim import Twin
 
-#: What the batch reads after each chunk: positions and velocities, one mj_getState per variant.
-READ_SPEC = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+
+def state_offsets(mj) -> dict[str, int]:
+    """Where each part of STATE_SPEC (the twin's saved state) starts in mj_getState's vector."""
+    out, offset = {}, 0
+    for bit in range(mujoco.mjtState.mjNSTATE.value):
+        part = 1 << bit
+        if STATE_SPEC & part:
+            out[mujoco.mjtState(part).name] = offset
+            offset += mujoco.mj_stateSize(mj, part)
+    return out
 
 
 def unbatchable(twin: Twin, period_steps: int) -> str | None:
@@ -77,20 +85,35 @@ class TwinBatch:
         """Chunks run step by step by a twin's own exact code (near the battery, or after a saturated chunk)."""
         drives = [t.drive for t in twins]
         phys = [t.physics for t in twins]
-        self._state = np.empty((n, mujoco.mj_stateSize(twins[0].mj, READ_SPEC)))
-        nq = twins[0].mj.nq
-        self._lanes = [(p.mj, p.data, p._saved, p.qvel, p.qacc, p.data.warning.number, self._state[i],
-                        p.wheel_dofs[0], p.wheel_dofs[1], p.data.ctrl, d._loop_actuators[0], d._loop_actuators[1])
-                       for i, (p, d) in enumerate(zip(phys, drives, strict=False))]
+        mj = twins[0].mj
+        # A payload is a body of its own: the state's applied body forces (after the parts the batch reads) grow.
+        self._sizes = [mujoco.mj_stateSize(p.mj, STATE_SPEC) for p in phys]
+        size = max(self._sizes)
+        read = ("mjSTATE_QPOS", "mjSTATE_QVEL", "mjSTATE_CTRL")
+        if any([state_offsets(p.mj)[k] for k in read] != [state_offsets(mj)[k] for k in read] or p.mj.nv != mj.nv
+               for p in phys):
+            raise ValueError("TwinBatch: the twins' joints differ (their states do not line up)")
+        # Two buffers of each twin's full state (what Physics.save keeps): the chunk's start, from which a chunk near
+        # the battery is rolled back, and its end, read after every chunk; they swap roles at each chunk. One
+        # mj_getState per twin and chunk gives both the next chunk's saved state and what the batch reads.
+        self._buffers = (np.empty((n, size)), np.empty((n, size)))
+        offsets = state_offsets(mj)
+        self._qpos_off, self._qvel_off, ctrl = (offsets["mjSTATE_QPOS"], offsets["mjSTATE_QVEL"],
+                                                offsets["mjSTATE_CTRL"])
+        self._lanes = [(p.mj, p.data, p.qacc, p.wheel_dofs[0], p.wheel_dofs[1], p.data.ctrl, d._loop_actuators[0],
+                        d._loop_actuators[1]) for p, d in zip(phys, drives, strict=True)]
         self._drives = drives
         # The drives' constants, per twin (a perturbation changes gains, battery and radius).
         self._av = np.array([d._a_v_scalars for d in drives]).T
         self._aw = np.array([d._a_w_scalars for d in drives]).T
         self._gains = np.array([d._gains for d in drives]).T
         self._near = np.array([NEAR_LIMIT * d._battery_V for d in drives])
-        self._qpos_adr = np.array([p.qpos_adr for p in phys])
-        self._qvel_adr = nq + np.array([p.root_dof for p in phys])
-        self._wheel_q = np.array([p.wheel_qpos for p in phys]).T
+        self._qpos_adr = self._qpos_off + np.array([p.qpos_adr for p in phys])
+        self._qvel_adr = self._qvel_off + np.array([p.root_dof for p in phys])
+        self._wheel_q = self._qpos_off + np.array([p.wheel_qpos for p in phys]).T
+        self._wheel_v = self._qvel_off + np.array([p.wheel_dofs for p in phys]).T
+        self._ctrl_cols = ctrl + np.array([d._loop_actuators for d in drives]).T
+        self._rows = np.arange(n)
         self.cmd_v = np.zeros(n)
         self.cmd_omega = np.zeros(n)
         self.threads = threads
@@ -110,7 +133,7 @@ class TwinBatch:
         self.step_count = 0
         self.cmd_v[:] = 0.0
         self.cmd_omega[:] = 0.0
-        self._read()
+        self._save(self._buffers[0], np.flatnonzero(self.alive).tolist())
         phys = [t.physics for t in self.twins]
         self._last_yaw = np.array([p._last_yaw for p in phys])
         self._turns = np.array([p._yaw_turns for p in phys])
@@ -127,12 +150,15 @@ class TwinBatch:
         the paper profile's channel passes it on at once)."""
         self.cmd_v = np.array(v_m_s, float)
         self.cmd_omega = np.array(omega_rad_s, float)
-        for i, v, w in zip(np.flatnonzero(self.alive).tolist(), self.cmd_v[self.alive].tolist(),
-                           self.cmd_omega[self.alive].tolist(), strict=False):
+        alive = np.flatnonzero(self.alive)
+        start, rows = self._buffers[0], alive
+        start[rows, self._ctrl_cols[0][rows]] = self.cmd_v[rows]  # the saved state as Physics.save would take it now
+        start[rows, self._ctrl_cols[1][rows]] = self.cmd_omega[rows]
+        for i, v, w in zip(alive.tolist(), self.cmd_v[rows].tolist(), self.cmd_omega[rows].tolist(), strict=True):
             lane = self._lanes[i]
-            ctrl = lane[9]
-            ctrl[lane[10]] = v
-            ctrl[lane[11]] = w
+            ctrl = lane[5]
+            ctrl[lane[6]] = v
+            ctrl[lane[7]] = w
             self._drives[i]._cmd = (v, w)
 
     def fail(self, index: int, message: str) -> None:
@@ -151,9 +177,10 @@ class TwinBatch:
         out = dict(zip((i for part in parts for i in part), (r for rows in done for r in rows), strict=False))
         return [out[i] for i in indices]
 
-    def _demanded(self, rows: list[tuple], indices: np.ndarray) -> np.ndarray:
+    def _demanded(self, qvel: np.ndarray, qacc: list[tuple], indices: np.ndarray) -> np.ndarray:
         """Whether each twin's demanded terminal voltage stays below the near-limit (PaperPD._demanded_voltage)."""
-        ql, qr, al, ar = np.array(rows, float).reshape(-1, 4).T
+        ql, qr = qvel[indices, self._wheel_v[0][indices]], qvel[indices, self._wheel_v[1][indices]]
+        al, ar = np.array(qacc, float).reshape(-1, 2).T
         avl, avr = self._av[:, indices]
         awl, awr = self._aw[:, indices]
         kPT, kDT, kPR, kDR = self._gains[:, indices]
@@ -165,40 +192,43 @@ class TwinBatch:
         """One control period for every running twin."""
         steps = self.period_steps
         lanes = self._lanes
-        get, fwd, implicit, step = mujoco.mj_getState, mujoco.mj_forward, mujoco.mj_implicit, mujoco.mj_step
+        start_state, end_state = self._buffers
+        sizes = self._sizes
+        get, setter = mujoco.mj_getState, mujoco.mj_setState
+        fwd, implicit, step = mujoco.mj_forward, mujoco.mj_implicit, mujoco.mj_step
         alive = np.flatnonzero(self.alive)
         native = np.array([i for i in alive.tolist() if not self._drives[i]._saturated], dtype=int)
 
-        def start(i):  # the twin's save and the split first step (PaperPD.run)
-            m, d, saved, qvel, qacc = lanes[i][:5]
-            get(m, d, saved, STATE_SPEC)
+        def start(i):  # the split first step of PaperPD.run (its save is the start buffer's row)
+            m, d, qacc, dl, dr = lanes[i][:5]
             fwd(m, d)
-            dl, dr = lanes[i][7], lanes[i][8]
-            return qvel.item(dl), qvel.item(dr), qacc.item(dl), qacc.item(dr)
+            return qacc.item(dl), qacc.item(dr)
 
         def finish(i):
-            m, d, _, qvel, qacc = lanes[i][:5]
+            m, d, qacc, dl, dr = lanes[i][:5]
             implicit(m, d)
             if steps > 1:
                 step(m, d, steps - 1)
-            dl, dr = lanes[i][7], lanes[i][8]
-            return qvel.item(dl), qvel.item(dr), qacc.item(dl), qacc.item(dr)
+            get(m, d, end_state[i, :sizes[i]], STATE_SPEC)
+            return qacc.item(dl), qacc.item(dr)
 
         exact = [i for i in alive.tolist() if self._drives[i]._saturated]
         if native.size:
-            ok = self._demanded(self._each(start, native.tolist()), native)
+            ok = self._demanded(start_state, self._each(start, native.tolist()), native)
             back = native[~ok].tolist()
             going = native[ok]
             if going.size:
-                ok = self._demanded(self._each(finish, going.tolist()), going)
+                ok = self._demanded(end_state, self._each(finish, going.tolist()), going)
                 back += going[~ok].tolist()
-            for i in back:  # as PaperPD.run: back to the chunk's start, then step by step
-                self.twins[i].physics.restore()
+            for i in back:  # as PaperPD.run: back to the chunk's start (Physics.restore), then step by step
+                setter(lanes[i][0], lanes[i][1], start_state[i, :sizes[i]], STATE_SPEC)
             exact += back
         for i in sorted(exact):
             self._run_exact(i, steps)
+        self._save(end_state, sorted(exact))
         self.rolled_back += len(exact)
         self.step_count += steps
+        self._buffers = (end_state, start_state)
         self._after_chunk()
 
     def _run_exact(self, i: int, steps: int) -> None:
@@ -209,20 +239,19 @@ class TwinBatch:
         except PhysicsError as exc:
             self.fail(i, str(exc).splitlines()[0])
 
-    def _read(self) -> None:
+    def _save(self, into: np.ndarray, indices: list[int]) -> None:
         get, lanes = mujoco.mj_getState, self._lanes
-        for i in np.flatnonzero(self.alive).tolist():
-            m, d = lanes[i][:2]
-            get(m, d, lanes[i][6], READ_SPEC)
+        for i in indices:
+            get(lanes[i][0], lanes[i][1], into[i, :self._sizes[i]], STATE_SPEC)
 
     def _after_chunk(self) -> None:
         """Physics.check and track_turns for every running twin, then the odometry packet and ground truth."""
-        lanes = self._lanes
-        self._read()
+        lanes, state = self._lanes, self._buffers[0]
         alive = np.flatnonzero(self.alive)
-        finite = np.isfinite(self._state[alive].sum(axis=1))
-        for i, good in zip(alive.tolist(), finite.tolist(), strict=False):
-            if not good or any(lanes[i][5].tolist()):
+        q0, v1 = self._qpos_off, self._qvel_off + self.twins[0].mj.nv
+        finite = np.isfinite(state[alive, q0:v1].sum(axis=1))
+        for i, good in zip(alive.tolist(), finite.tolist(), strict=True):
+            if not good or any(self.twins[i].physics._warnings.tolist()):
                 try:
                     self.twins[i].physics.check()
                     raise PhysicsError(f"physics diverged at t = {lanes[i][1].time:.3f} s (non-finite state)")
@@ -230,13 +259,12 @@ class TwinBatch:
                     self.fail(i, str(exc).splitlines()[0])
         self._truth(track=True)
         wl, wr = self._wheel_q
-        rows = np.arange(self.n)
-        self.odometry.update(self._state[rows, wl], self._state[rows, wr], self.step_count * self.dt)
+        rows = self._rows
+        self.odometry.update(state[rows, wl], state[rows, wr], self.step_count * self.dt)
 
     def _truth(self, track: bool = False) -> None:
-        s, rows = self._state, np.arange(self.n)
+        s, rows = self._buffers[0], self._rows
         a, b = self._qpos_adr, self._qvel_adr
-        # READ_SPEC's layout: qpos then qvel (mj_stateSize: no time in it).
         x, y = s[rows, a], s[rows, a + 1]
         qw, qx, qy, qz = s[rows, a + 3], s[rows, a + 4], s[rows, a + 5], s[rows, a + 6]
         yaw = yaw_of_quaternions(qw, qx, qy, qz)
