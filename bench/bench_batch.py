@@ -3,6 +3,7 @@
     python bench/bench_batch.py scan [--sizes 1 10 100 1000] [--tracking 4 --identification 3]
     python bench/bench_batch.py threads [--size 100]
     python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
+    python bench/bench_batch.py inprocess [--size 50]
 
 - scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core (twin.batch.sweep.run_batch:
   the builds, both excitations, the fits, (a), (b), (c)), its time per variant over the bare physics of one variant
@@ -11,6 +12,9 @@
   variant (beside N = 1's, the process's own).
 - threads: one batch on 2 physics threads against 1, beside bare mj_step of the same models on 2 threads against 1
   (the machine's own ceiling).
+- inprocess: tracking alone (sweep_circle, 4 s, RLS) on N twins: TwinBatch + track against run_tracking twin by twin,
+  and bare mj_step interleaved variant by variant (ten steps each, as the batch steps) against variant after variant,
+  each over bare mj_step variant after variant; three sittings.
 - montecarlo: `twin sweep` of the Monte-Carlo (durations shortened as given) end to end as a process, batch against
   the local process pool, on the same workers; the two results tables compared row by row.
 
@@ -175,6 +179,49 @@ def montecarlo(samples, workers, tracking_s, ident_s) -> dict:
     return out
 
 
+def inprocess(size: int) -> list[dict]:
+    import numpy as np
+
+    from twin.batch.lanes import TwinBatch
+    from twin.batch.runs import track
+    from twin.io.scenario import load_scenario
+    from twin.reduced.adaptive import RecursiveLeastSquares
+    from twin.reduced.model import Delta
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.studies.tracking import run_tracking, scenario_twin
+
+    scenario = load_scenario(ROOT / "scenarios" / "sweep_circle.yaml")
+    twins = [scenario_twin(scenario, perturbed_twin_model(Perturbation(payload_kg=5.0 * i / size)))
+             for i in range(size)]
+    deltas = np.array([twins[0].model.delta.as_array()] * size)
+    nominal = Delta(*deltas[0])
+    batch = TwinBatch(twins, 10)
+    steps = int(round(4.0 / twins[0].mj.opt.timestep))
+    out = []
+    for _ in range(3):
+        batched = timed(lambda: track(batch, scenario, deltas, "rls", duration_s=4.0))
+        alone = timed(lambda: [run_tracking(scenario, duration_s=4.0, twin=t, controller_delta=nominal,
+                                            adapter=lambda n, d, period: RecursiveLeastSquares(d, period),
+                                            plants=("twin",), telemetry=False, record_bodies=False) for t in twins])
+        sequential = timed(lambda: [mujoco.mj_step(t.mj, t.data, nstep=steps) for t in twins])
+
+        def interleave():
+            for _ in range(steps // 10):
+                for t in twins:
+                    mujoco.mj_step(t.mj, t.data, nstep=10)
+        interleaved = timed(interleave)
+        out.append({"batch": round(batched / sequential, 3), "unbatched": round(alone / sequential, 3),
+                    "bare_interleaved": round(interleaved / sequential, 3), "bare_s": round(sequential, 3)})
+        print(json.dumps(out[-1]), file=sys.stderr)
+    return out
+
+
+def timed(fn) -> float:
+    tic = time.perf_counter()
+    fn()
+    return time.perf_counter() - tic
+
+
 def main() -> None:
     compileall.compile_dir(str(ROOT / "twin"), quiet=1)
     if sys.argv[1] == "one":  # a child: one batch size
@@ -182,7 +229,7 @@ def main() -> None:
         print(json.dumps(one_size(n, tracking, ident, int(sys.argv[5]) if len(sys.argv) > 5 else 1)))
         return
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("part", choices=["scan", "threads", "montecarlo"])
+    p.add_argument("part", choices=["scan", "threads", "montecarlo", "inprocess"])
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 100, 1000])
     p.add_argument("--size", type=int, default=100)
     p.add_argument("--samples", type=int, default=1000)
@@ -192,6 +239,8 @@ def main() -> None:
     a = p.parse_args()
     if a.part == "scan":
         result = scan(a.sizes, a.tracking, a.identification)
+    elif a.part == "inprocess":
+        result = inprocess(a.size if a.size != 100 else 50)
     elif a.part == "threads":
         result = threads(a.size, a.tracking, a.identification)
     else:

@@ -303,6 +303,24 @@ MUTATIONS = {
         '"wheel_drops": QosProfile(100), "scan": QosProfile(100)}',
         "the scan published reliable, not with ROS 2's sensor-data QoS",
     ),
+    "batch-no-start-check": (
+        "twin/batch/lanes.py",
+        "back = native[~ok].tolist()",
+        "back = []",
+        "the batch skips the saturation check at a chunk's start (after a command)",
+    ),
+    "batch-rls-ignores-floor": (
+        "twin/batch/numerics.py",
+        "on = ~(np.abs(dyf) + np.abs(yf) < s.excitation_floor)",
+        "on = np.ones_like(yf, dtype=bool)",
+        "the batch's RLS updates below the excitation floor",
+    ),
+    "batch-odometry-half-period": (
+        "twin/batch/numerics.py",
+        "period = time_s - self.time_s",
+        "period = 2.0 * (time_s - self.time_s)",
+        "the batch's odometry twist over twice the period",
+    ),
     "ros2-no-type-hash": (
         "twin/ros2/dds.py",
         'text = prefix + (f"typehash={digest};" if digest else "")',

@@ -141,6 +141,7 @@ CASES = [
      "--foxglove: a payload-step study is several runs"),
     ("sweep", "sweep", ["sweep", "{tmp}"], "is a folder"),
     ("sweep", "--workers", ["sweep", SWEEP, "--workers", "0"], "--workers: must be in [1, 256]"),
+    ("sweep", "--threads", ["sweep", SWEEP, "--threads", "2"], "--threads: only with the batch backend"),
     ("sweep", "--backend", ["sweep", SWEEP, "--backend", "slurm"], "invalid choice"),
     ("sweep", "--ray-address", ["sweep", SWEEP, "--ray-address", "nohost", "--out", "{tmp}/o"],
      "--ray-address: only with the ray backend"),

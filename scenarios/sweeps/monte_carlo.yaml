@@ -1,6 +1,6 @@
 # A Monte-Carlo of the paper's circle over the plausible range of payload, tyre wear and tyre friction: 1000
-# variants, each re-identified and tracked three ways. Stepped as batches (`twin sweep --backend batch`, the default
-# here); bench/bench_batch.py times it against the process pool.
+# variants, each re-identified and tracked three ways. bench/bench_batch.py times it as batches
+# (`twin sweep --backend batch`) against the process pool (the default).
 name: monte_carlo
 scenario: ../sweep_circle.yaml
 tracking_duration_s: 60

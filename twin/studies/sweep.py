@@ -214,10 +214,10 @@ def _cell(value) -> str:
 
 
 # ------------------------------------------------------------------ backends
-Backend = Literal["auto", "batch", "local", "ray"]
-"""Where the variants run: batches stepped together in each worker process of a local pool (twin/batch), one
-variant per task of a local process pool, or one per task of a Ray cluster; ``auto``: batch where the scenario
-allows it (twin.batch.sweep.scenario_unbatchable), else local."""
+Backend = Literal["local", "batch", "ray"]
+"""Where the variants run: one variant per task of a local process pool; batches of variants stepped together in
+each worker process of that pool (twin/batch: the paper profile without sensors, twin.batch.sweep.scenario_unbatchable;
+the same rows; not yet faster on this machine, docs/performance.md); or one variant per task of a Ray cluster."""
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses at most this many.
 MAX_BATCH = 250
 
@@ -264,19 +264,15 @@ def _run_batches(tasks, workers, threads, on_rows):
             on_rows(future.result())
 
 
-def resolve_backend(backend: Backend, scenario, record_variants: bool) -> Backend:
-    """``auto`` made batch or local for this sweep; ``batch`` refused, naming why, where the scenario does not allow
-    it."""
-    if backend not in ("auto", "batch"):
-        return backend
+def check_backend(backend: Backend, scenario, record_variants: bool) -> None:
+    """``batch`` refused, naming why, where the scenario does not allow it."""
+    if backend != "batch":
+        return
     from twin.batch.sweep import scenario_unbatchable
 
     reason = scenario_unbatchable(scenario, record_variants)
-    if reason is None:
-        return "batch"
-    if backend == "batch":
+    if reason is not None:
         raise ParameterError("backend", f"batch: {reason}; run it with --backend local")
-    return "local"
 
 
 def _run_ray(tasks, workers, address, on_row):
@@ -326,7 +322,7 @@ class SweepOutcome:
                 "provenance": self.provenance, "rows": self.rows}
 
 
-def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "auto",
+def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
               ray_address: str | None = None, resume: bool = False, progress: Progress | None = None,
               plots: bool = True, record: bool = True, model_path: str | Path | None = None,
               threads: int = 1) -> SweepOutcome:
@@ -352,7 +348,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         raise ParameterError("resume", f"{out / RESULTS} exists: resume to continue that sweep, or choose another "
                                        f"output folder")
     scenario = load_scenario(spec.scenario_path)
-    backend = resolve_backend(backend, scenario, spec.record_variants)
+    check_backend(backend, scenario, spec.record_variants)
     if threads > 1 and backend != "batch":
         raise ParameterError("threads", "only with the batch backend")
     out.mkdir(parents=True, exist_ok=True)
