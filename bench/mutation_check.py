@@ -303,11 +303,11 @@ MUTATIONS = {
         '"wheel_drops": QosProfile(100), "scan": QosProfile(100)}',
         "the scan published reliable, not with ROS 2's sensor-data QoS",
     ),
-    "batch-no-start-check": (
+    "batch-odometry-one-wheel": (
         "twin/batch/lanes.py",
-        "back = native[~ok].tolist()",
-        "back = []",
-        "the batch skips the saturation check at a chunk's start (after a command)",
+        "self.odometry.update(state[rows, wl], state[rows, wr], self.step_count * self.dt)",
+        "self.odometry.update(state[rows, wr], state[rows, wr], self.step_count * self.dt)",
+        "the batch's odometry reads the right wheel's angle for both wheels",
     ),
     "batch-rls-ignores-floor": (
         "twin/batch/numerics.py",

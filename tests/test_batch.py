@@ -32,11 +32,11 @@ SWEEP_CIRCLE = str(SCENARIOS / "sweep_circle.yaml")
 #: tests/test_golden.py's tolerance for sweep rows across CPUs (relative, floored at 1e-6 in SI units).
 REL = 3e-7
 FLOOR = 1e-6
-#: One variant per perturbation kind, a 3 V battery (the exact per-step path), and one that fails (identification
-#: finds no first-order response through a nanometre odometry radius).
+#: One variant per perturbation kind, a 2 V battery (the wheels saturate: the exact per-step path), and one that fails
+#: (identification finds no first-order response through a nanometre odometry radius).
 VARIANTS = [{}, {"payload_kg": 3.0, "payload_x_m": 0.05}, {"wheel_wear_left_mm": 2.0, "wheel_wear_right_mm": 0.5},
             {"tyre_friction": 0.3}, {"viscous_friction_N_m_s": 0.02},
-            {"torque_constant_scale": 0.8, "resistance_scale": 1.3}, {"battery_V": 3.0},
+            {"torque_constant_scale": 0.8, "resistance_scale": 1.3}, {"battery_V": 2.0},
             {"odometry_wheel_radius_m": 0.036}, {"odometry_wheel_radius_m": 1e-9}]
 
 
@@ -82,13 +82,13 @@ def test_threads_change_nothing(rows):
 
 
 def test_excitation_records_are_the_twins_own_bit_for_bit_and_the_exact_path_runs():
-    """The record's v and omega are odometry increments over the period (no sin or cos): equal on any CPU. The 3 V
-    battery puts chunks past half the battery, which the batch rolls back and runs by the twin's own exact code."""
-    models = [perturbed_twin_model(Perturbation(**p)) for p in ({}, {"battery_V": 3.0}, {"payload_kg": 5.0})]
+    """The record's v and omega are odometry increments over the period (no sin or cos): equal on any CPU. The 2 V
+    battery saturates the wheels: the twin's own exact per-step code runs inside the batch."""
+    models = [perturbed_twin_model(Perturbation(**p)) for p in ({}, {"battery_V": 2.0}, {"payload_kg": 5.0})]
     spec = ExcitationSpec(kind="steps", duration_s=3.0, seed=4)
     batch = TwinBatch([build_twin(m) for m in models], period_steps=10)
     records = excite(batch, spec)
-    assert batch.rolled_back > 0 and all(batch.alive)
+    assert batch.saturated_steps > 0 and all(batch.alive)
     for model, record in zip(models, records, strict=False):
         alone = run_excitation(build_twin(model), spec).record
         assert np.array_equal(record.v, alone.v) and np.array_equal(record.omega, alone.omega)

@@ -1,15 +1,15 @@
 """Twins stepped together: :class:`TwinBatch` runs N twins of the paper profile one control period at a time.
 
 Each twin keeps its own compiled model and data (a variant's perturbation changes masses, inertias, friction and
-the drive's gains). Per variant and period the batch makes the MuJoCo calls the twin's own step makes
-(twin/robot/paper_drive.py's native chunk: save, ``mj_forward``, ``mj_implicit``, ``mj_step`` of the rest) and reads
-the state back with one ``mj_getState``; everything else (the saturation checks at both ends of the chunk, the
+the drive's gains). Per variant and period the batch runs the twin's own drive for the period (PaperPD.run: the
+native chunk, checked for saturation at both ends, rolled back and run step by step near the battery), then reads
+its positions and velocities with one ``mj_getState``; everything the twin's step does around the drive (the
 physics checks, the yaw's turns, the odometry, ground truth) is numpy over all variants at once
-(twin/batch/numerics.py). A chunk that comes near the battery is rolled back and run by the twin's own exact
-per-step code, as it would be unbatched. A variant whose physics or controller fails is masked: it steps no more,
-and its error is kept as the unbatched path raises it.
+(twin/batch/numerics.py). Each variant is visited once per period, so its model and data are brought into the
+cache once. A variant whose physics or controller fails is masked: it steps no more, and its error is kept as the
+unbatched path raises it.
 
-The physics calls release Python's GIL, so ``threads`` > 1 runs the variants' C calls on a small pool of threads.
+The physics calls release Python's GIL, so ``threads`` > 1 runs the variants' chunks on a small pool of threads.
 """
 
 from __future__ import annotations
@@ -22,21 +22,13 @@ import numpy as np
 
 from twin.batch.numerics import BatchOdometry, count_turns, truth_velocities, yaw_of_quaternions
 from twin.errors import PhysicsError
+from twin.robot.channel import Target
 from twin.robot.odometry import WheelOdometry
-from twin.robot.paper_drive import NEAR_LIMIT, PaperPD
-from twin.robot.physics import STATE_SPEC
+from twin.robot.paper_drive import PaperPD
 from twin.robot.sim import Twin
 
-
-def state_offsets(mj) -> dict[str, int]:
-    """Where each part of STATE_SPEC (the twin's saved state) starts in mj_getState's vector."""
-    out, offset = {}, 0
-    for bit in range(mujoco.mjtState.mjNSTATE.value):
-        part = 1 << bit
-        if STATE_SPEC & part:
-            out[mujoco.mjtState(part).name] = offset
-            offset += mujoco.mj_stateSize(mj, part)
-    return out
+#: What the batch reads after each chunk: positions, then velocities.
+READ_SPEC = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
 
 
 def unbatchable(twin: Twin, period_steps: int) -> str | None:
@@ -74,6 +66,9 @@ class TwinBatch:
             reason = unbatchable(twin, period_steps)
             if reason is not None:
                 raise ValueError(f"TwinBatch: {reason}")
+        nq, nv = twins[0].mj.nq, twins[0].mj.nv
+        if any((t.mj.nq, t.mj.nv) != (nq, nv) for t in twins):
+            raise ValueError("TwinBatch: the twins' joints differ (their states do not line up)")
         self.twins = twins
         self.n = n = len(twins)
         self.period_steps = period_steps
@@ -81,49 +76,25 @@ class TwinBatch:
         self.alive = np.ones(n, dtype=bool)
         self.errors: list[str | None] = [None] * n
         self.step_count = 0
-        self.rolled_back = 0
-        """Chunks run step by step by a twin's own exact code (near the battery, or after a saturated chunk)."""
-        drives = [t.drive for t in twins]
         phys = [t.physics for t in twins]
-        mj = twins[0].mj
-        # A payload is a body of its own: the state's applied body forces (after the parts the batch reads) grow.
-        self._sizes = [mujoco.mj_stateSize(p.mj, STATE_SPEC) for p in phys]
-        size = max(self._sizes)
-        read = ("mjSTATE_QPOS", "mjSTATE_QVEL", "mjSTATE_CTRL")
-        if any([state_offsets(p.mj)[k] for k in read] != [state_offsets(mj)[k] for k in read] or p.mj.nv != mj.nv
-               for p in phys):
-            raise ValueError("TwinBatch: the twins' joints differ (their states do not line up)")
-        # Two buffers of each twin's full state (what Physics.save keeps): the chunk's start, from which a chunk near
-        # the battery is rolled back, and its end, read after every chunk; they swap roles at each chunk. One
-        # mj_getState per twin and chunk gives both the next chunk's saved state and what the batch reads.
-        self._buffers = (np.empty((n, size)), np.empty((n, size)))
-        offsets = state_offsets(mj)
-        self._qpos_off, self._qvel_off, ctrl = (offsets["mjSTATE_QPOS"], offsets["mjSTATE_QVEL"],
-                                                offsets["mjSTATE_CTRL"])
-        self._lanes = [(p.mj, p.data, p.qacc, p.wheel_dofs[0], p.wheel_dofs[1], p.data.ctrl, d._loop_actuators[0],
-                        d._loop_actuators[1]) for p, d in zip(phys, drives, strict=True)]
-        self._drives = drives
-        # The drives' constants, per twin (a perturbation changes gains, battery and radius).
-        self._av = np.array([d._a_v_scalars for d in drives]).T
-        self._aw = np.array([d._a_w_scalars for d in drives]).T
-        self._gains = np.array([d._gains for d in drives]).T
-        self._near = np.array([NEAR_LIMIT * d._battery_V for d in drives])
-        self._qpos_adr = self._qpos_off + np.array([p.qpos_adr for p in phys])
-        self._qvel_adr = self._qvel_off + np.array([p.root_dof for p in phys])
-        self._wheel_q = self._qpos_off + np.array([p.wheel_qpos for p in phys]).T
-        self._wheel_v = self._qvel_off + np.array([p.wheel_dofs for p in phys]).T
-        self._ctrl_cols = ctrl + np.array([d._loop_actuators for d in drives]).T
+        self._state = np.empty((n, nq + nv))
+        self._lanes = [(t.drive, t.mj, t.data, self._state[i]) for i, t in enumerate(twins)]
+        self._qpos_adr = np.array([p.qpos_adr for p in phys])
+        self._qvel_adr = nq + np.array([p.root_dof for p in phys])
+        self._wheel_q = np.array([p.wheel_qpos for p in phys]).T
         self._rows = np.arange(n)
-        self.cmd_v = np.zeros(n)
-        self.cmd_omega = np.zeros(n)
         self.threads = threads
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
-        self._groups = [list(range(i, n, threads)) for i in range(threads)] if threads > 1 else [list(range(n))]
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+
+    @property
+    def saturated_steps(self) -> int:
+        """Physics steps run with a wheel saturated, over every twin since reset (the drives' own count)."""
+        return sum(t.drive.saturated_steps for t in self.twins)
 
     # ------------------------------------------------------------ state
     def reset(self, x: float, y: float, theta: float) -> None:
@@ -131,9 +102,10 @@ class TwinBatch:
         for twin in self.twins:
             twin.reset(x, y, theta)
         self.step_count = 0
-        self.cmd_v[:] = 0.0
-        self.cmd_omega[:] = 0.0
-        self._save(self._buffers[0], np.flatnonzero(self.alive).tolist())
+        get = mujoco.mj_getState
+        for i in np.flatnonzero(self.alive).tolist():
+            _, m, d, row = self._lanes[i]
+            get(m, d, row, READ_SPEC)
         phys = [t.physics for t in self.twins]
         self._last_yaw = np.array([p._last_yaw for p in phys])
         self._turns = np.array([p._yaw_turns for p in phys])
@@ -147,19 +119,11 @@ class TwinBatch:
 
     def command(self, v_m_s: np.ndarray, omega_rad_s: np.ndarray) -> None:
         """A command to every running twin, held for the next period (Twin.command without the channel's work:
-        the paper profile's channel passes it on at once)."""
-        self.cmd_v = np.array(v_m_s, float)
-        self.cmd_omega = np.array(omega_rad_s, float)
-        alive = np.flatnonzero(self.alive)
-        start, rows = self._buffers[0], alive
-        start[rows, self._ctrl_cols[0][rows]] = self.cmd_v[rows]  # the saved state as Physics.save would take it now
-        start[rows, self._ctrl_cols[1][rows]] = self.cmd_omega[rows]
-        for i, v, w in zip(alive.tolist(), self.cmd_v[rows].tolist(), self.cmd_omega[rows].tolist(), strict=True):
-            lane = self._lanes[i]
-            ctrl = lane[5]
-            ctrl[lane[6]] = v
-            ctrl[lane[7]] = w
-            self._drives[i]._cmd = (v, w)
+        the paper profile's channel passes it on at once, as this Target)."""
+        alive = self.alive
+        for i, v, w in zip(np.flatnonzero(alive).tolist(), np.asarray(v_m_s, float)[alive].tolist(),
+                           np.asarray(omega_rad_s, float)[alive].tolist(), strict=True):
+            self._lanes[i][0].act_on(Target(v, w))
 
     def fail(self, index: int, message: str) -> None:
         """Stop twin ``index`` with ``message`` (its row's error)."""
@@ -168,102 +132,41 @@ class TwinBatch:
             self.errors[index] = message
 
     # ------------------------------------------------------------ stepping
-    def _each(self, fn, indices: list[int]) -> list:
-        """fn(i) for each index, on the thread pool when there is one; the results in index order."""
-        if self._pool is None or len(indices) < 2 * self.threads:
-            return [fn(i) for i in indices]
-        parts = [indices[k::self.threads] for k in range(self.threads)]
-        done = self._pool.map(lambda part: [fn(i) for i in part], parts)
-        out = dict(zip((i for part in parts for i in part), (r for rows in done for r in rows), strict=False))
-        return [out[i] for i in indices]
-
-    def _demanded(self, qvel: np.ndarray, qacc: list[tuple], indices: np.ndarray) -> np.ndarray:
-        """Whether each twin's demanded terminal voltage stays below the near-limit (PaperPD._demanded_voltage)."""
-        ql, qr = qvel[indices, self._wheel_v[0][indices]], qvel[indices, self._wheel_v[1][indices]]
-        al, ar = np.array(qacc, float).reshape(-1, 2).T
-        avl, avr = self._av[:, indices]
-        awl, awr = self._aw[:, indices]
-        kPT, kDT, kPR, kDR = self._gains[:, indices]
-        u_v = kPT * (self.cmd_v[indices] - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
-        u_w = kPR * (self.cmd_omega[indices] - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
-        return np.maximum(np.abs(u_v - u_w), np.abs(u_v + u_w)) < self._near[indices]
-
     def advance(self) -> None:
         """One control period for every running twin."""
-        steps = self.period_steps
-        lanes = self._lanes
-        start_state, end_state = self._buffers
-        sizes = self._sizes
-        get, setter = mujoco.mj_getState, mujoco.mj_setState
-        fwd, implicit, step = mujoco.mj_forward, mujoco.mj_implicit, mujoco.mj_step
-        alive = np.flatnonzero(self.alive)
-        native = np.array([i for i in alive.tolist() if not self._drives[i]._saturated], dtype=int)
+        steps, lanes, get = self.period_steps, self._lanes, mujoco.mj_getState
 
-        def start(i):  # the split first step of PaperPD.run (its save is the start buffer's row)
-            m, d, qacc, dl, dr = lanes[i][:5]
-            fwd(m, d)
-            return qacc.item(dl), qacc.item(dr)
+        def chunk(i: int) -> str | None:  # Twin.step's chunk: the drive, then the physics' checks
+            drive, m, d, row = lanes[i]
+            try:
+                drive.run(steps)
+                drive.physics.check()
+            except PhysicsError as exc:
+                return str(exc).splitlines()[0]
+            get(m, d, row, READ_SPEC)
+            return None
 
-        def finish(i):
-            m, d, qacc, dl, dr = lanes[i][:5]
-            implicit(m, d)
-            if steps > 1:
-                step(m, d, steps - 1)
-            get(m, d, end_state[i, :sizes[i]], STATE_SPEC)
-            return qacc.item(dl), qacc.item(dr)
-
-        exact = [i for i in alive.tolist() if self._drives[i]._saturated]
-        if native.size:
-            ok = self._demanded(start_state, self._each(start, native.tolist()), native)
-            back = native[~ok].tolist()
-            going = native[ok]
-            if going.size:
-                ok = self._demanded(end_state, self._each(finish, going.tolist()), going)
-                back += going[~ok].tolist()
-            for i in back:  # as PaperPD.run: back to the chunk's start (Physics.restore), then step by step
-                setter(lanes[i][0], lanes[i][1], start_state[i, :sizes[i]], STATE_SPEC)
-            exact += back
-        for i in sorted(exact):
-            self._run_exact(i, steps)
-        self._save(end_state, sorted(exact))
-        self.rolled_back += len(exact)
+        alive = np.flatnonzero(self.alive).tolist()
+        if self._pool is None or len(alive) < 2 * self.threads:
+            errors = [chunk(i) for i in alive]
+        else:
+            errors = list(self._pool.map(chunk, alive, chunksize=-(-len(alive) // self.threads)))
+        for i, error in zip(alive, errors, strict=True):
+            if error is not None:
+                self.fail(i, error)
         self.step_count += steps
-        self._buffers = (end_state, start_state)
         self._after_chunk()
 
-    def _run_exact(self, i: int, steps: int) -> None:
-        """PaperPD.run's rollback path, for a chunk that came near the battery (or follows a saturated one)."""
-        drive = self._drives[i]
-        try:
-            drive.run_exact(steps)
-        except PhysicsError as exc:
-            self.fail(i, str(exc).splitlines()[0])
-
-    def _save(self, into: np.ndarray, indices: list[int]) -> None:
-        get, lanes = mujoco.mj_getState, self._lanes
-        for i in indices:
-            get(lanes[i][0], lanes[i][1], into[i, :self._sizes[i]], STATE_SPEC)
-
     def _after_chunk(self) -> None:
-        """Physics.check and track_turns for every running twin, then the odometry packet and ground truth."""
-        lanes, state = self._lanes, self._buffers[0]
-        alive = np.flatnonzero(self.alive)
-        q0, v1 = self._qpos_off, self._qvel_off + self.twins[0].mj.nv
-        finite = np.isfinite(state[alive, q0:v1].sum(axis=1))
-        for i, good in zip(alive.tolist(), finite.tolist(), strict=True):
-            if not good or any(self.twins[i].physics._warnings.tolist()):
-                try:
-                    self.twins[i].physics.check()
-                    raise PhysicsError(f"physics diverged at t = {lanes[i][1].time:.3f} s (non-finite state)")
-                except PhysicsError as exc:
-                    self.fail(i, str(exc).splitlines()[0])
+        """Physics.track_turns for every twin, then the odometry packet and ground truth."""
+        state = self._state
         self._truth(track=True)
         wl, wr = self._wheel_q
         rows = self._rows
         self.odometry.update(state[rows, wl], state[rows, wr], self.step_count * self.dt)
 
     def _truth(self, track: bool = False) -> None:
-        s, rows = self._buffers[0], self._rows
+        s, rows = self._state, self._rows
         a, b = self._qpos_adr, self._qvel_adr
         x, y = s[rows, a], s[rows, a + 1]
         qw, qx, qy, qz = s[rows, a + 3], s[rows, a + 4], s[rows, a + 5], s[rows, a + 6]

@@ -47,14 +47,25 @@ def excite(batch: TwinBatch, spec: ExcitationSpec) -> list[VelocityRecord | None
 _TRUTH, _MEASURED, _KINEMATIC, _COMMAND, _DELTA = slice(0, 5), slice(5, 10), slice(10, 12), slice(12, 14), slice(14, 18)
 
 
+def controller_unbatchable(spec) -> str | None:
+    """Why the scenario's controller cannot run on arrays (None: it can): the built-in kinematic laws only, without
+    behaviours or layers."""
+    if spec.law is not None:
+        return "controller.law is the user's own"
+    if spec.behaviour != "track" or spec.scan_guard.enabled or spec.safety.enabled:
+        return "controller.behaviour, scan_guard or safety is on"
+    return None
+
+
 def track(batch: TwinBatch, scenario: Scenario, deltas: np.ndarray, estimator: str = "fixed", *,
           duration_s: float | None = None) -> list[TrackingResult | None]:
     """run_tracking of ``scenario`` on every twin with the controller's delta given per twin (``deltas``: N x 4) and
     ``estimator`` (fixed, rls, martins) from it; the twin plant alone, no telemetry. None for a twin that stopped."""
     tic = time.perf_counter()
     spec = scenario.controller
-    if spec.law is not None or spec.behaviour != "track" or spec.scan_guard.enabled or spec.safety.enabled:
-        raise ValueError("batch track: only the built-in kinematic laws, without behaviours or layers")
+    reason = controller_unbatchable(spec)
+    if reason is not None:
+        raise ValueError(f"batch track: {reason}")
     duration = scenario.duration_s if duration_s is None else duration_s
     period = check_control_period(spec.rate_Hz, batch.dt)
     if whole_steps(period, batch.dt, "controller.rate_Hz") != batch.period_steps:

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from twin.batch.lanes import TwinBatch, unbatchable
-from twin.batch.runs import excite, track
+from twin.batch.runs import controller_unbatchable, excite, track
 from twin.errors import TwinError
 from twin.io.scenario import Scenario, load_scenario
 from twin.reduced.identify import identify, validate
@@ -38,10 +38,9 @@ def scenario_unbatchable(scenario: Scenario, record_variants: bool = False) -> s
         return "drive.command_latency_s is set"
     if scenario.sensors.any:
         return "the scenario switches sensors on"
-    if spec.law is not None:
-        return "controller.law is the user's own"
-    if spec.behaviour != "track" or spec.scan_guard.enabled or spec.safety.enabled:
-        return "controller.behaviour, scan_guard or safety is on"
+    reason = controller_unbatchable(spec)
+    if reason is not None:
+        return reason
     if record_variants:
         return "the sweep records every variant's runs (record_variants)"
     return None

@@ -104,11 +104,6 @@ class PaperPD:
                     self._voltage = (vl, vr)
                     return
                 physics.restore()
-        self.run_exact(steps)
-
-    def run_exact(self, steps: int) -> None:
-        """``steps`` physics steps with saturation decided on each (a chunk rolled back, or after a saturated one;
-        a batch of twins calls it for the chunks it rolls back, twin/batch/lanes.py)."""
         try:
             for _ in range(steps):
                 self._saturated = self._step_exact()
