@@ -77,26 +77,6 @@ class BatchOdometry:
         self.time_s = time_s
 
 
-class _BatchFilter:
-    """_StateVariableFilter on arrays."""
-
-    def __init__(self, bandwidth_rad_s: float, period_s: float, n: int):
-        scalar = _StateVariableFilter(bandwidth_rad_s, period_s)
-        self.a, self._Ad, self._Bd = scalar.a, scalar._Ad, scalar._Bd
-        self.z1 = self.z2 = np.zeros(n)
-
-    def reset(self, value) -> None:
-        self.z1 = self.z2 = np.array(value, float)
-
-    def step(self, x):
-        z1, z2 = self.z1, self.z2
-        a00, a01, a10, a11 = self._Ad
-        b0, b1 = self._Bd
-        self.z1 = a00 * z1 + a01 * z2 + b0 * x
-        self.z2 = a10 * z1 + a11 * z2 + b1 * x
-        return z2, self.a * (z1 - z2)
-
-
 class _BatchChannelRLS:
     """twin.reduced.adaptive._ChannelRLS on arrays: a variant below the excitation floor keeps its values."""
 
@@ -106,14 +86,15 @@ class _BatchChannelRLS:
         n = self.theta[0].size
         c = float(settings.initial_covariance)
         self._P = (np.full(n, c), np.zeros(n), np.zeros(n), np.full(n, c))
-        self.fy = _BatchFilter(settings.filter_bandwidth_rad_s, period_s, n)
-        self.fu = _BatchFilter(settings.filter_bandwidth_rad_s, period_s, n)
+        # The scalar filter's own arithmetic steps arrays as they are (reset before its first step).
+        self.fy = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
+        self.fu = _StateVariableFilter(settings.filter_bandwidth_rad_s, period_s)
         self.started = False
 
     def update(self, u_prev, y) -> None:
         if not self.started:
-            self.fy.reset(y)
-            self.fu.reset(u_prev)
+            self.fy.reset(np.array(y, float))
+            self.fu.reset(np.array(u_prev, float))
             self.started = True
         yf, dyf = self.fy.step(y)
         uf, _ = self.fu.step(u_prev)

@@ -92,8 +92,9 @@ class _StateVariableFilter:
         self._Bd = (float(Bd[0, 0]), float(Bd[1, 0]))
         self.z1 = self.z2 = 0.0
 
-    def reset(self, value: float) -> None:
-        self.z1 = self.z2 = float(value)
+    def reset(self, value) -> None:
+        """Both states at ``value``: a float, or an array of many filters' (twin/batch, which steps them together)."""
+        self.z1 = self.z2 = value
 
     def step(self, x: float) -> tuple[float, float]:
         z1, z2 = self.z1, self.z2
