@@ -74,7 +74,8 @@ def run_batch(tasks: list[VariantTask], threads: int = 1, timings: dict | None =
     for i, task in enumerate(tasks):
         try:
             perturbation = Perturbation.from_mapping(task.perturbation)
-            model = perturbed_twin_model(perturbation, task.model_path, task.world_path)
+            # No textures: nothing renders a batch's variants, and they were 99 % of each model's memory.
+            model = perturbed_twin_model(perturbation, task.model_path, task.world_path, textures=False)
             for k, v in model.delta.as_dict().items():
                 rows[i][f"{k}_analytic"] = v
             radii[i] = odometry_radii(perturbation, scenario.odometry_radii)

@@ -275,6 +275,15 @@ def remove_drive(spec: mujoco.MjSpec) -> bool:
     return found
 
 
+def drop_textures(spec: mujoco.MjSpec) -> None:
+    """Remove the spec's textures (and the materials' references to them): pictures only, no physics. The scene's
+    skybox and floor are 4.99 MB of a 5 MB compiled model, which a batch of variants would hold for each one."""
+    for material in spec.materials:
+        material.textures = [""] * len(material.textures)
+    for texture in list(spec.textures):
+        spec.delete(texture)
+
+
 def load_twin(path: str | Path | None = None, *, world: str | Path | None = None, drive: DriveParams | None = None,
               edit: SpecEdit | None = None, drive_overrides: dict | None = None) -> TwinModel:
     """Compile the twin from an MJCF scene.

@@ -16,7 +16,7 @@ from pathlib import Path
 import mujoco
 
 from twin.errors import ConfigError
-from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, load_twin, read_drive, read_spec
+from twin.robot.build import DEFAULT_MODEL, WHEELS, TwinModel, drop_textures, load_twin, read_drive, read_spec
 from twin.schema import param
 
 #: Kobuki payload limit on a hard floor [kg] (specifications.rst).
@@ -153,16 +153,21 @@ class Perturbation:
         return out
 
 
-def perturbed_twin_model(perturbation: Perturbation, model_path=None, world=None) -> TwinModel:
+def perturbed_twin_model(perturbation: Perturbation, model_path=None, world=None, *,
+                         textures: bool = True) -> TwinModel:
     """Compile the twin with a perturbation (on ``world``, a world file, when given); its analytic delta follows
-    from the compiled physics."""
+    from the compiled physics. ``textures=False`` compiles it without the scene's textures (nothing that renders
+    it: a batch of variants, twin/batch)."""
     perturbation.validate()
     path = Path(model_path) if model_path is not None else DEFAULT_MODEL
     base_drive = read_drive(read_spec(path), path)
-    return load_twin(
-        path, world=world, edit=perturbation.edit_spec,
-        drive_overrides=perturbation.drive_overrides(base_drive) or None
-    )
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        perturbation.edit_spec(spec)
+        if not textures:
+            drop_textures(spec)
+
+    return load_twin(path, world=world, edit=edit, drive_overrides=perturbation.drive_overrides(base_drive) or None)
 
 
 def odometry_radii(perturbation: Perturbation, default: str | tuple[float, float] = "nominal"):
