@@ -217,7 +217,8 @@ def _cell(value) -> str:
 Backend = Literal["local", "batch", "ray"]
 """Where the variants run: one variant per task of a local process pool; batches of variants stepped together in
 each worker process of that pool (twin/batch: the paper profile without sensors, twin.batch.sweep.scenario_unbatchable;
-the same rows; a tenth faster than the pool on a thousand variants here, docs/performance.md); or one variant per task of a Ray cluster."""
+the same rows, a tenth faster than the pool on a thousand variants here: docs/performance.md); or one variant per
+task of a Ray cluster."""
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses at most this many.
 MAX_BATCH = 250
 
