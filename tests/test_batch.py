@@ -7,6 +7,7 @@ is numpy instead of Python's floats, in the same order. On this machine every ro
 numpy's sin, cos and arctan2 may take other kernels than libm's on another CPU.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from conftest import assert_one_line_error, run_cli
 
 from twin.batch.lanes import TwinBatch, unbatchable
 from twin.batch.runs import excite, track
-from twin.batch.sweep import run_batch
+from twin.batch.sweep import run_batch, scenario_unbatchable
 from twin.errors import PhysicsError
 from twin.io.scenario import load_scenario
 from twin.reduced.adaptive import MartinsAdaptive
@@ -146,3 +147,21 @@ def test_what_cannot_be_batched_says_why(tmp_path):
     proc = run_cli("sweep", str(sweep), "--backend", "batch", "--out", str(tmp_path / "out"))
     assert_one_line_error(proc, "--backend", "batch: drive.profile is not paper", "--backend local")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_setting_every_variant_shares_fails_each_row_as_unbatched():
+    """A tracking run shorter than one control period: the pool's rows say so, and so do the batch's."""
+    tasks = [dataclasses.replace(t, tracking_duration_s=0.015) for t in _tasks(seconds=2.0)[:2]]
+    batched, alone = run_batch(tasks), [run_variant(t) for t in tasks]
+    assert [r["error"] for r in batched] == [r["error"] for r in alone]
+    assert all("shorter than one control period" in r["error"] for r in batched)
+    for b, a in zip(batched, alone, strict=True):
+        assert max(_differences(b, a).values()) == 0.0
+
+
+def test_a_control_rate_off_the_packets_is_refused(tmp_path):
+    scenario = tmp_path / "slow.yaml"
+    scenario.write_text(Path(SWEEP_CIRCLE).read_text().replace("pose_source: ground_truth",
+                                                                "pose_source: ground_truth\n  rate_Hz: 25"))
+    assert "controller.rate_Hz (25 Hz)" in scenario_unbatchable(load_scenario(scenario))
+    assert scenario_unbatchable(load_scenario(SWEEP_CIRCLE)) is None

@@ -28,3 +28,9 @@ class PhysicsError(TwinError, RuntimeError):
 
 class IdentificationError(TwinError, RuntimeError):
     """No start of the fit converged: the message says what happened to the starts."""
+
+
+def one_line(exc: BaseException) -> str:
+    """An error as a result row carries it: a TwinError's own first line; anything else with its type's name."""
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return text if isinstance(exc, TwinError) else f"{type(exc).__name__}: {text}"

@@ -2,12 +2,14 @@
 
 Each twin keeps its own compiled model and data (a variant's perturbation changes masses, inertias, friction and
 the drive's gains). Per variant and period the batch runs the twin's own drive for the period (PaperPD.run: the
-native chunk, checked for saturation at both ends, rolled back and run step by step near the battery), then reads
-its positions and velocities with one ``mj_getState``; everything the twin's step does around the drive (the
-physics checks, the yaw's turns, the odometry, ground truth) is numpy over all variants at once
-(twin/batch/numerics.py). Each variant is visited once per period, so its model and data are brought into the
-cache once. A variant whose physics or controller fails is masked: it steps no more, and its error is kept as the
-unbatched path raises it.
+native chunk, checked for saturation at both ends, rolled back and run step by step near the battery) and its
+physics checks, then reads its positions and velocities with one ``mj_getState``; the rest of what the twin's step
+does around the drive (the yaw's turns, the odometry, ground truth) is numpy over all variants at once
+(twin/batch/numerics.py). A variant whose physics or controller fails is masked: it steps no more, and its error is
+kept as the unbatched path would record it.
+
+The batch keeps its own turn counts and odometry and bypasses the twins' command channels: after a batch run, reset a
+twin (Twin.reset) before stepping it alone.
 
 The physics calls release Python's GIL, so ``threads`` > 1 runs the variants' chunks on a small pool of threads.
 """
@@ -21,7 +23,7 @@ import mujoco
 import numpy as np
 
 from twin.batch.numerics import BatchOdometry, count_turns, truth_velocities, yaw_of_quaternions
-from twin.errors import PhysicsError
+from twin.errors import one_line
 from twin.robot.channel import Target
 from twin.robot.odometry import WheelOdometry
 from twin.robot.paper_drive import PaperPD
@@ -141,8 +143,8 @@ class TwinBatch:
             try:
                 drive.run(steps)
                 drive.physics.check()
-            except PhysicsError as exc:
-                return str(exc).splitlines()[0]
+            except Exception as exc:  # this variant's failure (or crash), masked as run_variant records it
+                return one_line(exc)
             get(m, d, row, READ_SPEC)
             return None
 

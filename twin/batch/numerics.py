@@ -2,9 +2,9 @@
 
 Each function does the scalar code's operations in the scalar code's order (twin/robot/odometry.py,
 twin/robot/physics.py, twin/reduced/adaptive.py), elementwise: float64 addition, multiplication, division and
-square root are exact-rounded in numpy as in Python, and numpy's sin, cos, arctan2 and remainder are compared with
-``math``'s on this machine by tests/test_batch.py. So each variant's numbers are the unbatched path's (measured:
-docs/performance.md).
+square root are exact-rounded in numpy as in Python. numpy's sin, cos, arctan2 and remainder gave ``math``'s bits on
+this machine, so each variant's numbers were the unbatched path's; on another CPU numpy may take other kernels, and
+tests/test_batch.py holds the rows to the goldens' cross-CPU tolerance (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from twin.reduced.model import DELTA_KEYS, Delta
 from twin.reduced.record import VelocityRecord
 from twin.robot.steps import whole_steps
 from twin.state import Signals
-from twin.studies.tracking import TrackingResult, _errors_and_metrics, check_control_period
+from twin.studies.tracking import TrackingResult, _errors_and_metrics, check_control_period, run_duration
 
 
 def excite(batch: TwinBatch, spec: ExcitationSpec) -> list[VelocityRecord | None]:
@@ -66,7 +66,7 @@ def track(batch: TwinBatch, scenario: Scenario, deltas: np.ndarray, estimator: s
     reason = controller_unbatchable(spec)
     if reason is not None:
         raise ValueError(f"batch track: {reason}")
-    duration = scenario.duration_s if duration_s is None else duration_s
+    duration = run_duration(scenario, duration_s)
     period = check_control_period(spec.rate_Hz, batch.dt)
     if whole_steps(period, batch.dt, "controller.rate_Hz") != batch.period_steps:
         raise ValueError("batch track: the control period is not the batch's")

@@ -11,14 +11,16 @@ batch; the others go on.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
 from twin.batch.lanes import TwinBatch, unbatchable
 from twin.batch.runs import controller_unbatchable, excite, track
-from twin.errors import TwinError
+from twin.errors import one_line
 from twin.io.scenario import Scenario, load_scenario
 from twin.reduced.identify import identify, validate
+from twin.robot.build import DEFAULT_MODEL, read_drive, read_spec
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
 from twin.robot.sim import build_twin
 from twin.robot.steps import whole_steps
@@ -29,9 +31,14 @@ from twin.studies.tracking import scenario_twin
 STUDIES = ("a_stale", "b_reidentified", "c_online")
 
 
-def scenario_unbatchable(scenario: Scenario, record_variants: bool = False) -> str | None:
-    """Why a sweep of ``scenario`` cannot run as a batch (None: it can), before any twin is built."""
+def scenario_unbatchable(scenario: Scenario, record_variants: bool = False, model_path=None) -> str | None:
+    """Why a sweep of ``scenario`` (on ``model_path``, else the scenario's model) cannot run as a batch (None: it
+    can), before any twin is built."""
     spec = scenario.controller
+    path = Path(model_path or scenario.model or DEFAULT_MODEL)
+    packet_Hz = read_drive(read_spec(path), path).odometry_rate_Hz
+    if abs(spec.rate_Hz - packet_Hz) > 1e-9:
+        return f"controller.rate_Hz ({spec.rate_Hz:g} Hz) is not the sensor packets' rate ({packet_Hz:g} Hz)"
     if scenario.drive.kobuki is not None:
         return "drive.profile is not paper"
     if scenario.drive.latency_s:
@@ -48,10 +55,7 @@ def scenario_unbatchable(scenario: Scenario, record_variants: bool = False) -> s
 
 def _fail(row: dict, exc: Exception) -> None:
     """The row of a variant that failed, as run_variant writes it."""
-    if isinstance(exc, TwinError):
-        row.update(status="error", error=str(exc).splitlines()[0])
-    else:
-        row.update(status="error", error=f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+    row.update(status="error", error=one_line(exc))
 
 
 def run_batch(tasks: list[VariantTask], threads: int = 1, timings: dict | None = None) -> list[dict]:
@@ -123,17 +127,16 @@ def _identify(tasks, rows, lanes, twins, ident, period_steps, threads, clock) ->
     surviving lane's identified delta."""
     if not lanes:
         return {}
+    batch = TwinBatch([twins[i] for i in lanes], period_steps, threads)
     try:
         fit_spec, val_spec = excitation_specs(ident["signal"], ident["validation_signal"], ident["duration_s"],
                                               ident["starts"], ident["seed"])
-    except TwinError as exc:
+        fitted = excite(batch, fit_spec)
+        held = excite(batch, val_spec)
+    except Exception as exc:  # a setting every variant shares: each variant's row says so, as unbatched
         for i in lanes:
             _fail(rows[i], exc)
         return {}
-    batch = TwinBatch([twins[i] for i in lanes], period_steps, threads)
-    try:
-        fitted = excite(batch, fit_spec)
-        held = excite(batch, val_spec)
     finally:
         batch.close()
     clock("excite")
@@ -178,6 +181,10 @@ def _track(tasks, rows, lanes, scenario, models, radii, identified, period_steps
                 "b_reidentified": track(batch, scenario, np.array([identified[i] for i in built]),
                                         duration_s=duration),
                 "c_online": track(batch, scenario, nominal, adaptation, duration_s=duration)}
+    except Exception as exc:  # as in _identify
+        for i in built:
+            _fail(rows[i], exc)
+        return
     finally:
         batch.close()
     for j, i in enumerate(built):

@@ -23,7 +23,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from twin.errors import ConfigError, ParameterError, TwinError
+from twin.errors import ConfigError, ParameterError, one_line
 from twin.io.atomic import atomic_path, write_text
 from twin.io.progress import Progress
 from twin.io.provenance import provenance, shown
@@ -145,10 +145,8 @@ def run_variant(task: VariantTask) -> dict:
                 row[f"{study}_{metric}"] = value
         if task.trace_path:
             _save_traces(task.trace_path, runs)
-    except TwinError as exc:
-        row.update(status="error", error=str(exc).splitlines()[0])
-    except Exception as exc:  # a variant's crash must not stop the sweep; the row carries it
-        row.update(status="error", error=f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+    except Exception as exc:  # a variant's failure, or its crash, must not stop the sweep; the row carries it
+        row.update(status="error", error=one_line(exc))
     row["seconds"] = time.perf_counter() - tic
     return row
 
@@ -219,7 +217,8 @@ Backend = Literal["local", "batch", "ray"]
 each worker process of that pool (twin/batch: the paper profile without sensors, twin.batch.sweep.scenario_unbatchable;
 the same rows, a tenth faster than the pool on a thousand variants here: docs/performance.md); or one variant per
 task of a Ray cluster."""
-#: The most variants one batch steps together: a batch's rows land together, so a kill loses at most this many.
+#: The most variants one batch steps together: a batch's rows land together, so a kill loses the batches in flight
+#: (one per worker, each at most this many).
 MAX_BATCH = 250
 
 
@@ -265,13 +264,13 @@ def _run_batches(tasks, workers, threads, on_rows):
             on_rows(future.result())
 
 
-def check_backend(backend: Backend, scenario, record_variants: bool) -> None:
-    """``batch`` refused, naming why, where the scenario does not allow it."""
+def check_backend(backend: Backend, scenario, record_variants: bool, model_path: str | None) -> None:
+    """``batch`` refused, naming why, where the scenario (on ``model_path``) does not allow it."""
     if backend != "batch":
         return
     from twin.batch.sweep import scenario_unbatchable
 
-    reason = scenario_unbatchable(scenario, record_variants)
+    reason = scenario_unbatchable(scenario, record_variants, model_path)
     if reason is not None:
         raise ParameterError("backend", f"batch: {reason}; run it with --backend local")
 
@@ -349,14 +348,14 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         raise ParameterError("resume", f"{out / RESULTS} exists: resume to continue that sweep, or choose another "
                                        f"output folder")
     scenario = load_scenario(spec.scenario_path)
-    check_backend(backend, scenario, spec.record_variants)
+    if model_path is None:
+        model_path = scenario.model
+    model_path = None if model_path is None else str(model_path)
+    check_backend(backend, scenario, spec.record_variants, model_path)
     if threads > 1 and backend != "batch":
         raise ParameterError("threads", "only with the batch backend")
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
-    if model_path is None:
-        model_path = scenario.model
-    model_path = None if model_path is None else str(model_path)
     world_path = None if scenario.world is None else str(scenario.world)
     nominal = perturbed_twin_model(Perturbation(), model_path, world_path).delta
     tasks = []

@@ -273,6 +273,17 @@ def _check_run_options(record_bodies: bool, telemetry: bool, plants: tuple[str, 
         raise ValueError(f"run_tracking: plants must include twin, from {PLANTS}; got {plants!r}")
 
 
+def run_duration(scenario: Scenario, duration_s: float | None) -> float:
+    """A run's duration [s] (the scenario's when None), checked: positive, within the limit, at least one control
+    period."""
+    duration = scenario.duration_s if duration_s is None else duration_s
+    check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
+    period = scenario.controller.period_s
+    if duration < period:
+        raise ParameterError("duration_s", f"{duration:g} s is shorter than one control period ({period:g} s)")
+    return duration
+
+
 def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: Twin | None = None,
                  record_bodies: bool = True, adapter=None, events=(), controller_delta: Delta | None = None,
                  plants: tuple[str, ...] = PLANTS, telemetry: bool = True,
@@ -293,10 +304,7 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
     tic = time.perf_counter()
     _check_run_options(record_bodies, telemetry, plants)
     spec = scenario.controller
-    duration = scenario.duration_s if duration_s is None else duration_s
-    check_range("duration_s", duration, 0.0, MAX_DURATION_S, low_open=True)
-    if duration < spec.period_s:
-        raise ParameterError("duration_s", f"{duration:g} s is shorter than one control period ({spec.period_s:g} s)")
+    duration = run_duration(scenario, duration_s)
     if twin is None:
         twin = scenario_twin(scenario)
     dt_phys = twin.model.timestep_s
