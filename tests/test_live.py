@@ -246,7 +246,8 @@ async def _client(url, topics):
 
 
 def test_foxglove_serves_the_run_and_changes_nothing(tmp_path):
-    pytest.importorskip("foxglove", reason="needs the foxglove extra: pip install -e '.[foxglove]'")
+    # foxglove.websocket, not foxglove: tests/foxglove (the decoders' npm folder) is a namespace package of that name
+    pytest.importorskip("foxglove.websocket", reason="needs the foxglove extra: pip install -e '.[foxglove]'")
     pytest.importorskip("google.protobuf", reason="decodes Foxglove's protobuf messages: pip install protobuf")
     from twin.io.foxglove_live import FoxgloveLive
 
@@ -296,7 +297,7 @@ def test_foxglove_serves_the_run_and_changes_nothing(tmp_path):
 
 
 def test_foxglove_on_a_port_in_use_is_one_line_before_the_run(tmp_path):
-    pytest.importorskip("foxglove", reason="needs the foxglove extra: pip install -e '.[foxglove]'")
+    pytest.importorskip("foxglove.websocket", reason="needs the foxglove extra: pip install -e '.[foxglove]'")
     import socket
 
     with socket.socket() as taken:
