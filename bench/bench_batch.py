@@ -5,8 +5,9 @@
     python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
     python bench/bench_batch.py inprocess [--size 50]
 
-- scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core (twin.batch.sweep.run_batch:
-  the builds, both excitations, the fits, (a), (b), (c)), its time per variant over the bare physics of one variant
+- scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core
+  (twin.studies.sweep_batch.run_batch: the builds, both excitations, the fits, (a), (b), (c)), its time per variant
+  over the bare physics of one variant
   (mj_step over the variant's simulated time, ten steps per call, on its own driven model from the settled robot,
   for up to 10 of the N variants); each N in its own process, whose maximum resident set over N is the memory per
   variant (beside N = 1's, the process's own).
@@ -98,7 +99,7 @@ def _bare(pairs, simulated_s: float, threads: int = 1) -> float:
 
 
 def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dict:
-    from twin.batch.sweep import run_batch
+    from twin.studies.sweep_batch import run_batch
 
     spec = _spec(n, tracking_s, ident_s)
     tasks = _tasks(spec)
@@ -183,11 +184,11 @@ def inprocess(size: int) -> list[dict]:
     import numpy as np
 
     from twin.batch.lanes import TwinBatch
-    from twin.batch.runs import track
     from twin.io.scenario import load_scenario
     from twin.reduced.adaptive import RecursiveLeastSquares
     from twin.reduced.model import Delta
     from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.studies.batch_runs import track
     from twin.studies.tracking import run_tracking, scenario_twin
 
     scenario = load_scenario(ROOT / "scenarios" / "sweep_circle.yaml")

@@ -16,16 +16,16 @@ import pytest
 from conftest import assert_one_line_error, run_cli
 
 from twin.batch.lanes import TwinBatch, unbatchable
-from twin.batch.runs import excite, track
-from twin.batch.sweep import run_batch, scenario_unbatchable
 from twin.errors import PhysicsError
 from twin.io.scenario import load_scenario
 from twin.reduced.adaptive import MartinsAdaptive
 from twin.reduced.excitation import ExcitationSpec
 from twin.robot.perturb import Perturbation, perturbed_twin_model
 from twin.robot.sim import build_twin
+from twin.studies.batch_runs import excite, track
 from twin.studies.excitation_run import run_excitation
 from twin.studies.sweep import VariantTask, run_variant
+from twin.studies.sweep_batch import run_batch, scenario_unbatchable
 from twin.studies.tracking import run_tracking, scenario_twin
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"

@@ -6,6 +6,7 @@ Layers, bottom up (each may import those below it):
     core      twin.errors, twin.limits, twin.schema, twin.state
     reduced   twin.reduced   (pure numerics)
     control   twin.control   (pure numerics)      robot  twin.robot (MuJoCo; not control)
+    batch     twin.batch     (twins stepped together: control and robot on arrays; twin.batch.numerics pure)
     io        twin.io
     studies   twin.studies
     ros       twin.ros
@@ -24,20 +25,21 @@ ALLOWED = {
     "reduced": {"core", "reduced"},
     "control": {"core", "reduced", "control"},
     "robot": {"core", "reduced", "robot"},
+    "batch": {"core", "reduced", "control", "robot", "batch"},
     "io": {"core", "reduced", "control", "robot", "io"},
-    "studies": {"core", "reduced", "control", "robot", "io", "studies"},
-    "ros": {"core", "reduced", "control", "robot", "io", "studies", "ros"},
-    "ros2": {"core", "reduced", "control", "robot", "io", "studies", "ros", "ros2"},
-    "cli": {"core", "reduced", "control", "robot", "io", "studies", "ros", "ros2", "cli"},
+    "studies": {"core", "reduced", "control", "robot", "batch", "io", "studies"},
+    "ros": {"core", "reduced", "control", "robot", "batch", "io", "studies", "ros"},
+    "ros2": {"core", "reduced", "control", "robot", "batch", "io", "studies", "ros", "ros2"},
+    "cli": {"core", "reduced", "control", "robot", "batch", "io", "studies", "ros", "ros2", "cli"},
 }
 #: Modules whose imports of twin.* inside functions are allowed, and why.
 LAZY_ALLOWED = {
     "twin.cli": "each command imports its job when it runs, so that `twin --help` loads no numpy or MuJoCo",
     "twin": "the package's API names resolve on first use, so that `import twin` stays light",
 }
-PURE = ["twin.reduced", "twin.control", "twin.state", "twin.schema", "twin.limits", "twin.errors",
-        "twin.robot.params", "twin.robot.delta", "twin.robot.odometry", "twin.robot.kobuki", "twin.robot.channel",
-        "twin.robot.steps"]
+PURE = ["twin.reduced", "twin.control", "twin.batch.numerics", "twin.state", "twin.schema", "twin.limits",
+        "twin.errors", "twin.robot.params", "twin.robot.delta", "twin.robot.odometry", "twin.robot.kobuki",
+        "twin.robot.channel", "twin.robot.steps"]
 
 
 def layer(module: str) -> str:

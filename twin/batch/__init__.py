@@ -1,12 +1,14 @@
-"""Variants stepped as a batch: N twins of one scenario in lock-step in one process (``twin sweep --backend batch``).
+"""Variants stepped as a batch: N twins in lock-step in one process, their per-tick arithmetic on arrays.
 
 - :mod:`twin.batch.numerics`: the per-tick arithmetic on arrays of variants (odometry, ground truth, the on-line
   estimators); pure numpy, no MuJoCo. The kinematic laws are twin/control/laws.py's own, on arrays.
-- :mod:`twin.batch.lanes`: :class:`~twin.batch.lanes.TwinBatch`, the twins' physics stepped one control period at a
-  time, each with its own compiled model and data; the C calls per variant, the checks on arrays.
-- :mod:`twin.batch.runs`: an excitation and a tracking run of every twin of a batch at once.
-- :mod:`twin.batch.sweep`: a sweep's variants through those runs, giving the rows of
-  :func:`twin.studies.sweep.run_variant`.
+- :mod:`twin.batch.lanes`: :class:`~twin.batch.lanes.TwinBatch`, the twins stepped one control period at a time, each
+  with its own compiled model, data and drive.
 
-docs/performance.md ("Variants as a batch") says what it costs and how its rows compare with the unbatched path's.
+The jobs made of them live with the other jobs: twin/studies/batch_runs.py (an excitation and a tracking run of a
+batch) and twin/studies/sweep_batch.py (``twin sweep --backend batch``). docs/performance.md ("Variants as a batch")
+says what it costs and how its rows compare with the unbatched path's.
+
+May import: the core, ``twin.reduced``, ``twin.control`` and ``twin.robot``. Never ``twin.io``, ``twin.studies``,
+``twin.ros`` or the CLI.
 """

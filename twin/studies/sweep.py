@@ -21,33 +21,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
-import numpy as np
-
-from twin.errors import ConfigError, ParameterError, one_line
-from twin.io.atomic import atomic_path, write_text
+from twin.errors import ConfigError, ParameterError
+from twin.io.atomic import write_text
 from twin.io.progress import Progress
 from twin.io.provenance import provenance, shown
-from twin.io.recording import write_tracking_recording
 from twin.io.scenario import load_scenario
 from twin.limits import MAX_WORKERS
-from twin.reduced.adaptive import MartinsAdaptive, RecursiveLeastSquares
-from twin.reduced.model import Delta
 from twin.robot.build import DEFAULT_MODEL
-from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
-from twin.robot.sim import build_twin
-from twin.studies.identification import identify_twin
+from twin.robot.perturb import Perturbation, perturbed_twin_model
 from twin.studies.pool import WORKER_ENV, process_pool
+from twin.studies.sweep_batch import run_batch, scenario_unbatchable
 from twin.studies.sweep_report import write_plots, write_sweep_recording
 from twin.studies.sweep_spec import (
     FIELD_UNITS,
     RESULTS,
     SIDECAR,
     TRACE_DIR,
-    Adaptation,
     SweepSpec,
     columns,
 )
-from twin.studies.tracking import run_tracking, scenario_twin
+from twin.studies.variant import VariantTask, run_variant
 
 COLUMN_DOCS = {
     "variant": "hash of the variant's spec (perturbation + sweep settings): the resume key",
@@ -68,102 +61,6 @@ COLUMN_DOCS = {
     "seconds": "wall time of the variant [s] (the only column that differs between runs; in a batch, the batch's "
                "time over its variants)",
 }
-
-
-@dataclass(frozen=True)
-class VariantTask:
-    """Everything a worker needs, picklable."""
-
-    key: str
-    perturbation: dict
-    scenario_path: str
-    tracking_duration_s: float | None
-    identification: dict
-    adaptation: Adaptation
-    nominal_delta: tuple[float, float, float, float]
-    trace_path: str | None
-    recording_dir: str | None = None
-    """Where to write this variant's own recordings of (a), (b), (c), when the sweep asks for them."""
-    model_path: str | None = None
-    """The MJCF every variant perturbs (the scenario's model, or ``--model``; None: models/scene.xml)."""
-    world_path: str | None = None
-    """The scenario's world file (twin/robot/world.py), attached to every variant; None: none."""
-
-
-def _tracking_metrics(result) -> dict:
-    m = result.plants["twin"].metrics
-    return {"max_position_error_m": m["settled"]["max_position_error_m"],
-            "mean_position_error_m": m["mean_position_error_m"],
-            "max_e_theta_rad": m["settled"]["max_abs"]["e_theta_rad"],
-            "rms_e_v_m_s": m["rms"]["e_v_m_s"],
-            "controller_frame_max_position_error_m": m["controller_frame"]["settled"]["max_position_error_m"]}
-
-
-def run_variant(task: VariantTask) -> dict:
-    """One variant, start to finish. Never raises for a variant's own failure: the row says so."""
-    tic = time.perf_counter()
-    row: dict = {"variant": task.key, **task.perturbation, "status": "ok", "error": ""}
-    try:
-        perturbation = Perturbation.from_mapping(task.perturbation)
-        model = perturbed_twin_model(perturbation, task.model_path, task.world_path)
-        for k, v in model.delta.as_dict().items():
-            row[f"{k}_analytic"] = v
-        scenario = load_scenario(task.scenario_path)
-        radii = odometry_radii(perturbation, scenario.odometry_radii)
-        ident = task.identification
-        # Re-identification sees the robot through its own odometry, mis-calibrated or not.
-        ident_twin = build_twin(model, scenario.drive.kobuki, odometry_radii_m=odometry_radii(perturbation))
-        report = identify_twin(twin=ident_twin,
-                               starts=ident["starts"], seed=ident["seed"],
-                               duration_s=ident["duration_s"], signal=ident["signal"],
-                               validation_signal=ident["validation_signal"])
-        for k, v in report.result.delta.as_dict().items():
-            row[f"{k}_identified"] = v
-        row["fit_v_percent"] = report.validation.fit_v_percent
-        row["fit_omega_percent"] = report.validation.fit_omega_percent
-        twin = scenario_twin(scenario, model, odometry_radii_m=radii)
-        nominal = Delta(*task.nominal_delta)
-        estimator = MartinsAdaptive if task.adaptation == "martins" else RecursiveLeastSquares
-        bodies = task.recording_dir is not None
-        # The rows read only the twin's metrics: the reduced plant and the twin's telemetry run only for a
-        # recording, which shows them.
-        plants = ("twin", "reduced") if bodies else ("twin",)
-        common = {"duration_s": task.tracking_duration_s, "twin": twin, "record_bodies": bodies, "plants": plants,
-                  "telemetry": bodies}
-        runs = {
-            "a_stale": run_tracking(scenario, controller_delta=nominal, **common),
-            "b_reidentified": run_tracking(scenario, controller_delta=report.result.delta, **common),
-            "c_online": run_tracking(scenario, controller_delta=nominal,
-                                     adapter=lambda name, d, period: estimator(d, period), **common),
-        }
-        if task.recording_dir is not None:
-            for study, result in runs.items():
-                write_tracking_recording(result, Path(task.recording_dir) / f"{task.key}-{study}.rrd", twin.mj,
-                                         link_latest=False)
-        for study, result in runs.items():
-            for metric, value in _tracking_metrics(result).items():
-                row[f"{study}_{metric}"] = value
-        if task.trace_path:
-            _save_traces(task.trace_path, runs)
-    except Exception as exc:  # a variant's failure, or its crash, must not stop the sweep; the row carries it
-        row.update(status="error", error=one_line(exc))
-    row["seconds"] = time.perf_counter() - tic
-    return row
-
-
-def _save_traces(path: str, runs: dict) -> None:
-    """The paths and position errors of (a), (b), (c), subsampled to 10 Hz, for the sweep's recording."""
-    arrays = {}
-    for study, result in runs.items():
-        step = max(1, int(round(0.1 * result.scenario.controller.rate_Hz)))
-        sl = slice(None, None, step)
-        trace = result.plants["twin"]
-        arrays[f"{study}/t"] = result.t[sl]
-        arrays[f"{study}/x"], arrays[f"{study}/y"] = trace.pose.x[sl], trace.pose.y[sl]
-        arrays[f"{study}/position_error"] = np.hypot(trace.errors.e_x_m[sl], trace.errors.e_y_m[sl])
-        arrays["reference/x"], arrays["reference/y"] = result.reference.x[sl], result.reference.y[sl]
-    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, **arrays)
 
 
 # ------------------------------------------------------------------ the table
@@ -214,9 +111,9 @@ def _cell(value) -> str:
 # ------------------------------------------------------------------ backends
 Backend = Literal["local", "batch", "ray"]
 """Where the variants run: one variant per task of a local process pool; batches of variants stepped together in
-each worker process of that pool (twin/batch: the paper profile without sensors, twin.batch.sweep.scenario_unbatchable;
-the same rows, a tenth faster than the pool on a thousand variants here: docs/performance.md); or one variant per
-task of a Ray cluster."""
+each worker process of that pool (twin/batch: the paper profile without sensors,
+twin.studies.sweep_batch.scenario_unbatchable; the same rows, a tenth faster than the pool on a thousand variants
+here: docs/performance.md); or one variant per task of a Ray cluster."""
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses the batches in flight
 #: (one per worker, each at most this many).
 MAX_BATCH = 250
@@ -250,15 +147,13 @@ def _run_local(tasks, workers, on_row):
 
 
 def _run_batches(tasks, workers, threads, on_rows):
-    from twin.batch.sweep import run_batch
-
     size = min(MAX_BATCH, -(-len(tasks) // workers))
     batches = [tasks[i:i + size] for i in range(0, len(tasks), size)]
     if workers == 1 or len(batches) == 1:
         for batch in batches:
             on_rows(run_batch(batch, threads))
         return
-    with process_pool(min(workers, len(batches)), preload=("twin.batch.sweep",)) as pool:
+    with process_pool(min(workers, len(batches)), preload=("twin.studies.sweep_batch",)) as pool:
         futures = [pool.submit(run_batch, batch, threads) for batch in batches]
         for future in as_completed(futures):
             on_rows(future.result())
@@ -268,8 +163,6 @@ def check_backend(backend: Backend, scenario, record_variants: bool, model_path:
     """``batch`` refused, naming why, where the scenario (on ``model_path``) does not allow it."""
     if backend != "batch":
         return
-    from twin.batch.sweep import scenario_unbatchable
-
     reason = scenario_unbatchable(scenario, record_variants, model_path)
     if reason is not None:
         raise ParameterError("backend", f"batch: {reason}; run it with --backend local")

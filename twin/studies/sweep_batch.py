@@ -1,5 +1,5 @@
-"""A sweep's variants as batches: the rows of :func:`twin.studies.sweep.run_variant`, every stage of every variant
-of a batch stepped together (twin/batch/runs.py).
+"""A sweep's variants as batches: the rows of :func:`twin.studies.variant.run_variant`, every stage of every variant
+of a batch stepped together (twin/studies/batch_runs.py).
 
 Per variant, as unbatched: its perturbed model, analytic delta, identification twin and tracking twin; the fits on
 the reduced model (Levenberg-Marquardt from random starts) one variant at a time. Stepped together: the two
@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from twin.batch.lanes import TwinBatch, unbatchable
-from twin.batch.runs import controller_unbatchable, excite, track
 from twin.errors import one_line
 from twin.io.scenario import Scenario, load_scenario
 from twin.reduced.identify import identify, validate
@@ -24,9 +23,10 @@ from twin.robot.build import DEFAULT_MODEL, read_drive, read_spec
 from twin.robot.perturb import Perturbation, odometry_radii, perturbed_twin_model
 from twin.robot.sim import build_twin
 from twin.robot.steps import whole_steps
+from twin.studies.batch_runs import controller_unbatchable, excite, track
 from twin.studies.identification import excitation_specs
-from twin.studies.sweep import VariantTask, _save_traces, _tracking_metrics, run_variant
 from twin.studies.tracking import scenario_twin
+from twin.studies.variant import VariantTask, run_variant, save_traces, tracking_metrics
 
 STUDIES = ("a_stale", "b_reidentified", "c_online")
 
@@ -193,7 +193,7 @@ def _track(tasks, rows, lanes, scenario, models, radii, identified, period_steps
             continue
         mine = {study: runs[study][j] for study in STUDIES}
         for study, result in mine.items():
-            for metric, value in _tracking_metrics(result).items():
+            for metric, value in tracking_metrics(result).items():
                 rows[i][f"{study}_{metric}"] = value
         if tasks[i].trace_path:
-            _save_traces(tasks[i].trace_path, mine)
+            save_traces(tasks[i].trace_path, mine)
