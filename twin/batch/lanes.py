@@ -1,15 +1,20 @@
 """Twins stepped together: :class:`TwinBatch` runs N twins of the paper profile one control period at a time.
 
 Each twin keeps its own compiled model and data (a variant's perturbation changes masses, inertias, friction and
-the drive's gains). Per variant and period the batch runs the twin's own drive for the period (PaperPD.run: the
-native chunk, checked for saturation at both ends, rolled back and run step by step near the battery) and its
-physics checks, then reads its positions and velocities with one ``mj_getState``; the rest of what the twin's step
-does around the drive (the yaw's turns, the odometry, ground truth) is numpy over all variants at once
-(twin/batch/numerics.py). A variant whose physics or controller fails is masked: it steps no more, and its error is
-kept as the unbatched path would record it.
+the drive's gains). A period of a variant is, in Python, a handful of calls: ``mj_step`` for the first step, a read
+of its acceleration, ``mj_step`` for the rest, one ``mj_getState``. What the paper profile's drive (PaperPD.run)
+does around its native chunk is done on arrays over all variants afterwards: the saturation screen on the demanded
+voltage at the chunk's start and end (the same formula, in the same order of operations, against the same margin:
+the same decision bit for bit; ``qacc_warmstart`` after a step is that step's ``qacc``), the physics checks (MuJoCo's
+warnings, a finite state). A variant that fails either is put back where its period began and runs the period
+through the drive's own code (PaperPD.run: the native chunk, rolled back and run step by step near the battery, and
+Physics.check), as do the variants whose last period ended saturated: the row is then the unbatched path's in every
+case. The rest of what the twin's step does around the drive (the yaw's turns, the odometry, ground truth) is numpy
+over all variants (twin/batch/numerics.py). A variant whose physics or controller fails is masked: it steps no more,
+and its error is kept as the unbatched path would record it.
 
-The batch keeps its own turn counts and odometry and bypasses the twins' command channels: after a batch run, reset a
-twin (Twin.reset) before stepping it alone.
+The batch keeps its own turn counts, odometry and commands and bypasses the twins' command channels and the drives'
+readouts (PaperPD.state, commanded): after a batch run, reset a twin (Twin.reset) before stepping it alone.
 
 The physics calls release Python's GIL, so ``threads`` > 1 runs the variants' chunks on a small pool of threads.
 """
@@ -26,11 +31,20 @@ from twin.batch.numerics import BatchOdometry, count_turns, truth_velocities, ya
 from twin.errors import one_line
 from twin.robot.channel import Target
 from twin.robot.odometry import WheelOdometry
-from twin.robot.paper_drive import PaperPD
+from twin.robot.paper_drive import NEAR_LIMIT, PaperPD
+from twin.robot.physics import STATE_SPEC
 from twin.robot.sim import Twin
 
-#: What the batch reads after each chunk: positions, then velocities.
-READ_SPEC = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+#: What the batch reads after each chunk: the whole state that a period is put back to when it must be rerun
+#: (Physics.save's), which holds the positions, velocities and last accelerations the batch reads.
+READ_SPEC = STATE_SPEC
+_PARTS = {"qpos": mujoco.mjtState.mjSTATE_QPOS, "qvel": mujoco.mjtState.mjSTATE_QVEL,
+          "warmstart": mujoco.mjtState.mjSTATE_WARMSTART, "ctrl": mujoco.mjtState.mjSTATE_CTRL}
+
+
+def _offsets(m: mujoco.MjModel) -> dict[str, int]:
+    """Where each part the batch reads starts in READ_SPEC's layout (mj_getState orders the parts by their bits)."""
+    return {name: mujoco.mj_stateSize(m, int(READ_SPEC) & (int(bit) - 1)) for name, bit in _PARTS.items()}
 
 
 def unbatchable(twin: Twin, period_steps: int) -> str | None:
@@ -68,9 +82,13 @@ class TwinBatch:
             reason = unbatchable(twin, period_steps)
             if reason is not None:
                 raise ValueError(f"TwinBatch: {reason}")
-        nq, nv = twins[0].mj.nq, twins[0].mj.nv
-        if any((t.mj.nq, t.mj.nv) != (nq, nv) for t in twins):
-            raise ValueError("TwinBatch: the twins' joints differ (their states do not line up)")
+        m = twins[0].mj
+        at = _offsets(m)
+        phys = [t.physics for t in twins]
+        if any((t.mj.nq, t.mj.nv, t.mj.opt.timestep) != (m.nq, m.nv, m.opt.timestep) or _offsets(t.mj) != at
+               or t.physics.wheel_dofs != phys[0].wheel_dofs
+               or tuple(t.model.loop_actuators) != tuple(twins[0].model.loop_actuators) for t in twins):
+            raise ValueError("TwinBatch: the twins' joints, time steps, wheels or loop actuators do not line up")
         self.twins = twins
         self.n = n = len(twins)
         self.period_steps = period_steps
@@ -78,12 +96,31 @@ class TwinBatch:
         self.alive = np.ones(n, dtype=bool)
         self.errors: list[str | None] = [None] * n
         self.step_count = 0
-        phys = [t.physics for t in twins]
-        self._state = np.empty((n, nq + nv))
-        self._lanes = [(t.drive, t.mj, t.data, self._state[i]) for i, t in enumerate(twins)]
+        self._lanes = [(t.mj, t.data) for t in twins]
+        self._drives = [t.drive for t in twins]
+        # Views of every twin's buffers (valid for the data's lifetime, as Physics' own): np.concatenate reads them
+        # all in one call, where a read per twin would cost a Python call per twin and period.
+        self._views = {name: [getattr(t.data, name) for t in twins] for name in ("qpos", "qvel", "qacc_warmstart")}
+        self._ctrl = [t.data.ctrl for t in twins]
+        self._warnings = [t.data.warning.number for t in twins]
+        self._loop = tuple(int(a) for a in twins[0].model.loop_actuators)
+        self._at = at
+        self._cmd = np.zeros((n, 2))
+        self._slow = np.zeros(n, dtype=bool)
         self._qpos_adr = np.array([p.qpos_adr for p in phys])
-        self._qvel_adr = nq + np.array([p.root_dof for p in phys])
+        self._root_dof = np.array([p.root_dof for p in phys])
         self._wheel_q = np.array([p.wheel_qpos for p in phys]).T
+        self._wheel_dofs = np.array(phys[0].wheel_dofs)
+        # A payload's body adds its applied force to the state's tail, so the saved states differ in width.
+        self._base = [np.empty(mujoco.mj_stateSize(t.mj, READ_SPEC)) for t in twins]
+        self._start_qacc = np.zeros((n, m.nv))
+        self._start_rows = list(self._start_qacc)
+        # The drives' screen constants as arrays: PaperPD._demanded_voltage's, variant by variant.
+        drives = self._drives
+        self._gains = np.array([d._gains for d in drives]).T
+        self._a_v = np.array([d._a_v_scalars for d in drives]).T
+        self._a_w = np.array([d._a_w_scalars for d in drives]).T
+        self._near = np.array([NEAR_LIMIT * d._battery_V for d in drives])
         self._rows = np.arange(n)
         self.threads = threads
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
@@ -104,10 +141,17 @@ class TwinBatch:
         for twin in self.twins:
             twin.reset(x, y, theta)
         self.step_count = 0
-        get = mujoco.mj_getState
+        self._cmd[:] = 0.0
+        self._slow[:] = [d._saturated for d in self._drives]
+        # What a period is put back to when it must be rerun, but for what stepping changes (time, positions,
+        # velocities, warm start: the period's own) and the loop's ctrl (its command): the rest of the state
+        # (applied forces, the voltage actuators' ctrl, ...) does not change in a batch.
         for i in np.flatnonzero(self.alive).tolist():
-            _, m, d, row = self._lanes[i]
-            get(m, d, row, READ_SPEC)
+            m, d = self._lanes[i]
+            mujoco.mj_getState(m, d, self._base[i], READ_SPEC)
+        if len({d.time for _, d in self._lanes}) > 1:
+            raise ValueError("TwinBatch: the twins' clocks differ after reset (the batch keeps one time for all)")
+        self._read()
         phys = [t.physics for t in self.twins]
         self._last_yaw = np.array([p._last_yaw for p in phys])
         self._turns = np.array([p._yaw_turns for p in phys])
@@ -121,11 +165,17 @@ class TwinBatch:
 
     def command(self, v_m_s: np.ndarray, omega_rad_s: np.ndarray) -> None:
         """A command to every running twin, held for the next period (Twin.command without the channel's work:
-        the paper profile's channel passes it on at once, as this Target)."""
+        the paper profile's channel passes it on at once, and PaperPD.act_on puts it in the loop's ctrl)."""
         alive = self.alive
-        for i, v, w in zip(np.flatnonzero(alive).tolist(), np.asarray(v_m_s, float)[alive].tolist(),
-                           np.asarray(omega_rad_s, float)[alive].tolist(), strict=True):
-            self._lanes[i][0].act_on(Target(v, w))
+        rows = np.flatnonzero(alive)
+        v, w = np.asarray(v_m_s, float)[alive], np.asarray(omega_rad_s, float)[alive]
+        lv, lw = self._loop
+        ctrl = self._ctrl
+        for i, vi, wi in zip(rows.tolist(), v.tolist(), w.tolist(), strict=True):
+            c = ctrl[i]
+            c[lv] = vi
+            c[lw] = wi
+        self._cmd[rows, 0], self._cmd[rows, 1] = v, w
 
     def fail(self, index: int, message: str) -> None:
         """Stop twin ``index`` with ``message`` (its row's error)."""
@@ -136,47 +186,124 @@ class TwinBatch:
     # ------------------------------------------------------------ stepping
     def advance(self) -> None:
         """One control period for every running twin."""
-        steps, lanes, get = self.period_steps, self._lanes, mujoco.mj_getState
+        steps, lanes, step = self.period_steps, self._lanes, mujoco.mj_step
+        start = (self._time, self._q, self._v, self._w)  # where each twin's period begins
+        fast = np.flatnonzero(self.alive & ~self._slow)
 
-        def chunk(i: int) -> str | None:  # Twin.step's chunk: the drive, then the physics' checks
-            drive, m, d, row = lanes[i]
-            try:
-                drive.run(steps)
-                drive.physics.check()
-            except Exception as exc:  # this variant's failure (or crash), masked as run_variant records it
-                return one_line(exc)
-            get(m, d, row, READ_SPEC)
-            return None
+        # The drive's native chunk, its first step alone: that step's qacc (its qacc_warmstart after it) is the one
+        # PaperPD.run screens after mj_forward.
+        warm, get, rows = mujoco.mjtState.mjSTATE_WARMSTART, mujoco.mj_getState, self._start_rows
 
-        alive = np.flatnonzero(self.alive).tolist()
-        if self._pool is None or len(alive) < 2 * self.threads:
-            errors = [chunk(i) for i in alive]
-        else:
-            errors = list(self._pool.map(chunk, alive, chunksize=-(-len(alive) // self.threads)))
-        for i, error in zip(alive, errors, strict=True):
-            if error is not None:
-                self.fail(i, error)
+        def native(i: int) -> None:
+            m, d = lanes[i]
+            step(m, d)
+            get(m, d, rows[i], warm)
+            if steps > 1:
+                step(m, d, nstep=steps - 1)
+
+        failed = self._each(native, fast)
+        self._read()
+        ok = self._passed(fast, start, self._start_qacc)
+        if failed:
+            ok &= ~np.isin(fast, list(failed))
+        tried = set(fast[~ok].tolist())
+        again = sorted(tried | set(np.flatnonzero(self.alive & self._slow).tolist()))
+        for i in again:
+            self._run_alone(i, start, i in tried)
+        if again:
+            self._read()
         self.step_count += steps
         self._after_chunk()
 
+    def _each(self, fn, rows: np.ndarray) -> set[int]:
+        """``fn(i)`` for each twin of ``rows`` (on the pool when there is one); the twins whose call raised (a MuJoCo
+        error: the drive's own run says it as the unbatched path does)."""
+        def call(i: int) -> int | None:
+            try:
+                fn(i)
+            except Exception:
+                return i
+            return None
+
+        order = rows.tolist()
+        if self._pool is None or len(order) < 2 * self.threads:
+            out = [call(i) for i in order]
+        else:
+            out = list(self._pool.map(call, order, chunksize=-(-len(order) // self.threads)))
+        return {i for i in out if i is not None}
+
+    def _read(self) -> None:
+        """Every twin's time, positions, velocities and last accelerations (their warm start), in one call each."""
+        first = int(np.flatnonzero(self.alive)[0]) if self.alive.any() else 0
+        # One time for all: every twin steps the same steps of the same time step from time zero (checked).
+        self._time = self._lanes[first][1].time
+        n, views = self.n, self._views
+        self._q = np.concatenate(views["qpos"]).reshape(n, -1)  # np.stack's Python loop costs four times more
+        self._v = np.concatenate(views["qvel"]).reshape(n, -1)
+        self._w = np.concatenate(views["qacc_warmstart"]).reshape(n, -1)
+
+    def _passed(self, fast: np.ndarray, start: tuple, start_qacc: np.ndarray) -> np.ndarray:
+        """Which of ``fast`` ran their chunk as PaperPD.run would have kept it: the demanded voltage below the
+        margin at the chunk's start and end (PaperPD._demanded_voltage on arrays, a NaN fails), no MuJoCo warning
+        and a finite state (Physics.check)."""
+        if fast.size == 0:
+            return np.zeros(0, dtype=bool)
+        q, v, w = self._q[fast], self._v[fast], self._w[fast]
+        ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1) & np.isfinite(w).all(axis=1)
+        ok &= ~np.concatenate(self._warnings).reshape(self.n, -1)[fast].any(axis=1)
+        kPT, kDT, kPR, kDR = self._gains[:, fast]
+        avl, avr = self._a_v[:, fast]
+        awl, awr = self._a_w[:, fast]
+        cv, cw = self._cmd[fast, 0], self._cmd[fast, 1]
+        near = self._near[fast]
+        dofs = self._wheel_dofs
+        for qvel, qacc in ((start[2][fast][:, dofs], start_qacc[fast][:, dofs]), (v[:, dofs], w[:, dofs])):
+            ql, qr, al, ar = qvel[:, 0], qvel[:, 1], qacc[:, 0], qacc[:, 1]
+            u_v = kPT * (cv - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
+            u_w = kPR * (cw - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
+            ok &= np.maximum(np.abs(u_v - u_w), np.abs(u_v + u_w)) < near
+        return ok
+
+    def _run_alone(self, i: int, start: tuple, put_back: bool) -> None:
+        """Twin ``i``'s period through its own drive and checks (Twin.step's chunk), from the period's start."""
+        m, d = self._lanes[i]
+        drive = self._drives[i]
+        if put_back:  # undo the native attempt: the state, and the warnings it raised (none before it, or it stopped)
+            state, at = self._base[i].copy(), self._at
+            time_s, q, v, w = start
+            state[0] = time_s
+            state[at["qpos"]:at["qpos"] + m.nq] = q[i]
+            state[at["qvel"]:at["qvel"] + m.nv] = v[i]
+            state[at["warmstart"]:at["warmstart"] + m.nv] = w[i]
+            state[at["ctrl"] + np.array(self._loop)] = self._cmd[i]
+            mujoco.mj_setState(m, d, state, READ_SPEC)
+            self._warnings[i][:] = 0
+        drive.act_on(Target(float(self._cmd[i, 0]), float(self._cmd[i, 1])))
+        try:
+            drive.run(self.period_steps)
+            drive.physics.check()
+        except Exception as exc:  # this variant's failure (or crash), masked as run_variant records it
+            self.fail(i, one_line(exc))
+            return
+        self._slow[i] = drive._saturated
+
     def _after_chunk(self) -> None:
         """Physics.track_turns for every twin, then the odometry packet and ground truth."""
-        state = self._state
         self._truth(track=True)
         wl, wr = self._wheel_q
         rows = self._rows
-        self.odometry.update(state[rows, wl], state[rows, wr], self.step_count * self.dt)
+        self.odometry.update(self._q[rows, wl], self._q[rows, wr], self.step_count * self.dt)
 
     def _truth(self, track: bool = False) -> None:
-        s, rows = self._state, self._rows
-        a, b = self._qpos_adr, self._qvel_adr
-        x, y = s[rows, a], s[rows, a + 1]
-        qw, qx, qy, qz = s[rows, a + 3], s[rows, a + 4], s[rows, a + 5], s[rows, a + 6]
+        q, v, rows = self._q, self._v, self._rows
+        a, b = self._qpos_adr, self._root_dof
+        x, y = q[rows, a], q[rows, a + 1]
+        qw, qx, qy, qz = q[rows, a + 3], q[rows, a + 4], q[rows, a + 5], q[rows, a + 6]
         yaw = yaw_of_quaternions(qw, qx, qy, qz)
         if track:
             self._turns = count_turns(yaw, self._last_yaw, self._turns)
         self._last_yaw = yaw
-        v, omega = truth_velocities(yaw, qx, qy, qz, qw, s[rows, b], s[rows, b + 1], s[rows, b + 3], s[rows, b + 4],
-                                    s[rows, b + 5])
-        self.truth = (x, y, yaw + 2.0 * math.pi * self._turns, v, omega)
+        vel = truth_velocities(yaw, qx, qy, qz, qw, v[rows, b], v[rows, b + 1], v[rows, b + 3], v[rows, b + 4],
+                               v[rows, b + 5])
+        self.truth = (x, y, yaw + 2.0 * math.pi * self._turns, *vel)
         """Ground truth of every twin now: x, y, theta (unwrapped from reset), v, omega (arrays)."""
