@@ -107,21 +107,19 @@ class TwinBatch:
         self._at = at
         self._cmd = np.zeros((n, 2))
         self._slow = np.zeros(n, dtype=bool)
-        self._qpos_adr = np.array([p.qpos_adr for p in phys])
-        self._root_dof = np.array([p.root_dof for p in phys])
-        self._wheel_q = np.array([p.wheel_qpos for p in phys]).T
+        if len({(p.qpos_adr, p.root_dof, p.wheel_qpos) for p in phys}) > 1:
+            raise ValueError("TwinBatch: the twins' free joints or wheels sit at different addresses")
+        self._qpos_adr, self._root_dof, self._wheel_q = phys[0].qpos_adr, phys[0].root_dof, phys[0].wheel_qpos
         self._wheel_dofs = np.array(phys[0].wheel_dofs)
         # A payload's body adds its applied force to the state's tail, so the saved states differ in width.
         self._base = [np.empty(mujoco.mj_stateSize(t.mj, READ_SPEC)) for t in twins]
-        self._start_qacc = np.zeros((n, m.nv))
-        self._start_rows = list(self._start_qacc)
+        self._start_qacc = [[0.0] * m.nv for _ in range(n)]
         # The drives' screen constants as arrays: PaperPD._demanded_voltage's, variant by variant.
         drives = self._drives
         self._gains = np.array([d._gains for d in drives]).T
         self._a_v = np.array([d._a_v_scalars for d in drives]).T
         self._a_w = np.array([d._a_w_scalars for d in drives]).T
         self._near = np.array([NEAR_LIMIT * d._battery_V for d in drives])
-        self._rows = np.arange(n)
         self.threads = threads
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
 
@@ -165,17 +163,11 @@ class TwinBatch:
 
     def command(self, v_m_s: np.ndarray, omega_rad_s: np.ndarray) -> None:
         """A command to every running twin, held for the next period (Twin.command without the channel's work:
-        the paper profile's channel passes it on at once, and PaperPD.act_on puts it in the loop's ctrl)."""
+        the paper profile's channel passes it on at once, and the period puts it in the loop's ctrl as
+        PaperPD.act_on does)."""
         alive = self.alive
-        rows = np.flatnonzero(alive)
-        v, w = np.asarray(v_m_s, float)[alive], np.asarray(omega_rad_s, float)[alive]
-        lv, lw = self._loop
-        ctrl = self._ctrl
-        for i, vi, wi in zip(rows.tolist(), v.tolist(), w.tolist(), strict=True):
-            c = ctrl[i]
-            c[lv] = vi
-            c[lw] = wi
-        self._cmd[rows, 0], self._cmd[rows, 1] = v, w
+        self._cmd[alive, 0] = np.asarray(v_m_s, float)[alive]
+        self._cmd[alive, 1] = np.asarray(omega_rad_s, float)[alive]
 
     def fail(self, index: int, message: str) -> None:
         """Stop twin ``index`` with ``message`` (its row's error)."""
@@ -191,19 +183,24 @@ class TwinBatch:
         fast = np.flatnonzero(self.alive & ~self._slow)
 
         # The drive's native chunk, its first step alone: that step's qacc (its qacc_warmstart after it) is the one
-        # PaperPD.run screens after mj_forward.
-        warm, get, rows = mujoco.mjtState.mjSTATE_WARMSTART, mujoco.mj_getState, self._start_rows
+        # PaperPD.run screens after mj_forward. Read by tolist(): after a step has evicted the caches, one
+        # mj_getState costs a variant 6 % of its period, tolist() 2 % (measured).
+        warm, starts = self._views["qacc_warmstart"], self._start_qacc
+        ctrl, (lv, lw), cv, cw = self._ctrl, self._loop, self._cmd[:, 0].tolist(), self._cmd[:, 1].tolist()
 
         def native(i: int) -> None:
             m, d = lanes[i]
+            c = ctrl[i]  # PaperPD.act_on's ctrl, written here while the twin's data is in cache
+            c[lv] = cv[i]
+            c[lw] = cw[i]
             step(m, d)
-            get(m, d, rows[i], warm)
+            starts[i] = warm[i].tolist()
             if steps > 1:
                 step(m, d, nstep=steps - 1)
 
         failed = self._each(native, fast)
         self._read()
-        ok = self._passed(fast, start, self._start_qacc)
+        ok = self._passed(fast, start, np.array(starts))
         if failed:
             ok &= ~np.isin(fast, list(failed))
         tried = set(fast[~ok].tolist())
@@ -218,19 +215,26 @@ class TwinBatch:
     def _each(self, fn, rows: np.ndarray) -> set[int]:
         """``fn(i)`` for each twin of ``rows`` (on the pool when there is one); the twins whose call raised (a MuJoCo
         error: the drive's own run says it as the unbatched path does)."""
-        def call(i: int) -> int | None:
-            try:
-                fn(i)
-            except Exception:
-                return i
-            return None
-
         order = rows.tolist()
+        failed: set[int] = set()
         if self._pool is None or len(order) < 2 * self.threads:
-            out = [call(i) for i in order]
-        else:
-            out = list(self._pool.map(call, order, chunksize=-(-len(order) // self.threads)))
-        return {i for i in out if i is not None}
+            for i in order:
+                try:
+                    fn(i)
+                except Exception:
+                    failed.add(i)
+            return failed
+
+        def part(chunk: list[int]) -> None:
+            for i in chunk:
+                try:
+                    fn(i)
+                except Exception:
+                    failed.add(i)
+
+        size = -(-len(order) // self.threads)
+        list(self._pool.map(part, [order[k:k + size] for k in range(0, len(order), size)]))
+        return failed
 
     def _read(self) -> None:
         """Every twin's time, positions, velocities and last accelerations (their warm start), in one call each."""
@@ -245,24 +249,23 @@ class TwinBatch:
     def _passed(self, fast: np.ndarray, start: tuple, start_qacc: np.ndarray) -> np.ndarray:
         """Which of ``fast`` ran their chunk as PaperPD.run would have kept it: the demanded voltage below the
         margin at the chunk's start and end (PaperPD._demanded_voltage on arrays, a NaN fails), no MuJoCo warning
-        and a finite state (Physics.check)."""
-        if fast.size == 0:
-            return np.zeros(0, dtype=bool)
-        q, v, w = self._q[fast], self._v[fast], self._w[fast]
-        ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1) & np.isfinite(w).all(axis=1)
-        ok &= ~np.concatenate(self._warnings).reshape(self.n, -1)[fast].any(axis=1)
-        kPT, kDT, kPR, kDR = self._gains[:, fast]
-        avl, avr = self._a_v[:, fast]
-        awl, awr = self._a_w[:, fast]
-        cv, cw = self._cmd[fast, 0], self._cmd[fast, 1]
-        near = self._near[fast]
-        dofs = self._wheel_dofs
-        for qvel, qacc in ((start[2][fast][:, dofs], start_qacc[fast][:, dofs]), (v[:, dofs], w[:, dofs])):
-            ql, qr, al, ar = qvel[:, 0], qvel[:, 1], qacc[:, 0], qacc[:, 1]
-            u_v = kPT * (cv - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
-            u_w = kPR * (cw - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
-            ok &= np.maximum(np.abs(u_v - u_w), np.abs(u_v + u_w)) < near
-        return ok
+        and a finite state (Physics.check). Computed over every twin and then taken at ``fast``: numpy's
+        indexing per array would cost more than the arithmetic (a stopped twin's NaN only fails itself)."""
+        q, v, w = self._q, self._v, self._w
+        dl, dr = self._wheel_dofs.tolist()
+        kPT, kDT, kPR, kDR = self._gains
+        avl, avr = self._a_v
+        awl, awr = self._a_w
+        cv, cw = self._cmd[:, 0], self._cmd[:, 1]
+        with np.errstate(all="ignore"):
+            ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1) & np.isfinite(w).all(axis=1)
+            ok &= ~np.concatenate(self._warnings).reshape(self.n, -1).any(axis=1)
+            for qvel, qacc in ((start[2], start_qacc), (v, w)):
+                ql, qr, al, ar = qvel[:, dl], qvel[:, dr], qacc[:, dl], qacc[:, dr]
+                u_v = kPT * (cv - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
+                u_w = kPR * (cw - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
+                ok &= np.maximum(np.abs(u_v - u_w), np.abs(u_v + u_w)) < self._near
+        return ok[fast]
 
     def _run_alone(self, i: int, start: tuple, put_back: bool) -> None:
         """Twin ``i``'s period through its own drive and checks (Twin.step's chunk), from the period's start."""
@@ -291,19 +294,17 @@ class TwinBatch:
         """Physics.track_turns for every twin, then the odometry packet and ground truth."""
         self._truth(track=True)
         wl, wr = self._wheel_q
-        rows = self._rows
-        self.odometry.update(self._q[rows, wl], self._q[rows, wr], self.step_count * self.dt)
+        self.odometry.update(self._q[:, wl], self._q[:, wr], self.step_count * self.dt)
 
     def _truth(self, track: bool = False) -> None:
-        q, v, rows = self._q, self._v, self._rows
+        q, v = self._q, self._v
         a, b = self._qpos_adr, self._root_dof
-        x, y = q[rows, a], q[rows, a + 1]
-        qw, qx, qy, qz = q[rows, a + 3], q[rows, a + 4], q[rows, a + 5], q[rows, a + 6]
+        x, y = q[:, a], q[:, a + 1]
+        qw, qx, qy, qz = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
         yaw = yaw_of_quaternions(qw, qx, qy, qz)
         if track:
             self._turns = count_turns(yaw, self._last_yaw, self._turns)
         self._last_yaw = yaw
-        vel = truth_velocities(yaw, qx, qy, qz, qw, v[rows, b], v[rows, b + 1], v[rows, b + 3], v[rows, b + 4],
-                               v[rows, b + 5])
+        vel = truth_velocities(yaw, qx, qy, qz, qw, v[:, b], v[:, b + 1], v[:, b + 3], v[:, b + 4], v[:, b + 5])
         self.truth = (x, y, yaw + 2.0 * math.pi * self._turns, *vel)
         """Ground truth of every twin now: x, y, theta (unwrapped from reset), v, omega (arrays)."""
