@@ -4,6 +4,7 @@
     python bench/bench_batch.py threads [--size 100]
     python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
     python bench/bench_batch.py inprocess [--size 50]
+    python bench/bench_batch.py period [--sizes 100 1000] [--rounds 40]
 
 - scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core
   (twin.studies.sweep_batch.run_batch: the builds, both excitations, the fits, (a), (b), (c)), its time per variant
@@ -16,6 +17,11 @@
 - inprocess: tracking alone (sweep_circle, 4 s, RLS) on N twins: TwinBatch + track against run_tracking twin by twin,
   and bare mj_step interleaved variant by variant (ten steps each, as the batch steps) against variant after variant,
   each over bare mj_step variant after variant; three sittings.
+- period: the marginal cost of a control period: N twins (payloads over 0-5 kg) driving a circle; a round is ten
+  periods of every twin as a batch (command + advance), and the same steps as bare mj_step (ten per call) variant
+  after variant (what a variant alone costs) and in lock-step (ten steps of each variant in turn), taken in
+  alternation round after round (this machine's speed drifts within seconds); for each, the ratio of the sums over
+  the variant-after-variant bare physics and the median of the rounds' ratios.
 - montecarlo: `twin sweep` of the Monte-Carlo (durations shortened as given) end to end as a process, batch against
   the local process pool, on the same workers; the two results tables compared row by row.
 
@@ -31,6 +37,7 @@ import compileall
 import csv
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -217,6 +224,63 @@ def inprocess(size: int) -> list[dict]:
     return out
 
 
+def period(sizes, rounds: int) -> list[dict]:
+    out = []
+    for n in sizes:
+        out.append(_period_one(n, rounds if n <= 100 else max(10, rounds * 100 // n)))
+        print(json.dumps(out[-1]), file=sys.stderr)
+    return out
+
+
+def _period_one(n: int, rounds: int) -> dict:
+    import numpy as np
+
+    from twin.batch.lanes import TwinBatch
+    from twin.robot.perturb import Perturbation, perturbed_twin_model
+    from twin.robot.sim import build_twin
+
+    twins = [build_twin(perturbed_twin_model(Perturbation(payload_kg=5.0 * i / n), textures=False)) for i in range(n)]
+    batch = TwinBatch(twins, 10)
+    batch.reset(0.0, 0.0, 0.0)
+    v, w = np.full(n, 0.2), np.full(n, 0.3)
+    batch.command(v, w)
+    for _ in range(50):  # past the start's transient, on the circle
+        batch.advance()
+    pairs = [(t.mj, t.data) for t in twins]
+    periods = 10  # a round: ten periods of every variant
+
+    def sequential():  # bare physics, variant after variant: what a variant alone costs
+        for m, d in pairs:
+            for _ in range(periods):
+                mujoco.mj_step(m, d, nstep=10)
+
+    def interleaved():  # bare physics in lock-step, ten steps of each variant in turn
+        for _ in range(periods):
+            for m, d in pairs:
+                mujoco.mj_step(m, d, nstep=10)
+
+    def batched():
+        for _ in range(periods):
+            batch.command(v, w)
+            batch.advance()
+
+    times: dict = {"sequential": [], "interleaved": [], "batch": []}
+    for _ in range(rounds):
+        for name, fn in (("sequential", sequential), ("interleaved", interleaved), ("batch", batched)):
+            times[name].append(timed(fn))
+    seq = times["sequential"]
+
+    def ratio(name: str) -> tuple[float, float]:
+        mine = times[name]
+        return (round(sum(mine) / sum(seq), 3),
+                round(statistics.median(y / x for x, y in zip(seq, mine, strict=True)), 3))
+
+    per_period_us = sum(seq) / rounds / n / periods * 1e6
+    return {"variants": n, "rounds": rounds, "bare_us_per_variant_period": round(per_period_us, 1),
+            "batch_over_bare": ratio("batch"), "interleaved_over_bare": ratio("interleaved"),
+            "exact_path_steps": batch.saturated_steps}
+
+
 def timed(fn) -> float:
     tic = time.perf_counter()
     fn()
@@ -230,8 +294,9 @@ def main() -> None:
         print(json.dumps(one_size(n, tracking, ident, int(sys.argv[5]) if len(sys.argv) > 5 else 1)))
         return
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("part", choices=["scan", "threads", "montecarlo", "inprocess"])
-    p.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 100, 1000])
+    p.add_argument("part", choices=["scan", "threads", "montecarlo", "inprocess", "period"])
+    p.add_argument("--sizes", type=int, nargs="+", default=None)
+    p.add_argument("--rounds", type=int, default=40)
     p.add_argument("--size", type=int, default=100)
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--workers", type=int, default=2)
@@ -239,7 +304,9 @@ def main() -> None:
     p.add_argument("--identification", type=float, default=3.0)
     a = p.parse_args()
     if a.part == "scan":
-        result = scan(a.sizes, a.tracking, a.identification)
+        result = scan(a.sizes or [1, 10, 100, 1000], a.tracking, a.identification)
+    elif a.part == "period":
+        result = period(a.sizes or [100, 1000], a.rounds)
     elif a.part == "inprocess":
         result = inprocess(a.size if a.size != 100 else 50)
     elif a.part == "threads":

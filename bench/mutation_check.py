@@ -305,9 +305,27 @@ MUTATIONS = {
     ),
     "batch-odometry-one-wheel": (
         "twin/batch/lanes.py",
-        "self.odometry.update(state[rows, wl], state[rows, wr], self.step_count * self.dt)",
-        "self.odometry.update(state[rows, wr], state[rows, wr], self.step_count * self.dt)",
+        "self.odometry.update(self._q[:, wl], self._q[:, wr], self.step_count * self.dt)",
+        "self.odometry.update(self._q[:, wr], self._q[:, wr], self.step_count * self.dt)",
         "the batch's odometry reads the right wheel's angle for both wheels",
+    ),
+    "batch-ignores-warnings": (
+        "twin/batch/lanes.py",
+        "ok &= ~np.concatenate(self._warnings).reshape(self.n, -1).any(axis=1)",
+        "ok &= True",
+        "the batch keeps a native chunk in which MuJoCo warned (and reset the data)",
+    ),
+    "batch-no-put-back": (
+        "twin/batch/lanes.py",
+        "        if put_back:",
+        "        if False:",
+        "a period rerun through the drive starts from the failed native attempt's end, not the period's start",
+    ),
+    "batch-no-start-screen": (
+        "twin/batch/lanes.py",
+        "for qvel, qacc in ((start[2], start_qacc), (v, w)):",
+        "for qvel, qacc in ((v, w),):",
+        "the batch screens the demanded voltage at the chunk's end only",
     ),
     "batch-rls-ignores-floor": (
         "twin/batch/numerics.py",

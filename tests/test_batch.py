@@ -165,3 +165,19 @@ def test_a_control_rate_off_the_packets_is_refused(tmp_path):
                                                                 "pose_source: ground_truth\n  rate_Hz: 25"))
     assert "controller.rate_Hz (25 Hz)" in scenario_unbatchable(load_scenario(scenario))
     assert scenario_unbatchable(load_scenario(SWEEP_CIRCLE)) is None
+
+
+def test_a_command_is_not_held_past_the_command_paths_timeout():
+    """The paper profile's command path zeroes a command older than its timeout, which the batch does not model: it
+    refuses the period that would reach it rather than drive on a stale command."""
+    twins = [build_twin(perturbed_twin_model(Perturbation()))]
+    timeout = twins[0].channel.timeout
+    batch = TwinBatch(twins, period_steps=10)
+    batch.reset(0.0, 0.0, 0.0)
+    batch.command(np.array([0.1]), np.zeros(1))
+    for _ in range(timeout // 10):
+        batch.advance()
+    with pytest.raises(ValueError, match="timeout"):
+        batch.advance()
+    batch.command(np.array([0.1]), np.zeros(1))
+    batch.advance()

@@ -42,6 +42,12 @@ _PARTS = {"qpos": mujoco.mjtState.mjSTATE_QPOS, "qvel": mujoco.mjtState.mjSTATE_
           "warmstart": mujoco.mjtState.mjSTATE_WARMSTART, "ctrl": mujoco.mjtState.mjSTATE_CTRL}
 
 
+#: The state a period put back does not carry over from the period's start (TwinBatch._run_alone restores the
+#: rest from the reset's snapshot): the batch takes only twins that have none of it.
+_UNRESTORED = (mujoco.mjtState.mjSTATE_ACT | mujoco.mjtState.mjSTATE_HISTORY | mujoco.mjtState.mjSTATE_PLUGIN
+               | mujoco.mjtState.mjSTATE_PLASTIC)
+
+
 def _offsets(m: mujoco.MjModel) -> dict[str, int]:
     """Where each part the batch reads starts in READ_SPEC's layout (mj_getState orders the parts by their bits)."""
     return {name: mujoco.mj_stateSize(m, int(READ_SPEC) & (int(bit) - 1)) for name, bit in _PARTS.items()}
@@ -68,6 +74,8 @@ def unbatchable(twin: Twin, period_steps: int) -> str | None:
         return "the control period is not the sensor packet's"
     if twin.drive.max_chunk < period_steps:
         return "the drive cannot run a control period natively"
+    if mujoco.mj_stateSize(twin.mj, _UNRESTORED):
+        return "the model has activations, actuator history, plugin or plasticity state (a period put back keeps none)"
     return None
 
 
@@ -106,6 +114,12 @@ class TwinBatch:
         self._loop = tuple(int(a) for a in twins[0].model.loop_actuators)
         self._at = at
         self._cmd = np.zeros((n, 2))
+        # A command path with a timeout (the paper profile's cmd_vel timeout) zeroes a command left standing that
+        # long; the batch does not model it, so it refuses a period that would reach it (unbatchable: the timeout
+        # is longer than one period, so a command each period never times out).
+        timeouts = [t.channel.timeout for t in twins if t.channel.timeout is not None]
+        self._timeout_steps = min(timeouts) if timeouts else None
+        self._since_command = 0
         self._slow = np.zeros(n, dtype=bool)
         if len({(p.qpos_adr, p.root_dof, p.wheel_qpos) for p in phys}) > 1:
             raise ValueError("TwinBatch: the twins' free joints or wheels sit at different addresses")
@@ -136,9 +150,13 @@ class TwinBatch:
     # ------------------------------------------------------------ state
     def reset(self, x: float, y: float, theta: float) -> None:
         """Every twin at (x, y, theta) at rest, at time zero (Twin.reset), and the batch's own records of them."""
-        for twin in self.twins:
-            twin.reset(x, y, theta)
+        for i in np.flatnonzero(self.alive).tolist():
+            try:
+                self.twins[i].reset(x, y, theta)
+            except Exception as exc:  # one twin's (a start pose its world refuses): its row's error, as unbatched
+                self.fail(i, one_line(exc))
         self.step_count = 0
+        self._since_command = 0
         self._cmd[:] = 0.0
         self._slow[:] = [d._saturated for d in self._drives]
         # What a period is put back to when it must be rerun, but for what stepping changes (time, positions,
@@ -147,7 +165,7 @@ class TwinBatch:
         for i in np.flatnonzero(self.alive).tolist():
             m, d = self._lanes[i]
             mujoco.mj_getState(m, d, self._base[i], READ_SPEC)
-        if len({d.time for _, d in self._lanes}) > 1:
+        if len({self._lanes[i][1].time for i in np.flatnonzero(self.alive).tolist()}) > 1:
             raise ValueError("TwinBatch: the twins' clocks differ after reset (the batch keeps one time for all)")
         self._read()
         phys = [t.physics for t in self.twins]
@@ -168,6 +186,7 @@ class TwinBatch:
         alive = self.alive
         self._cmd[alive, 0] = np.asarray(v_m_s, float)[alive]
         self._cmd[alive, 1] = np.asarray(omega_rad_s, float)[alive]
+        self._since_command = 0
 
     def fail(self, index: int, message: str) -> None:
         """Stop twin ``index`` with ``message`` (its row's error)."""
@@ -179,6 +198,10 @@ class TwinBatch:
     def advance(self) -> None:
         """One control period for every running twin."""
         steps, lanes, step = self.period_steps, self._lanes, mujoco.mj_step
+        if self._timeout_steps is not None and self._since_command + steps > self._timeout_steps:
+            raise ValueError(f"TwinBatch.advance: the command would stand longer than the command path's timeout "
+                             f"({self._timeout_steps} steps), which the batch does not model: command more often")
+        self._since_command += steps
         start = (self._time, self._q, self._v, self._w)  # where each twin's period begins
         fast = np.flatnonzero(self.alive & ~self._slow)
 
