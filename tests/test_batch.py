@@ -181,3 +181,16 @@ def test_a_command_is_not_held_past_the_command_paths_timeout():
         batch.advance()
     batch.command(np.array([0.1]), np.zeros(1))
     batch.advance()
+
+
+def test_auto_batches_large_sweeps_where_the_scenario_allows_it():
+    """`--backend auto` (the default): the batch from AUTO_BATCH_MIN variants per worker on, where it applies; the
+    pool below that, on a scenario the batch cannot run, and for per-variant recordings."""
+    from twin.studies.sweep import AUTO_BATCH_MIN, check_backend
+
+    circle, kobuki = load_scenario(SWEEP_CIRCLE), load_scenario(SCENARIOS / "kobuki_circle.yaml")
+    assert check_backend("auto", circle, False, None, AUTO_BATCH_MIN * 2, 2) == "batch"
+    assert check_backend("auto", circle, False, None, AUTO_BATCH_MIN * 2 - 1, 2) == "local"
+    assert check_backend("auto", circle, True, None, AUTO_BATCH_MIN * 2, 2) == "local"
+    assert check_backend("auto", kobuki, False, None, AUTO_BATCH_MIN * 2, 2) == "local"
+    assert check_backend("local", circle, False, None, AUTO_BATCH_MIN * 2, 2) == "local"

@@ -427,10 +427,11 @@ def _sweep_parser(sub) -> None:
     p.add_argument("sweep", metavar="SWEEP.yaml", type=_existing_file)
     _model_option(p, "MJCF every variant perturbs, instead of the scenario's model (a `twin calibrate` model, say)")
     _workers_option(p, None, f"parallel variants, 1 to {MAX_WORKERS} (default: every core)")
-    p.add_argument("--backend", choices=["local", "batch", "ray"], default="local",
-                   help="local (default): one variant per worker process; batch: variants stepped together in each "
-                        "worker (twin/batch; the same rows, a tenth faster on large sweeps: docs/performance.md); "
-                        "ray: a Ray cluster")
+    p.add_argument("--backend", choices=["auto", "local", "batch", "ray"], default="auto",
+                   help="auto (default): batch where the scenario allows it with 100 variants or more per worker, "
+                        "else local; local: one variant per worker process; batch: variants stepped together in "
+                        "each worker (twin/batch; the same rows, 1.46x faster on 1000 variants: "
+                        "docs/performance.md); ray: a Ray cluster")
     p.add_argument("--threads", type=_number(1, MAX_WORKERS, integer=True), default=1, metavar="N",
                    help="physics threads in each batch (the batch backend; default 1)")
     p.add_argument("--ray-address", metavar="ADDR", help="host:port of a Ray cluster (default: a local Ray)")

@@ -109,11 +109,15 @@ def _cell(value) -> str:
 
 
 # ------------------------------------------------------------------ backends
-Backend = Literal["local", "batch", "ray"]
+Backend = Literal["auto", "local", "batch", "ray"]
 """Where the variants run: one variant per task of a local process pool; batches of variants stepped together in
 each worker process of that pool (twin/batch: the paper profile without sensors,
-twin.studies.sweep_batch.scenario_unbatchable; the same rows, a tenth faster than the pool on a thousand variants
-here: docs/performance.md); or one variant per task of a Ray cluster."""
+twin.studies.sweep_batch.scenario_unbatchable; the same rows, 1.46x faster than the pool on a thousand variants
+here: docs/performance.md); or one variant per task of a Ray cluster. ``auto`` (the default) is ``batch`` where
+the scenario allows it and each worker gets at least AUTO_BATCH_MIN variants, else ``local``."""
+#: The fewest variants per worker for which ``auto`` batches: below a hundred the batch's fixed cost per control
+#: period (numpy's per call) is not yet spread thin (docs/performance.md, bench/bench_batch.py scan).
+AUTO_BATCH_MIN = 100
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses the batches in flight
 #: (one per worker, each at most this many).
 MAX_BATCH = 250
@@ -159,13 +163,18 @@ def _run_batches(tasks, workers, threads, on_rows):
             on_rows(future.result())
 
 
-def check_backend(backend: Backend, scenario, record_variants: bool, model_path: str | None) -> None:
-    """``batch`` refused, naming why, where the scenario (on ``model_path``) does not allow it."""
-    if backend != "batch":
-        return
+def check_backend(backend: Backend, scenario, record_variants: bool, model_path: str | None,
+                  variants: int = 0, workers: int = 1) -> Backend:
+    """The backend that runs: ``batch`` refused, naming why, where the scenario (on ``model_path``) does not allow
+    it; ``auto`` resolved (``batch`` where allowed with at least AUTO_BATCH_MIN of ``variants`` per worker)."""
+    if backend not in ("batch", "auto"):
+        return backend
     reason = scenario_unbatchable(scenario, record_variants, model_path)
+    if backend == "auto":
+        return "batch" if reason is None and variants >= AUTO_BATCH_MIN * workers else "local"
     if reason is not None:
         raise ParameterError("backend", f"batch: {reason}; run it with --backend local")
+    return backend
 
 
 def _run_ray(tasks, workers, address, on_row):
@@ -215,7 +224,7 @@ class SweepOutcome:
                 "provenance": self.provenance, "rows": self.rows}
 
 
-def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "local",
+def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = None, backend: Backend = "auto",
               ray_address: str | None = None, resume: bool = False, progress: Progress | None = None,
               plots: bool = True, record: bool = True, model_path: str | Path | None = None,
               threads: int = 1) -> SweepOutcome:
@@ -229,6 +238,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
         raise ParameterError("workers", f"must be in [1, {MAX_WORKERS}], got {workers}")
     if backend not in get_args(Backend):
         raise ParameterError("backend", f"must be one of {', '.join(get_args(Backend))}, got {backend!r}")
+    requested = backend
     if not 1 <= threads <= MAX_WORKERS:
         raise ParameterError("threads", f"must be in [1, {MAX_WORKERS}], got {threads}")
     if ray_address and backend != "ray":
@@ -244,9 +254,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     if model_path is None:
         model_path = scenario.model
     model_path = None if model_path is None else str(model_path)
-    check_backend(backend, scenario, spec.record_variants, model_path)
+    backend = check_backend(backend, scenario, spec.record_variants, model_path, len(spec.variants), workers)
     if threads > 1 and backend != "batch":
-        raise ParameterError("threads", "only with the batch backend")
+        raise ParameterError("threads", "only with the batch backend (auto chose local here)" if backend == "local"
+                             and requested == "auto" else "only with the batch backend")
     out.mkdir(parents=True, exist_ok=True)
     done = table.read_done() if resume else {}
     world_path = None if scenario.world is None else str(scenario.world)
