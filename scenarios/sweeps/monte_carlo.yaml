@@ -1,6 +1,7 @@
 # A Monte-Carlo of the paper's circle over the plausible range of payload, tyre wear and tyre friction: 1000
-# variants, each re-identified and tracked three ways. bench/bench_batch.py times it as batches
-# (`twin sweep --backend batch`) against the process pool (the default).
+# variants, each re-identified and tracked three ways. `twin sweep` runs it as batches (`--backend auto`, the default,
+# picks the batch for this many variants); bench/bench_batch.py times that against the process pool (`--backend
+# local`).
 name: monte_carlo
 scenario: ../sweep_circle.yaml
 tracking_duration_s: 60
