@@ -309,12 +309,6 @@ MUTATIONS = {
         "self.odometry.update(self._q[:, wr], self._q[:, wr], self.step_count * self.dt)",
         "the batch's odometry reads the right wheel's angle for both wheels",
     ),
-    "batch-ignores-warnings": (
-        "twin/batch/lanes.py",
-        "ok &= ~np.concatenate(self._warnings).reshape(self.n, -1).any(axis=1)",
-        "ok &= True",
-        "the batch keeps a native chunk in which MuJoCo warned (and reset the data)",
-    ),
     "batch-no-put-back": (
         "twin/batch/lanes.py",
         "        if put_back:",

@@ -194,3 +194,33 @@ def test_auto_batches_large_sweeps_where_the_scenario_allows_it():
     assert check_backend("auto", circle, True, None, AUTO_BATCH_MIN * 2, 2) == "local"
     assert check_backend("auto", kobuki, False, None, AUTO_BATCH_MIN * 2, 2) == "local"
     assert check_backend("local", circle, False, None, AUTO_BATCH_MIN * 2, 2) == "local"
+
+
+def test_a_base_flung_past_mujocos_limits_stops_the_variant_as_unbatched():
+    """A base flung past MuJoCo's position limit within a period: mj_step warns and resets the data mid-chunk; the
+    batch puts the period back and stops that twin with the unbatched path's error, at the same time."""
+    scenario = load_scenario(SWEEP_CIRCLE)
+
+    def spin(twin):
+        twin.data.qpos[twin.physics.qpos_adr] = 9.99e9
+        twin.data.qvel[twin.physics.root_dof] = 1e9
+
+    twins = [scenario_twin(scenario, perturbed_twin_model(Perturbation())) for _ in range(2)]
+    batch = TwinBatch(twins, period_steps=10)
+    batch.reset(0.0, 0.0, 0.0)
+    batch.command(np.array([0.1, 0.1]), np.zeros(2))
+    batch.advance()
+    spin(twins[0])
+    batch.sync()
+    for _ in range(3):
+        batch.command(np.array([0.1, 0.1]), np.zeros(2))
+        batch.advance()
+    alone = scenario_twin(scenario, perturbed_twin_model(Perturbation()))
+    alone.reset(0.0, 0.0, 0.0)
+    alone.command(0.1, 0.0)
+    alone.step(10)
+    spin(alone)
+    with pytest.raises(PhysicsError) as raised:
+        alone.step(30)
+    assert list(batch.alive) == [False, True]
+    assert batch.errors[0] == str(raised.value).splitlines()[0]

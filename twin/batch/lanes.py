@@ -259,6 +259,11 @@ class TwinBatch:
         list(self._pool.map(part, [order[k:k + size] for k in range(0, len(order), size)]))
         return failed
 
+    def sync(self) -> None:
+        """Read every twin's state again: after a twin's data was changed between periods (a period put back
+        returns to the state read after the last one)."""
+        self._read()
+
     def _read(self) -> None:
         """Every twin's time, positions, velocities and last accelerations (their warm start), in one call each."""
         first = int(np.flatnonzero(self.alive)[0]) if self.alive.any() else 0
