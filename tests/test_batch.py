@@ -224,3 +224,38 @@ def test_a_base_flung_past_mujocos_limits_stops_the_variant_as_unbatched():
         alone.step(30)
     assert list(batch.alive) == [False, True]
     assert batch.errors[0] == str(raised.value).splitlines()[0]
+
+
+def test_the_screen_decides_as_the_drive_does():
+    """The batch's saturation screen on arrays against PaperPD._demanded_voltage, the drive's own scalar check, on
+    random wheel velocities and accelerations at a chunk's start (the end at rest): the same keep-or-rerun decision
+    for every twin and draw, both decisions drawn."""
+    from twin.robot.paper_drive import NEAR_LIMIT
+
+    perturbations = ({}, {"torque_constant_scale": 0.8, "resistance_scale": 1.3}, {"battery_V": 8.0})
+    twins = [build_twin(perturbed_twin_model(Perturbation(**p))) for p in perturbations]
+    batch = TwinBatch(twins, period_steps=10)
+    batch.reset(0.0, 0.0, 0.0)
+    n, dofs = len(twins), list(twins[0].physics.wheel_dofs)
+    rng = np.random.default_rng(7)
+    decisions = []
+    for _ in range(200):
+        cmd = rng.uniform(-1.0, 1.0, (n, 2)) * (0.04, 0.2)  # at rest, a few volts
+        qvel, qacc = rng.normal(0.0, 1.5, (n, 2)), rng.normal(0.0, 8.0, (n, 2))  # either side of the margin
+        batch.command(cmd[:, 0], cmd[:, 1])
+        start_v, start_qacc = np.zeros_like(batch._v), np.zeros_like(batch._w)
+        start_v[:, dofs], start_qacc[:, dofs] = qvel, qacc
+        batch._v, batch._w = np.zeros_like(batch._v), np.zeros_like(batch._w)  # the chunk's end at rest
+        mine = batch._passed(np.arange(n), (0.0, batch._q, start_v, None), start_qacc)
+        theirs = []
+        for i, twin in enumerate(twins):
+            drive, physics = twin.drive, twin.physics
+            drive._cmd = tuple(cmd[i])
+            physics.qvel[dofs], physics.qacc[dofs] = qvel[i], qacc[i]
+            start_ok = max(map(abs, drive._demanded_voltage())) < NEAR_LIMIT * drive._battery_V
+            physics.qvel[dofs], physics.qacc[dofs] = 0.0, 0.0
+            end_ok = max(map(abs, drive._demanded_voltage())) < NEAR_LIMIT * drive._battery_V
+            theirs.append(start_ok and end_ok)
+        assert list(mine) == theirs
+        decisions += theirs
+    assert 0.2 < np.mean(decisions) < 0.8
