@@ -36,6 +36,7 @@ import argparse
 import compileall
 import csv
 import json
+import math
 import resource
 import statistics
 import subprocess
@@ -173,16 +174,23 @@ def montecarlo(samples, workers, tracking_s, ident_s) -> dict:
             out[f"{backend}_s"] = round(time.perf_counter() - tic, 1)
             with open(folder / "results.csv") as handle:
                 tables[backend] = {r["variant"]: r for r in csv.DictReader(handle)}
-        worst = 0.0
+        worst, unequal = 0.0, 0
         for key, row in tables["local"].items():
             other = tables["batch"][key]
             for col, value in row.items():
-                if col in ("seconds", "variant", "status", "error") or value == "":
+                if col in ("seconds", "variant", "status"):
+                    continue
+                if col == "error" or value == "" or other[col] == "":
+                    unequal += value != other[col]
                     continue
                 a, b = float(other[col]), float(value)
+                if math.isnan(a) or math.isnan(b):
+                    unequal += math.isnan(a) != math.isnan(b)
+                    continue
                 worst = max(worst, abs(a - b) / max(abs(b), 1e-6))
         out.update(variants=samples, workers=workers, simulated_s_per_variant=3 * tracking_s + 2 * ident_s,
                    local_over_batch=round(out["local_s"] / out["batch_s"], 3), rows_max_relative_difference=worst,
+                   cells_unequal_otherwise=unequal,
                    same_status=all(tables["batch"][k]["status"] == r["status"] for k, r in tables["local"].items()))
     return out
 
@@ -243,8 +251,8 @@ def _period_one(n: int, rounds: int) -> dict:
     batch = TwinBatch(twins, 10)
     batch.reset(0.0, 0.0, 0.0)
     v, w = np.full(n, 0.2), np.full(n, 0.3)
-    batch.command(v, w)
     for _ in range(50):  # past the start's transient, on the circle
+        batch.command(v, w)
         batch.advance()
     pairs = [(t.mj, t.data) for t in twins]
     periods = 10  # a round: ten periods of every variant
@@ -260,6 +268,7 @@ def _period_one(n: int, rounds: int) -> dict:
                 mujoco.mj_step(m, d, nstep=10)
 
     def batched():
+        batch.sync()  # the bare rounds stepped the twins' data
         for _ in range(periods):
             batch.command(v, w)
             batch.advance()

@@ -259,3 +259,14 @@ def test_the_screen_decides_as_the_drive_does():
         assert list(mine) == theirs
         decisions += theirs
     assert 0.2 < np.mean(decisions) < 0.8
+
+
+def test_a_twin_on_another_integrator_runs_unbatched():
+    """The drive's split first step (mj_forward + mj_implicit) is mj_step under implicitfast only: on another
+    integrator the twin alone fails where a batch's mj_step would run, so the batch refuses it."""
+    import mujoco
+
+    twin = build_twin(perturbed_twin_model(Perturbation()))
+    assert unbatchable(twin, 10) is None
+    twin.mj.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    assert "implicitfast" in unbatchable(twin, 10)

@@ -1,8 +1,9 @@
 """Twins stepped together: :class:`TwinBatch` runs N twins of the paper profile one control period at a time.
 
 Each twin keeps its own compiled model and data (a variant's perturbation changes masses, inertias, friction and
-the drive's gains). A period of a variant is, in Python, a handful of calls: ``mj_step`` for the first step, a read
-of its acceleration, ``mj_step`` for the rest, one ``mj_getState``. What the paper profile's drive (PaperPD.run)
+the drive's gains). A period of a variant is, in Python, a handful of calls: its loop ctrl written, ``mj_step`` for
+the first step, a ``tolist()`` of that step's acceleration, ``mj_step`` for the rest; its state is then read with
+the others' in one ``np.concatenate`` per buffer. What the paper profile's drive (PaperPD.run)
 does around its native chunk is done on arrays over all variants afterwards: the saturation screen on the demanded
 voltage at the chunk's start and end (the same formula, in the same order of operations, against the same margin:
 the same decision bit for bit; ``qacc_warmstart`` after a step is that step's ``qacc``), the physics checks (MuJoCo's
@@ -35,8 +36,7 @@ from twin.robot.paper_drive import NEAR_LIMIT, PaperPD
 from twin.robot.physics import STATE_SPEC
 from twin.robot.sim import Twin
 
-#: What the batch reads after each chunk: the whole state that a period is put back to when it must be rerun
-#: (Physics.save's), which holds the positions, velocities and last accelerations the batch reads.
+#: The state layout of the reset's snapshot, from which a period put back is rebuilt (Physics.save's).
 READ_SPEC = STATE_SPEC
 _PARTS = {"qpos": mujoco.mjtState.mjSTATE_QPOS, "qvel": mujoco.mjtState.mjSTATE_QVEL,
           "warmstart": mujoco.mjtState.mjSTATE_WARMSTART, "ctrl": mujoco.mjtState.mjSTATE_CTRL}
@@ -72,6 +72,8 @@ def unbatchable(twin: Twin, period_steps: int) -> str | None:
         return "the odometry is not the paper profile's"
     if twin._periods != (period_steps,) or twin.steps_per_odometry != period_steps:
         return "the control period is not the sensor packet's"
+    if twin.mj.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+        return "the integrator is not implicitfast (the drive's split first step and the batch's screen assume it)"
     if twin.drive.max_chunk < period_steps:
         return "the drive cannot run a control period natively"
     if mujoco.mj_stateSize(twin.mj, _UNRESTORED):
