@@ -430,7 +430,7 @@ def _sweep_parser(sub) -> None:
     p.add_argument("--backend", choices=["auto", "local", "batch", "ray"], default="auto",
                    help="auto (default): batch where the scenario allows it with 100 variants or more per worker, "
                         "else local; local: one variant per worker process; batch: variants stepped together in "
-                        "each worker (twin/batch; the same rows, 1.46x faster on 1000 variants: "
+                        "each worker (twin/batch; the same rows, 1.46x faster on 1000 variants on a 2-core machine: "
                         "docs/performance.md); ray: a Ray cluster")
     p.add_argument("--threads", type=_number(1, MAX_WORKERS, integer=True), default=1, metavar="N",
                    help="physics threads in each batch (the batch backend; default 1)")

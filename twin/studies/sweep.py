@@ -112,11 +112,12 @@ def _cell(value) -> str:
 Backend = Literal["auto", "local", "batch", "ray"]
 """Where the variants run: one variant per task of a local process pool; batches of variants stepped together in
 each worker process of that pool (twin/batch: the paper profile without sensors,
-twin.studies.sweep_batch.scenario_unbatchable; the same rows, 1.46x faster than the pool on a thousand variants
-here: docs/performance.md); or one variant per task of a Ray cluster. ``auto`` (the default) is ``batch`` where
-the scenario allows it and each worker gets at least AUTO_BATCH_MIN variants, else ``local``."""
-#: The fewest variants per worker for which ``auto`` batches: below a hundred the batch's fixed cost per control
-#: period (numpy's per call) is not yet spread thin (docs/performance.md, bench/bench_batch.py scan).
+twin.studies.sweep_batch.scenario_unbatchable; the same rows, 1.46x faster than the pool on a thousand shortened
+variants on a 2-core machine: docs/performance.md); or one variant per task of a Ray cluster. ``auto`` (the
+default) is ``batch`` where the scenario allows it and the sweep has at least AUTO_BATCH_MIN variants per worker,
+else ``local``."""
+#: The fewest variants per worker for which ``auto`` batches: a margin chosen above the sizes where the batch's fixed
+#: cost per control period (numpy's per call) dominates (docs/performance.md, bench/bench_batch.py scan).
 AUTO_BATCH_MIN = 100
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses the batches in flight
 #: (one per worker, each at most this many).
