@@ -85,7 +85,8 @@ class TwinBatch:
     """N twins of the paper profile in lock-step, one control period per :meth:`advance`.
 
     Commands, ground truth and odometry are arrays with one element per twin. :attr:`alive` masks the twins that
-    still run; :attr:`errors` holds the one-line error of each that stopped (None while it runs)."""
+    still run; :attr:`errors` holds the one-line error of each that stopped (None while it runs). :meth:`reset`
+    starts a run (the batch's snapshot of each twin is taken there)."""
 
     def __init__(self, twins: list[Twin], period_steps: int, threads: int = 1):
         for twin in twins:
@@ -122,6 +123,7 @@ class TwinBatch:
         timeouts = [t.channel.timeout for t in twins if t.channel.timeout is not None]
         self._timeout_steps = min(timeouts) if timeouts else None
         self._since_command = 0
+        self._started = False
         self._slow = np.zeros(n, dtype=bool)
         if len({(p.qpos_adr, p.root_dof, p.wheel_qpos) for p in phys}) > 1:
             raise ValueError("TwinBatch: the twins' free joints or wheels sit at different addresses")
@@ -159,6 +161,7 @@ class TwinBatch:
                 self.fail(i, one_line(exc))
         self.step_count = 0
         self._since_command = 0
+        self._started = True
         self._cmd[:] = 0.0
         self._slow[:] = [d._saturated for d in self._drives]
         # What a period is put back to when it must be rerun, but for what stepping changes (time, positions,
@@ -199,6 +202,8 @@ class TwinBatch:
     # ------------------------------------------------------------ stepping
     def advance(self) -> None:
         """One control period for every running twin."""
+        if not self._started:
+            raise RuntimeError("TwinBatch.advance: reset the batch first (TwinBatch.reset)")
         steps, lanes, step = self.period_steps, self._lanes, mujoco.mj_step
         if self._timeout_steps is not None and self._since_command + steps > self._timeout_steps:
             raise ValueError(f"TwinBatch.advance: the command would stand longer than the command path's timeout "
