@@ -317,7 +317,7 @@ MUTATIONS = {
     ),
     "batch-no-start-screen": (
         "twin/batch/lanes.py",
-        "for qvel, qacc in ((start[2], start_qacc), (v, w)):",
+        "for qvel, qacc in ((start_qvel, start_qacc), (v, w)):",
         "for qvel, qacc in ((v, w),):",
         "the batch screens the demanded voltage at the chunk's end only",
     ),

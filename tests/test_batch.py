@@ -246,7 +246,7 @@ def test_the_screen_decides_as_the_drive_does():
         start_v, start_qacc = np.zeros_like(batch._v), np.zeros_like(batch._w)
         start_v[:, dofs], start_qacc[:, dofs] = qvel, qacc
         batch._v, batch._w = np.zeros_like(batch._v), np.zeros_like(batch._w)  # the chunk's end at rest
-        mine = batch._passed(np.arange(n), (0.0, batch._q, start_v, None), start_qacc)
+        mine = batch._passed(np.arange(n), start_v, start_qacc)
         theirs = []
         for i, twin in enumerate(twins):
             drive, physics = twin.drive, twin.physics

@@ -209,7 +209,8 @@ class TwinBatch:
             raise ValueError(f"TwinBatch.advance: the command would stand longer than the command path's timeout "
                              f"({self._timeout_steps} steps), which the batch does not model: command more often")
         self._since_command += steps
-        start = (self._time, self._q, self._v, self._w)  # where each twin's period begins
+        start_v = self._v
+        start = (self._time, self._q, start_v, self._w)  # where each twin's period begins
         fast = np.flatnonzero(self.alive & ~self._slow)
 
         # The drive's native chunk, its first step alone: that step's qacc (its qacc_warmstart after it) is the one
@@ -230,7 +231,7 @@ class TwinBatch:
 
         failed = self._each(native, fast)
         self._read()
-        ok = self._passed(fast, start, np.array(starts))
+        ok = self._passed(fast, start_v, np.array(starts))
         if failed:
             ok &= ~np.isin(fast, list(failed))
         tried = set(fast[~ok].tolist())
@@ -247,13 +248,6 @@ class TwinBatch:
         error: the drive's own run says it as the unbatched path does)."""
         order = rows.tolist()
         failed: set[int] = set()
-        if self._pool is None or len(order) < 2 * self.threads:
-            for i in order:
-                try:
-                    fn(i)
-                except Exception:
-                    failed.add(i)
-            return failed
 
         def part(chunk: list[int]) -> None:
             for i in chunk:
@@ -262,8 +256,11 @@ class TwinBatch:
                 except Exception:
                     failed.add(i)
 
-        size = -(-len(order) // self.threads)
-        list(self._pool.map(part, [order[k:k + size] for k in range(0, len(order), size)]))
+        if self._pool is None or len(order) < 2 * self.threads:
+            part(order)
+        else:
+            size = -(-len(order) // self.threads)
+            list(self._pool.map(part, [order[k:k + size] for k in range(0, len(order), size)]))
         return failed
 
     def sync(self) -> None:
@@ -281,7 +278,7 @@ class TwinBatch:
         self._v = np.concatenate(views["qvel"]).reshape(n, -1)
         self._w = np.concatenate(views["qacc_warmstart"]).reshape(n, -1)
 
-    def _passed(self, fast: np.ndarray, start: tuple, start_qacc: np.ndarray) -> np.ndarray:
+    def _passed(self, fast: np.ndarray, start_qvel: np.ndarray, start_qacc: np.ndarray) -> np.ndarray:
         """Which of ``fast`` ran their chunk as PaperPD.run would have kept it: the demanded voltage below the
         margin at the chunk's start and end (PaperPD._demanded_voltage on arrays, a NaN fails), no MuJoCo warning
         and a finite state (Physics.check). Computed over every twin and then taken at ``fast``: numpy's
@@ -295,7 +292,7 @@ class TwinBatch:
         with np.errstate(all="ignore"):
             ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1) & np.isfinite(w).all(axis=1)
             ok &= ~np.concatenate(self._warnings).reshape(self.n, -1).any(axis=1)
-            for qvel, qacc in ((start[2], start_qacc), (v, w)):
+            for qvel, qacc in ((start_qvel, start_qacc), (v, w)):
                 ql, qr, al, ar = qvel[:, dl], qvel[:, dr], qacc[:, dl], qacc[:, dr]
                 u_v = kPT * (cv - (avl * ql + avr * qr)) - kDT * (avl * al + avr * ar)
                 u_w = kPR * (cw - (awl * ql + awr * qr)) - kDR * (awl * al + awr * ar)
