@@ -351,30 +351,46 @@ print(json.dumps(BaseNode(build_twin(load_twin()), duration_s=float(sys.argv[1])
 #: A subscriber that knows no kobuki type: it takes each message raw (rospy.AnyMsg) and builds its class from
 #: the definition the publisher sent in the connection header, as rostopic and rosbag do.
 LISTENER = """
-import json, time
+import json, threading, time, traceback
 import genpy.dynamic, rospy
 topics = ["/mobile_base/events/bumper", "/mobile_base/sensors/core", "/scan", "/tf_static"]
 got = {t: [] for t in topics}
+errors = []
+# rospy runs each connection's callbacks on its own thread, and genpy.dynamic is not thread-safe (two topics'
+# classes generated at once can import each other's half-written struct helpers): one class per type, under a lock
+built, lock = {}, threading.Lock()
 def keep(topic):
     def cb(msg):
-        h = msg._connection_header
-        cls = genpy.dynamic.generate_dynamic(h["type"], h["message_definition"])[h["type"]]
-        got[topic].append((h["type"], h["md5sum"], h.get("latching"), cls()._md5sum, cls().deserialize(msg._buff)))
+        try:
+            h = msg._connection_header
+            with lock:
+                if h["type"] not in built:
+                    built[h["type"]] = genpy.dynamic.generate_dynamic(h["type"], h["message_definition"])[h["type"]]
+            cls = built[h["type"]]
+            got[topic].append((h["type"], h["md5sum"], h.get("latching"), cls()._md5sum, cls().deserialize(msg._buff)))
+        except Exception:  # a lost message says why (the latched /tf_static comes once)
+            errors.append(topic + ": " + traceback.format_exc())
     return cb
 rospy.init_node("listener", anonymous=True)
 for t in topics:
     rospy.Subscriber(t, rospy.AnyMsg, keep(t))
-deadline = time.monotonic() + 30
-while time.monotonic() < deadline and not (len(got["/mobile_base/events/bumper"]) >= 2 and all(got.values())):
+def enough():
+    # Each topic comes on its own connection: the bumper's press and release can arrive before the core states of
+    # the same half second, so the wait is for what the checks below read on every topic, not for the first two
+    bits = {m.bumper for *_, m in got["/mobile_base/sensors/core"]}
+    return len(got["/mobile_base/events/bumper"]) >= 2 and all(got.values()) and {0, 4} <= bits
+start = time.monotonic()
+while time.monotonic() < start + 30 and not enough():  # a hang guard, not a speed requirement
     time.sleep(0.05)
 def first(topic):
-    kind, md5, latching, built, msg = got[topic][0]
-    return {"type": kind, "md5": md5, "built_md5": built, "latching": latching}
+    kind, md5, latching, built_md5, msg = got[topic][0]
+    return {"type": kind, "md5": md5, "built_md5": built_md5, "latching": latching}
 bump = [(m.bumper, m.state) for *_, m in got["/mobile_base/events/bumper"]]
 core = [m for *_, m in got["/mobile_base/sensors/core"]]
 scan = got["/scan"][0][-1] if got["/scan"] else None
 tf = got["/tf_static"][0][-1] if got["/tf_static"] else None
 print(json.dumps({"first": {t: first(t) for t in topics if got[t]}, "bumper": bump,
+                  "waited_s": round(time.monotonic() - start, 2), "errors": errors,
                   "core_bumper": sorted({m.bumper for m in core}), "core_battery": core[0].battery if core else None,
                   "core_encoders": [m.left_encoder for m in core[:2]], "core_stamps": [m.time_stamp for m in core[:3]],
                   "scan": None if scan is None else [scan.header.frame_id, len(scan.ranges), repr(scan.ranges[0])],
@@ -401,8 +417,9 @@ def test_the_base_publishes_the_kobukis_events_core_state_scan_and_tf_static(mas
     assert listener.returncode == 0, listener.stderr
     assert base.returncode == 0 and json.loads(out.splitlines()[-1])["error"] is None, err
     doc = json.loads(listener.stdout.splitlines()[-1])
+    assert not doc["errors"], doc["errors"]
     first = doc["first"]
-    assert set(first) == {"/mobile_base/events/bumper", "/mobile_base/sensors/core", "/scan", "/tf_static"}
+    assert set(first) == {"/mobile_base/events/bumper", "/mobile_base/sensors/core", "/scan", "/tf_static"}, doc
     assert first["/mobile_base/events/bumper"]["type"] == "kobuki_msgs/BumperEvent"
     assert first["/mobile_base/events/bumper"]["md5"] == "ffe360cd50f14f9251d9844083e72ac5"
     assert first["/mobile_base/sensors/core"]["md5"] == "430a4bfd78449c8740bfef32b26613a6"
