@@ -116,7 +116,7 @@ def _rate(env, topic) -> float:
                             stderr=subprocess.DEVNULL, text=True)
     time.sleep(3.5)
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=10)
+    out, _ = proc.communicate(timeout=30)  # a hang guard
     rates = [float(r) for r in re.findall(r"average rate: ([0-9.]+)", out)]
     assert rates, out
     return rates[-1]
@@ -211,7 +211,13 @@ def test_the_master_disappearing_ends_the_base_and_the_recording_is_complete(mas
     _wait_for_topic(env, "/odom")  # the master must go while the base runs, not before it has started
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=10)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        # rosmaster's process outlived SIGINT by more than 10 s once on a loaded CI machine (why, its code does
+        # not say): the test is of the master going away, which a kill does as well
+        proc.kill()
+        proc.wait(timeout=10)
     out, err = base.communicate(timeout=30)
     assert base.returncode == 1
     assert "stopped answering" in err and "ROS_MASTER_URI" in err
