@@ -287,7 +287,7 @@ def _period_one(n: int, rounds: int) -> dict:
     per_period_us = sum(seq) / rounds / n / periods * 1e6
     return {"variants": n, "rounds": rounds, "bare_us_per_variant_period": round(per_period_us, 1),
             "batch_over_bare": ratio("batch"), "interleaved_over_bare": ratio("interleaved"),
-            "exact_path_steps": batch.saturated_steps}
+            "periods_put_back": batch.periods_put_back, "exact_path_steps": batch.saturated_steps}
 
 
 def timed(fn) -> float:

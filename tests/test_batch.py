@@ -223,6 +223,7 @@ def test_a_base_flung_past_mujocos_limits_stops_the_variant_as_unbatched():
     with pytest.raises(PhysicsError) as raised:
         alone.step(30)
     assert list(batch.alive) == [False, True]
+    assert batch.periods_put_back == 1  # the flung twin's one period; the other twin's run natively
     assert batch.errors[0] == str(raised.value).splitlines()[0]
 
 

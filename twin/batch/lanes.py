@@ -125,6 +125,9 @@ class TwinBatch:
         self._since_command = 0
         self._started = False
         self._slow = np.zeros(n, dtype=bool)
+        self.periods_put_back = 0
+        """Periods, over every twin since reset, whose native attempt the screen or the checks rejected and that
+        were rerun from their start through the drive (a period run alone after a saturated one is not counted)."""
         if len({(p.qpos_adr, p.root_dof, p.wheel_qpos) for p in phys}) > 1:
             raise ValueError("TwinBatch: the twins' free joints or wheels sit at different addresses")
         self._qpos_adr, self._root_dof, self._wheel_q = phys[0].qpos_adr, phys[0].root_dof, phys[0].wheel_qpos
@@ -164,6 +167,7 @@ class TwinBatch:
         self._started = True
         self._cmd[:] = 0.0
         self._slow[:] = [d._saturated for d in self._drives]
+        self.periods_put_back = 0
         # What a period is put back to when it must be rerun, but for what stepping changes (time, positions,
         # velocities, warm start: the period's own) and the loop's ctrl (its command): the rest of the state
         # (applied forces, the voltage actuators' ctrl, ...) does not change in a batch.
@@ -313,6 +317,7 @@ class TwinBatch:
             state[at["ctrl"] + np.array(self._loop)] = self._cmd[i]
             mujoco.mj_setState(m, d, state, READ_SPEC)
             self._warnings[i][:] = 0
+            self.periods_put_back += 1
         drive.act_on(Target(float(self._cmd[i, 0]), float(self._cmd[i, 1])))
         try:
             drive.run(self.period_steps)
