@@ -2,8 +2,9 @@
 
     python bench/bench_run_lanes.py [--pairs 4] [--switch-interval-s 0.005 0.0002]
 
-One paper_circle run in process (run_tracking, no bodies recorded) as it is, against the same run with each plant's
-loop on its own thread (the twin's in the caller, with the run's hooks, which read the twin only), taken in
+One paper_circle run in process (run_tracking, no bodies recorded) as it is, against the same run with
+twin.control.loop.run_loop run once per plant, each on its own thread (the twin's in the caller, with the run's
+hooks, which read the twin only), taken in
 alternation; for each of Python's GIL switch intervals given (sys.setswitchinterval; 0.005 s is CPython's default).
 The two lanes share no state, so the threaded run's traces are checked equal to the serial one's. MuJoCo's calls
 release the GIL, so the reduced lane's Python can run during the twin's mj_step; but a thread coming back from
@@ -18,8 +19,8 @@ import gc
 import json
 import statistics
 import sys
-import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -34,42 +35,21 @@ SERIAL = loop.run_loop
 
 def threaded_loop(plants, controllers, references, t, period_s, *, dynamic, before_tick=(), after_tick=(),
                   logger=None):
-    """run_loop's ticks, one thread per plant; the hooks run on the twin's lane."""
-    if any(isinstance(c, loop.Sensing) for c in controllers.values()):
-        raise SystemExit("bench_run_lanes: a controller that reads sensors is not handled here (paper_circle has none)")
-    logger = logger if logger is not None else loop.TraceLogger(t.size, list(plants), dynamic)
-    last = t.size - 1
-    record = logger.record
+    """run_loop itself once per plant, each on its own thread (the twin's in the caller, with the run's hooks, which
+    read the twin only); each lane keeps its own logger, so the caller's (read only by watchers, none here) is not
+    filled."""
+    def lane(name: str, hooks: bool) -> dict:
+        return loop.run_loop({name: plants[name]}, {name: controllers[name]}, references, t, period_s,
+                             dynamic=dynamic, before_tick=before_tick if hooks else (),
+                             after_tick=after_tick if hooks else ())
 
-    def lane(name: str, hooks: bool) -> None:
-        plant = plants[name]
-        measure, command, tick, advance = plant.measure, plant.command, controllers[name].tick, plant.advance
-        previous = (0.0, 0.0)
-        for k, t_k in enumerate(t.tolist()):
-            if hooks:
-                for hook in before_tick:
-                    hook(k, t_k)
-            obs = measure()
-            if k == last:
-                record(name, k, obs, None)
-            else:
-                out = tick(t_k, references[k], obs.measured, previous)
-                record(name, k, obs, out)
-                command(*out.command)
-                previous = out.command
-            if hooks:
-                for hook in after_tick:
-                    hook(k, t_k)
-            if k < last:
-                advance(period_s)
-
-    others = [threading.Thread(target=lane, args=(name, False)) for name in plants if name != "twin"]
-    for thread in others:
-        thread.start()
-    lane("twin", True)
-    for thread in others:
-        thread.join()
-    return logger.traces
+    others = [name for name in plants if name != "twin"]
+    with ThreadPoolExecutor(max(1, len(others))) as pool:
+        futures = [pool.submit(lane, name, False) for name in others]
+        traces = lane("twin", True)
+        for future in futures:
+            traces.update(future.result())  # a lane's error is raised here
+    return {name: traces[name] for name in plants}
 
 
 def _timed(scenario, run_loop):
