@@ -32,7 +32,7 @@ from twin.control.trajectory import Reference
 from twin.errors import PhysicsError
 from twin.reduced.adaptive import EstimatorTick
 from twin.reduced.model import DELTA_KEYS
-from twin.state import SensorTrace, Signals
+from twin.state import SensorTrace, Signals, float_rows
 
 POSE = ("x", "y", "theta")
 VELOCITY = ("v", "omega")
@@ -150,7 +150,7 @@ class TraceLogger:
                 data = rows[field]
                 if len(data) != self.n_ticks:
                     raise ValueError(f"trace {plant}/{field}: {len(data)} rows for {self.n_ticks} ticks")
-                return Signals(names, np.array(data, dtype=float).reshape(self.n_ticks, len(names)))
+                return Signals(names, float_rows(data, len(names)))
 
             out[name] = PlantTrace(
                 pose=signals(POSE, "pose"), velocity=signals(VELOCITY, "velocity"),

@@ -49,7 +49,7 @@ from twin.robot.clearance import Clearance
 from twin.robot.params import DriveParams
 from twin.robot.sim import Twin, build_twin
 from twin.robot.steps import whole_steps
-from twin.state import Frame, PlanarState, SensorTrace, Signals
+from twin.state import Frame, PlanarState, SensorTrace, Signals, float_rows
 
 PLANTS = ("twin", "reduced")
 #: The switch sensors and how many of their reading's first fields are switches (1.0 on): the navigation
@@ -215,7 +215,7 @@ def sensor_trace(topic: str | None, reading: type, rows: list, info: object = No
     array_fields = [f for i, f in enumerate(reading._fields) if first is not None and np.ndim(first[i]) > 0]
     scalar_fields = [f for f in reading._fields if f not in array_fields]
     if not array_fields:
-        return SensorTrace(topic, reading, Signals(reading._fields, np.array(rows, dtype=float)), info=info)
+        return SensorTrace(topic, reading, Signals(reading._fields, float_rows(rows, len(reading._fields))), info=info)
     index = {f: i for i, f in enumerate(reading._fields)}
     scalars = np.array([[row[index[f]] for f in scalar_fields] for row in rows], dtype=float)
     arrays = {f: np.array([row[index[f]] for row in rows], dtype=float) for f in array_fields}
@@ -373,13 +373,13 @@ def run_tracking(scenario: Scenario, *, duration_s: float | None = None, twin: T
                           logger=logger)
     reference = stack_references(ref_rows)
     if telemetry:
-        traces["twin"].drive = Signals(DRIVE, np.array(drive_rows, dtype=float))
+        traces["twin"].drive = Signals(DRIVE, float_rows(drive_rows, len(DRIVE)))
         traces["twin"].sensors = {name: sensor_trace(sensor.topic, sensor.reading, sensor_rows[name],
                                                      getattr(sensor, "info", None))
                                   for name, sensor in twin.sensors.items()}
         odometry = traces["twin"].sensors["odometry"].signals
         traces["twin"].odometry = Signals(ODOMETRY, odometry.array[:, :len(ODOMETRY)])
-        traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, np.array(wheel_rows, dtype=float))
+        traces["twin"].wheel_angles = Signals(WHEEL_ANGLES, float_rows(wheel_rows, len(WHEEL_ANGLES)))
     bodies = {}
     if record_bodies:  # every body's (n, 3) positions and (n, 4) quaternions, split by body once
         xpos, xquat = np.array(xpos_rows), np.array(xquat_rows)

@@ -1,0 +1,202 @@
+"""Where each millisecond of a whole `twin run` goes (issue #27): the 120 s paper_circle run as a process, part
+by part, beside the bare-`mj_step` process it is measured against.
+
+    pip install py-spy   # a sampling profiler, for this bench only
+    python bench/bench_run_budget.py [--repeats 3] [--rate-Hz 250]
+
+`twin run scenarios/paper_circle.yaml --no-record` runs under py-spy, which samples the process's Python stack
+``--rate-Hz`` times a second from outside (nothing is added to the run's own work per call, unlike cProfile or a
+stopwatch around each call, which on this machine cost more than the calls they timed). It stops the process for
+each sample, which slows it down but leaves the shares: a sample is taken of the stack where the process was.
+Without stopping it (py-spy's ``--nonblocking``) a fifth of the stacks came back torn or mixed on this machine.
+Each sample goes into one part by what its stack holds: the imports, the twin's build (compile, settle, odometry
+calibration), and inside the loop MuJoCo's C calls (a sample whose innermost Python line is a call into
+MuJoCo), the twin's Python per tick (its command path, drive, sensing, ground truth), the reduced plant, the
+controllers, the trace and telemetry rows and the loop itself; then the traces and metrics after the loop, the
+files and the report. A part's milliseconds are its share of the samples times the best wall time of the same
+process run without the profiler, alternated with the bare process (the interpreter, `import mujoco`, the
+compile, 120 s of `mj_step` in ten-step calls), whose own parts are timed inside it. The loop's MuJoCo share is
+set beside the bare process's stepping: the difference is what the physics costs more inside the run (the
+caches the Python between its calls evicts, the first step split in two). The samples are of the best run of
+``--repeats``; the shares of the others are given as a range. Markdown on stdout, for docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import linecache
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "paper_circle.yaml"
+SIMULATED_S = 120.0
+
+#: The parts, in the order a sample is tested against them: the first whose frames match takes it. A frame is
+#: "function (file:line)" as py-spy writes it; each test is a substring of one frame of the stack.
+LOOP = "run_loop (twin/control/loop.py"
+PARTS = (
+    ("imports", ("_find_and_load (",)),
+    ("the twin's build (compile, settle, odometry calibration)", ("scenario_twin (twin/studies/tracking.py",)),
+    ("loop: MuJoCo (mj_step, mj_forward, mj_implicit, state I/O)", ()),  # by the innermost line: see part()
+    ("loop: the reduced plant (plant, command channel)", ("ReducedModelPlant.",)),
+    ("loop: the controllers (eqs. 8-11, limits; both lanes)", ("Controller.tick (twin/control/loop.py",)),
+    ("loop: trace rows (both lanes)", ("TraceLogger.record (",)),
+    ("loop: the twin's telemetry rows (drive, sensors, wheels)", ("log_twin (twin/studies/tracking.py",)),
+    ("loop: the twin's Python per tick: the drive's chunk and screen", ("PaperPD.",)),
+    ("loop: the twin's Python per tick: sensors due, odometry packet", ("Twin._sample (",)),
+    ("loop: the twin's Python per tick: checks, turns", ("Physics.check (", "Physics.track_turns (")),
+    ("loop: the twin's Python per tick: command path", ("Twin.command (",)),
+    ("loop: the twin's Python per tick: ground truth, measure", ("TwinPlant.measure (",)),
+    ("loop: the twin's Python per tick: the chunk loop (Twin.step)", ("Twin.step (", "Twin.advance (")),
+    ("loop: the loop itself (run_loop, hooks)", (LOOP,)),
+    ("files (results .npz, .json)", ("save_npz (", "write_text (")),
+    ("traces and metrics after the loop", ("run_tracking (twin/studies/tracking.py",)),
+    ("expectations and the report", ("_report_checked_run (", "evaluate (")),
+    ("the CLI, the scenario", ("main (twin/cli.py",)),
+)
+PHYSICS = PARTS[2][0]
+NO_PYTHON = "no Python frame (the interpreter's start and exit)"
+
+
+def _calls_mujoco(frame: str) -> bool:
+    """Whether the frame's line is a call into MuJoCo's C (py-spy shows a C call as the line that made it)."""
+    try:
+        where = frame[frame.rindex(" (") + 2:-1]
+        path, line = where.rsplit(":", 1)
+    except ValueError:
+        return False
+    text = linecache.getline(str(ROOT / path) if not os.path.isabs(path) else path, int(line))
+    return "mujoco.mj_" in text or "step(m, d" in text
+
+
+def part(stack: list[str]) -> str:
+    if any(LOOP in f for f in stack) and _calls_mujoco(stack[-1]):
+        return PHYSICS
+    for name, needles in PARTS:
+        if needles and any(n in f for f in stack for n in needles):
+            return name
+    return "the rest"
+
+
+def shares(raw: str) -> dict[str, float]:
+    """Each part's share of the samples. A sample without a Python frame (the interpreter's start and exit) is
+    its own part; one whose outermost frame is not the program's ``<module>`` was torn (``--nonblocking`` reads
+    the stack while it changes) and is left out of the shares, so that it counts for no part (its count is
+    returned)."""
+    counts: Counter = Counter()
+    torn = 0
+    for line in raw.splitlines():
+        stack, _, n = line.rpartition(" ")
+        frames = [f for f in stack.split(";") if f]
+        if not frames:
+            counts[NO_PYTHON] += int(n)
+        elif not frames[0].startswith(("<module> (", "_run_module_as_main (")):
+            torn += int(n)
+        else:
+            counts[part(frames)] += int(n)
+    total = sum(counts.values())
+    return {name: n / total for name, n in counts.items()} | {"samples": total, "torn": torn}
+
+
+BARE_CHILD = """
+import json, sys, time
+tic = time.perf_counter()
+import mujoco
+imported = time.perf_counter()
+m = mujoco.MjModel.from_xml_path(sys.argv[1])
+d = mujoco.MjData(m)
+compiled = time.perf_counter()
+d.ctrl[:2] = (0.1, 0.1)
+for _ in range(int(round(float(sys.argv[2]) / m.opt.timestep)) // 10):
+    mujoco.mj_step(m, d, nstep=10)
+stepped = time.perf_counter()
+print(json.dumps({"import mujoco (and numpy)": imported - tic, "compile models/scene.xml": compiled - imported,
+                  "mj_step, 120 s in ten-step calls": stepped - compiled}))
+"""
+
+
+def _env() -> dict:
+    return {**os.environ, "MUJOCO_GL": "disable"}
+
+
+def _timed(argv: list[str]) -> tuple[float, str]:
+    tic = time.perf_counter()
+    out = subprocess.run(argv, check=True, capture_output=True, text=True, env=_env()).stdout
+    return time.perf_counter() - tic, out
+
+
+def measure(repeats: int, rate_Hz: int) -> dict:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_performance import TWIN, _compile_bytecode
+
+    spy = shutil.which("py-spy")
+    if spy is None:
+        raise SystemExit("bench_run_budget: py-spy is not installed: pip install py-spy")
+    _compile_bytecode()
+    scene = str(ROOT / "models" / "scene.xml")
+    rows = []
+    with tempfile.TemporaryDirectory() as out:
+        run = [*TWIN, "run", str(SCENARIO), "--no-record", "--out", out]
+        _timed(run)
+        for _ in range(repeats):
+            raw = Path(out) / "samples.txt"
+            _timed([spy, "record", "-r", str(rate_Hz), "-f", "raw", "-o", str(raw), "--", *run])
+            twin_s, _ = _timed(run)
+            bare_s, bare_parts = _timed([sys.executable, "-c", BARE_CHILD, scene, str(SIMULATED_S)])
+            python_s, _ = _timed([sys.executable, "-c", "pass"])
+            rows.append({"twin_run_s": twin_s, "bare_process_s": bare_s, "python_s": python_s,
+                         "bare_parts_s": json.loads(bare_parts), "shares": shares(raw.read_text())})
+    best = min(rows, key=lambda r: r["twin_run_s"])
+    return {"repeats": repeats, "rate_Hz": rate_Hz, "best": best,
+            "twin_run_s": [r["twin_run_s"] for r in rows], "bare_process_s": [r["bare_process_s"] for r in rows],
+            "bare_parts_s": {k: min(r["bare_parts_s"][k] for r in rows) for k in best["bare_parts_s"]},
+            "python_s": min(r["python_s"] for r in rows),
+            "share_ranges": {k: (min(r["shares"].get(k, 0.0) for r in rows), max(r["shares"].get(k, 0.0) for r in rows))
+                             for k in best["shares"] if k not in ("samples", "torn")}}
+
+
+def report(m: dict) -> str:
+    bare = min(m["bare_process_s"])
+    run = m["best"]["twin_run_s"]
+    ms = lambda s: f"{1000 * s:.0f}"  # noqa: E731
+    lines = [f"`twin run` as a process: {ms(run)} ms (best of {m['repeats']}: "
+             f"{', '.join(ms(s) for s in m['twin_run_s'])}); the bare process: {ms(bare)} ms "
+             f"({', '.join(ms(s) for s in m['bare_process_s'])}): **{run / bare:.2f}x**. "
+             f"{m['best']['shares']['samples']} whole samples at {m['rate_Hz']} Hz of that run's profiled twin "
+             f"({m['best']['shares']['torn']} torn, left out).", "",
+             "| the bare process | ms |", "|---|---|",
+             f"| interpreter start (`python -c pass`, a process of its own) | {ms(m['python_s'])} |"]
+    lines += [f"| {k} | {ms(v)} |" for k, v in m["bare_parts_s"].items()]
+    lines += ["", "| `twin run` | ms | share of the samples (range over the repeats) |", "|---|---|---|"]
+    shares_ = {k: v for k, v in m["best"]["shares"].items() if k not in ("samples", "torn")}
+    for k, v in sorted(shares_.items(), key=lambda kv: -kv[1]):
+        lo, hi = m["share_ranges"][k]
+        lines.append(f"| {k} | {ms(v * run)} | {100 * v:.1f} % ({100 * lo:.1f}-{100 * hi:.1f}) |")
+    physics = shares_.get(PHYSICS, 0.0) * run
+    stepping = m["bare_parts_s"]["mj_step, 120 s in ten-step calls"]
+    lines += ["", f"MuJoCo's calls in the loop: {ms(physics)} ms against the bare process's {ms(stepping)} ms of "
+              f"stepping: {physics / stepping:.2f}x. What is not physics: {ms(run - physics)} ms, where 1.3x the bare "
+              f"process leaves {ms(1.3 * bare - stepping)} ms for everything but the bare stepping."]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rate-Hz", type=int, default=250)
+    parser.add_argument("--json", action="store_true", help="the measurements as JSON instead of markdown")
+    args = parser.parse_args()
+    m = measure(args.repeats, args.rate_Hz)
+    print(json.dumps(m, indent=2) if args.json else report(m))
+
+
+if __name__ == "__main__":
+    main()
