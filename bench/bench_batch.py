@@ -10,8 +10,10 @@
   (twin.studies.sweep_batch.run_batch: the builds, both excitations, the fits, (a), (b), (c)), its time per variant
   over the bare physics of one variant
   (mj_step over the variant's simulated time, ten steps per call, on its own driven model from the settled robot,
-  for up to 10 of the N variants); each N in its own process, whose maximum resident set over N is the memory per
-  variant (beside N = 1's, the process's own).
+  for up to 10 of the N variants), and over the bare physics of the same steps (the commands the batch gave up to 10
+  of its twins replayed as bare mj_step from each run's start: the same trajectories bit for bit, so the same
+  contacts and solver work, which a constant command does not have); each N in its own process, whose maximum
+  resident set over N is the memory per variant (beside N = 1's, the process's own).
 - threads: one batch on 2 physics threads against 1, beside bare mj_step of the same models on 2 threads against 1
   (the machine's own ceiling).
 - inprocess: tracking alone (sweep_circle, 4 s, RLS) on N twins: TwinBatch + track against run_tracking twin by twin,
@@ -47,6 +49,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -106,6 +109,73 @@ def _bare(pairs, simulated_s: float, threads: int = 1) -> float:
     return (time.perf_counter() - tic) / len(pairs)
 
 
+class _Tape:
+    """The commands a batch gave each of up to ten of its twins, period by period, and the pose each run started
+    from, so that the same steps can be run again as bare mj_step (see :func:`_replay`). Installed on TwinBatch
+    for one run_batch call; it holds only the twins it replays (the batch's memory is measured with it in place)."""
+
+    def __init__(self, count: int):
+        from twin.batch.lanes import TwinBatch
+
+        self.count, self.runs = count, []  # runs: (twins, start pose, [command rows (chosen, 2) per period])
+        self._saved = (TwinBatch.reset, TwinBatch.advance)
+        tape = self
+
+        def reset(batch, x, y, theta):
+            tape._saved[0](batch, x, y, theta)
+            step = max(1, batch.n // tape.count)
+            batch._taped = list(range(0, batch.n, step))[:tape.count]
+            tape.runs.append(([batch.twins[i] for i in batch._taped], (x, y, theta), batch.period_steps, []))
+            batch._tape = tape.runs[-1][3]
+
+        def advance(batch):
+            batch._tape.append(batch._cmd[batch._taped].copy())
+            tape._saved[1](batch)
+
+        TwinBatch.reset, TwinBatch.advance = reset, advance
+
+    def close(self) -> None:
+        from twin.batch.lanes import TwinBatch
+
+        TwinBatch.reset, TwinBatch.advance = self._saved
+
+
+def _replay(tape: _Tape) -> float:
+    """Seconds of bare mj_step per variant over the very steps the batch ran: for each run (an excitation, a
+    tracking run) and each taped twin, its model from the pose the run started at, the loop's ctrl set to the
+    batch's command of each period, then mj_step for the period's steps in one call; nothing else. The same
+    commands from the same state give the same trajectory, so the physics has the same contacts and solver
+    iterations as in the batch, which a constant command, as _bare steps, need not have (on this machine the two
+    came within its drift of each other: an excitation's commands replayed against a constant one, 0.99-1.05)."""
+    total, twins_seen = 0.0, set()
+    for twins, pose, steps, commands in tape.runs:
+        rows = np.array(commands)  # (periods, taped, 2)
+        for j, twin in enumerate(twins):
+            twins_seen.add(j)
+            twin.reset(*pose)
+            d = settled_data_at(twin)
+            m, ctrl, (lv, lw) = twin.mj, d.ctrl, tuple(int(a) for a in twin.model.loop_actuators)
+            cmds = rows[:, j].tolist()
+            tic = time.perf_counter()
+            for v, w in cmds:
+                ctrl[lv] = v
+                ctrl[lw] = w
+                mujoco.mj_step(m, d, nstep=steps)
+            total += time.perf_counter() - tic
+    return total / max(1, len(twins_seen))
+
+
+def settled_data_at(twin) -> mujoco.MjData:
+    """A fresh mjData holding the twin's state now (after its reset), as bench_twin.settled_data makes one."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    mujoco.mj_getState(twin.mj, twin.data, state, spec)
+    data = mujoco.MjData(twin.mj)
+    mujoco.mj_setState(twin.mj, data, state, spec)
+    mujoco.mj_forward(twin.mj, data)
+    return data
+
+
 def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dict:
     from twin.studies.sweep_batch import run_batch
 
@@ -114,17 +184,29 @@ def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dic
     simulated = 3 * tracking_s + 2 * ident_s
     run_batch(_tasks(_spec(1, 2.0, 2.0)))  # imports and caches, off the clock
     stages: dict = {}
-    tic = time.perf_counter()
-    rows = run_batch(tasks, threads, stages)
-    wall = time.perf_counter() - tic
+    tape = _Tape(min(n, 10))
+    try:
+        tic = time.perf_counter()
+        rows = run_batch(tasks, threads, stages)
+        wall = time.perf_counter() - tic
+    finally:
+        tape.close()
     rss_MB = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+    # The same steps as bare physics, right after the batch and again at the end (the machine drifts): best of both.
+    replayed = [_replay(tape)]
     bare = min(_bare(_bare_models(tasks, min(n, 10)), simulated) for _ in range(2))
+    replayed.append(_replay(tape))
+    same = min(replayed)
     return {"variants": n, "simulated_s_per_variant": simulated, "threads": threads, "wall_s": round(wall, 2),
             "per_variant_s": round(wall / n, 4), "bare_per_variant_s": round(bare, 4),
             "ratio": round(wall / n / bare, 3), "ok": sum(r["status"] == "ok" for r in rows),
             "stages_s_per_variant": {k: round(v / n, 4) for k, v in stages.items()},
             # The stepping alone: both excitations and (a), (b), (c), their tracking twins' builds included.
             "stepping_ratio": round((stages["excite"] + stages["track"]) / n / bare, 3),
+            # Over the bare physics of the same steps (the batch's own commands replayed): what the batch adds.
+            "same_steps_bare_per_variant_s": round(same, 4), "same_steps_replays_s": [round(r, 4) for r in replayed],
+            "ratio_over_same_steps": round(wall / n / same, 3),
+            "stepping_ratio_over_same_steps": round((stages["excite"] + stages["track"]) / n / same, 3),
             "max_resident_MB": round(rss_MB, 1)}
 
 

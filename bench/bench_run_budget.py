@@ -8,7 +8,8 @@ by part, beside the bare-`mj_step` process it is measured against.
 ``--rate-Hz`` times a second from outside (nothing is added to the run's own work per call, unlike cProfile or a
 stopwatch around each call, which on this machine cost more than the calls they timed). It stops the process for
 each sample, which slows it down but leaves the shares: a sample is taken of the stack where the process was.
-Without stopping it (py-spy's ``--nonblocking``) a fifth of the stacks came back torn or mixed on this machine.
+Without stopping it (py-spy's ``--nonblocking``) 3 % of the stacks came back torn on this machine, and others
+mixed (a controller calling the reduced plant, which it never does).
 Each sample goes into one part by what its stack holds: the imports, the twin's build (compile, settle, odometry
 calibration), and inside the loop MuJoCo's C calls (a sample whose innermost Python line is a call into
 MuJoCo), the twin's Python per tick (its command path, drive, sensing, ground truth), the reduced plant, the
@@ -88,8 +89,8 @@ def part(stack: list[str]) -> str:
 
 def shares(raw: str) -> dict[str, float]:
     """Each part's share of the samples. A sample without a Python frame (the interpreter's start and exit) is
-    its own part; one whose outermost frame is not the program's ``<module>`` was torn (``--nonblocking`` reads
-    the stack while it changes) and is left out of the shares, so that it counts for no part (its count is
+    its own part; one whose outermost frame is not the program's ``<module>`` was torn (py-spy read
+    the stack while it changed) and is left out of the shares, so that it counts for no part (its count is
     returned)."""
     counts: Counter = Counter()
     torn = 0
@@ -133,6 +134,54 @@ def _timed(argv: list[str]) -> tuple[float, str]:
     return time.perf_counter() - tic, out
 
 
+def _same_steps(results: Path, repeats: int) -> dict:
+    """The run's own steps as bare mj_step, in this process: the twin's model from the scenario's start, the loop's
+    ctrl set to the command the run sent at each tick (its results file's twin/command), then the period's steps in
+    one call. The same commands from the same state give the run's trajectory (its last pose is compared), so the
+    physics has the run's contacts and solver work, which the bare process's constant command need not have. Also
+    through the drive's own calls for a chunk (PaperPD.run: mj_getState, mj_forward + mj_implicit, mj_step for the
+    rest) with nothing between them, which leaves the Python between the calls as the rest of the loop's physics."""
+    import mujoco
+    import numpy as np
+    from bench_batch import settled_data_at
+
+    from twin.io.scenario import load_scenario
+    from twin.studies.tracking import scenario_twin
+
+    scenario = load_scenario(SCENARIO)
+    arrays = np.load(results)
+    commands, last_pose = arrays["twin/command"][:-1].tolist(), arrays["twin/pose"][-1]
+    twin = scenario_twin(scenario)
+    steps = int(round(scenario.controller.period_s / twin.model.timestep_s))
+    lv, lw = (int(a) for a in twin.model.loop_actuators)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    times, as_drive, worst = [], [], 0.0
+    for _ in range(repeats):
+        for drive_calls in (False, True):
+            twin.reset(*scenario.initial_pose.as_tuple())
+            d = settled_data_at(twin)
+            m, ctrl = twin.mj, d.ctrl
+            tic = time.perf_counter()
+            if drive_calls:  # PaperPD.run's calls for a chunk it keeps: save, the first step split in two, the rest
+                for v, w in commands:
+                    ctrl[lv] = v
+                    ctrl[lw] = w
+                    mujoco.mj_getState(m, d, saved, spec)
+                    mujoco.mj_forward(m, d)
+                    mujoco.mj_implicit(m, d)
+                    mujoco.mj_step(m, d, nstep=steps - 1)
+            else:
+                for v, w in commands:
+                    ctrl[lv] = v
+                    ctrl[lw] = w
+                    mujoco.mj_step(m, d, nstep=steps)
+            (as_drive if drive_calls else times).append(time.perf_counter() - tic)
+            end = d.qpos[twin.physics.qpos_adr:twin.physics.qpos_adr + 2]
+            worst = max(worst, float(np.max(np.abs(end - last_pose[:2]))))
+    return {"bare_s": min(times), "drive_calls_s": min(as_drive), "last_xy_difference_m": worst}
+
+
 def measure(repeats: int, rate_Hz: int) -> dict:
     sys.path.insert(0, str(Path(__file__).parent))
     from bench_performance import TWIN, _compile_bytecode
@@ -154,8 +203,9 @@ def measure(repeats: int, rate_Hz: int) -> dict:
             python_s, _ = _timed([sys.executable, "-c", "pass"])
             rows.append({"twin_run_s": twin_s, "bare_process_s": bare_s, "python_s": python_s,
                          "bare_parts_s": json.loads(bare_parts), "shares": shares(raw.read_text())})
+        same_steps = _same_steps(sorted(Path(out).glob("*.npz"))[-1], repeats)
     best = min(rows, key=lambda r: r["twin_run_s"])
-    return {"repeats": repeats, "rate_Hz": rate_Hz, "best": best,
+    return {"same_steps": same_steps, "repeats": repeats, "rate_Hz": rate_Hz, "best": best,
             "twin_run_s": [r["twin_run_s"] for r in rows], "bare_process_s": [r["bare_process_s"] for r in rows],
             "bare_parts_s": {k: min(r["bare_parts_s"][k] for r in rows) for k in best["bare_parts_s"]},
             "python_s": min(r["python_s"] for r in rows),
@@ -182,9 +232,16 @@ def report(m: dict) -> str:
         lines.append(f"| {k} | {ms(v * run)} | {100 * v:.1f} % ({100 * lo:.1f}-{100 * hi:.1f}) |")
     physics = shares_.get(PHYSICS, 0.0) * run
     stepping = m["bare_parts_s"]["mj_step, 120 s in ten-step calls"]
+    same = m["same_steps"]
     lines += ["", f"MuJoCo's calls in the loop: {ms(physics)} ms against the bare process's {ms(stepping)} ms of "
-              f"stepping: {physics / stepping:.2f}x. What is not physics: {ms(run - physics)} ms, where 1.3x the bare "
-              f"process leaves {ms(1.3 * bare - stepping)} ms for everything but the bare stepping."]
+              f"stepping ({physics / stepping:.2f}x) and {ms(same['bare_s'])} ms for the run's own steps as bare "
+              f"mj_step in one process (its commands replayed: last position within "
+              f"{same['last_xy_difference_m']:.1g} m of the run's; {physics / same['bare_s']:.2f}x), "
+              f"{ms(same['drive_calls_s'])} ms for the same steps through the drive's calls with nothing between "
+              f"them (save, the first step split in two, the rest: {same['drive_calls_s'] / same['bare_s']:.2f}x). "
+              f"What the loop's physics costs beyond that is the Python between the calls. What is not "
+              f"physics: {ms(run - physics)} ms, where 1.3x the bare process leaves {ms(1.3 * bare - stepping)} ms "
+              f"for everything but the bare stepping."]
     return "\n".join(lines)
 
 
