@@ -61,6 +61,12 @@ MUTATIONS = {
         "return u_v + u_w, u_v - u_w",
         "swap the left and right wheel voltages",
     ),
+    "trace-rows-column-major": (
+        "twin/state.py",
+        "    return flat.reshape(len(rows), width)\n",
+        "    return flat.reshape((len(rows), width), order=\"F\")\n",
+        "fill the traces' arrays column by column from rows read row by row (columns scrambled)",
+    ),
     "instant-odometry": (
         "twin/studies/identification.py",
         '                  measurement: Measurement = "mean",\n',
