@@ -117,7 +117,11 @@ class _Tape:
     def __init__(self, count: int):
         from twin.batch.lanes import TwinBatch
 
-        self.count, self.runs = count, []  # runs: (twins, start pose, [command rows (chosen, 2) per period])
+        self.count, self.runs = count, []  # runs: (twins, start pose, steps, [command rows (chosen, 2) per period])
+        # Per run: the periods the batch put back (over all its twins) and which taped twins were still running,
+        # as of the run's last period. A period put back reruns through the drive, which a replay of the native
+        # chunk does not (a saturated period steps otherwise), and a stopped twin's commands end early.
+        self.put_back, self.alive = {}, {}
         self._saved = (TwinBatch.reset, TwinBatch.advance)
         tape = self
 
@@ -126,11 +130,13 @@ class _Tape:
             step = max(1, batch.n // tape.count)
             batch._taped = list(range(0, batch.n, step))[:tape.count]
             tape.runs.append(([batch.twins[i] for i in batch._taped], (x, y, theta), batch.period_steps, []))
-            batch._tape = tape.runs[-1][3]
+            batch._tape, batch._run = tape.runs[-1][3], len(tape.runs) - 1
 
         def advance(batch):
             batch._tape.append(batch._cmd[batch._taped].copy())
             tape._saved[1](batch)
+            tape.put_back[batch._run] = batch.periods_put_back
+            tape.alive[batch._run] = batch.alive[batch._taped].tolist()
 
         TwinBatch.reset, TwinBatch.advance = reset, advance
 
@@ -146,11 +152,15 @@ def _replay(tape: _Tape) -> float:
     batch's command of each period, then mj_step for the period's steps in one call; nothing else. The same
     commands from the same state give the same trajectory, so the physics has the same contacts and solver
     iterations as in the batch, which a constant command, as _bare steps, need not have (on this machine the two
-    came within its drift of each other: an excitation's commands replayed against a constant one, 0.99-1.05)."""
+    came within its drift of each other: an excitation's commands replayed against a constant one, 0.95-1.05). The
+    same steps exactly while no period was put back (:attr:`_Tape.put_back`, reported); a twin that stopped is not
+    replayed."""
     total, twins_seen = 0.0, set()
-    for twins, pose, steps, commands in tape.runs:
+    for run, (twins, pose, steps, commands) in enumerate(tape.runs):
         rows = np.array(commands)  # (periods, taped, 2)
         for j, twin in enumerate(twins):
+            if not tape.alive.get(run, [True] * len(twins))[j]:
+                continue
             twins_seen.add(j)
             twin.reset(*pose)
             d = settled_data_at(twin)
@@ -184,7 +194,7 @@ def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dic
     simulated = 3 * tracking_s + 2 * ident_s
     run_batch(_tasks(_spec(1, 2.0, 2.0)))  # imports and caches, off the clock
     stages: dict = {}
-    tape = _Tape(min(n, 10))
+    tape = _Tape(min(n, 10))  # it holds ten identification twins the batch would free: about 10 MB more resident
     try:
         tic = time.perf_counter()
         rows = run_batch(tasks, threads, stages)
@@ -206,6 +216,7 @@ def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dic
             # Over the bare physics of the same steps (the batch's own commands replayed): what the batch adds.
             "same_steps_bare_per_variant_s": round(same, 4), "same_steps_replays_s": [round(r, 4) for r in replayed],
             "ratio_over_same_steps": round(wall / n / same, 3),
+            "periods_put_back": sum(tape.put_back.values()),
             "stepping_ratio_over_same_steps": round((stages["excite"] + stages["track"]) / n / same, 3),
             "max_resident_MB": round(rss_MB, 1)}
 

@@ -43,27 +43,33 @@ SIMULATED_S = 120.0
 #: The parts, in the order a sample is tested against them: the first whose frames match takes it. A frame is
 #: "function (file:line)" as py-spy writes it; each test is a substring of one frame of the stack.
 LOOP = "run_loop (twin/control/loop.py"
+TELEMETRY = "log_twin (twin/studies/tracking.py"
 PARTS = (
     ("imports", ("_find_and_load (",)),
     ("the twin's build (compile, settle, odometry calibration)", ("scenario_twin (twin/studies/tracking.py",)),
+    # The telemetry rows before MuJoCo's calls: the bodies' poses (record_bodies, on under --no-record) call
+    # mj_kinematics per tick, which is the rows' cost, not the loop's physics.
+    ("loop: the twin's telemetry rows (drive, sensors, wheels, bodies' poses)", (TELEMETRY,)),
     ("loop: MuJoCo (mj_step, mj_forward, mj_implicit, state I/O)", ()),  # by the innermost line: see part()
+    ("the traces as arrays and their metrics, after the loop", ("TraceLogger.traces (", "sensor_trace (",
+                                                                 "_errors_and_metrics (")),
     ("loop: the reduced plant (plant, command channel)", ("ReducedModelPlant.",)),
     ("loop: the controllers (eqs. 8-11, limits; both lanes)", ("Controller.tick (twin/control/loop.py",)),
     ("loop: trace rows (both lanes)", ("TraceLogger.record (",)),
-    ("loop: the twin's telemetry rows (drive, sensors, wheels)", ("log_twin (twin/studies/tracking.py",)),
+    ("loop: the twin's Python per tick: command path", ("Twin.command (",)),
     ("loop: the twin's Python per tick: the drive's chunk and screen", ("PaperPD.",)),
     ("loop: the twin's Python per tick: sensors due, odometry packet", ("Twin._sample (",)),
     ("loop: the twin's Python per tick: checks, turns", ("Physics.check (", "Physics.track_turns (")),
-    ("loop: the twin's Python per tick: command path", ("Twin.command (",)),
     ("loop: the twin's Python per tick: ground truth, measure", ("TwinPlant.measure (",)),
     ("loop: the twin's Python per tick: the chunk loop (Twin.step)", ("Twin.step (", "Twin.advance (")),
     ("loop: the loop itself (run_loop, hooks)", (LOOP,)),
+    ("the references, sampled before the loop", ("(twin/control/trajectory.py",)),
     ("files (results .npz, .json)", ("save_npz (", "write_text (")),
-    ("traces and metrics after the loop", ("run_tracking (twin/studies/tracking.py",)),
+    ("run_tracking's own set-up and results", ("run_tracking (twin/studies/tracking.py",)),
     ("expectations and the report", ("_report_checked_run (", "evaluate (")),
     ("the CLI, the scenario", ("main (twin/cli.py",)),
 )
-PHYSICS = PARTS[2][0]
+PHYSICS = PARTS[3][0]
 NO_PYTHON = "no Python frame (the interpreter's start and exit)"
 
 
@@ -79,7 +85,7 @@ def _calls_mujoco(frame: str) -> bool:
 
 
 def part(stack: list[str]) -> str:
-    if any(LOOP in f for f in stack) and _calls_mujoco(stack[-1]):
+    if any(LOOP in f for f in stack) and not any(TELEMETRY in f for f in stack) and _calls_mujoco(stack[-1]):
         return PHYSICS
     for name, needles in PARTS:
         if needles and any(n in f for f in stack for n in needles):
@@ -182,6 +188,81 @@ def _same_steps(results: Path, repeats: int) -> dict:
     return {"bare_s": min(times), "drive_calls_s": min(as_drive), "last_xy_difference_m": worst}
 
 
+def _physics_pairs(pairs: int) -> dict:
+    """The loop's physics against the same steps alone, in one process, alternated ``pairs`` times: a 120 s run
+    in process (``run_tracking``, as `twin run` calls it) with a clock around the drive's MuJoCo calls only
+    (mj_getState, mj_forward, mj_implicit, mj_step in twin/robot/paper_drive.py and physics.py; the bodies' poses'
+    mj_kinematics is left out), then the run's own commands replayed through the same calls with nothing between
+    them. The median and range of the pairs' ratios: the replay and the run are seconds apart, where the bench's
+    process figures are minutes apart (which put the same ratio at 1.13-1.39 in four sittings)."""
+    import mujoco
+    import numpy as np
+    from bench_batch import settled_data_at
+
+    import twin.robot.paper_drive as paper_drive
+    import twin.robot.physics as physics
+    from twin.io.scenario import load_scenario
+    from twin.studies.tracking import run_tracking, scenario_twin
+
+    spent = [0.0]
+    pc = time.perf_counter
+
+    def clocked(fn):
+        def call(*args, **kwargs):
+            tic = pc()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[0] += pc() - tic
+        return call
+
+    class Clocked:  # the modules' ``mujoco``: the same names, the drive's calls clocked
+        pass
+
+    fake = Clocked()
+    for name in dir(mujoco):
+        setattr(fake, name, getattr(mujoco, name))
+    for name in ("mj_step", "mj_forward", "mj_implicit", "mj_getState"):
+        setattr(fake, name, clocked(getattr(mujoco, name)))
+    scenario = load_scenario(SCENARIO)
+    twin = scenario_twin(scenario)
+    steps = int(round(scenario.controller.period_s / twin.model.timestep_s))
+    lv, lw = (int(a) for a in twin.model.loop_actuators)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    ratios, runs, replays = [], [], []
+    for _ in range(pairs):
+        paper_drive.mujoco, physics.mujoco = fake, fake
+        spent[0] = 0.0
+        try:
+            result = run_tracking(scenario, twin=twin)
+        finally:
+            paper_drive.mujoco, physics.mujoco = mujoco, mujoco
+        in_run = spent[0]
+        commands = result.plants["twin"].command.array[:-1].tolist()
+        twin.reset(*scenario.initial_pose.as_tuple())
+        d = settled_data_at(twin)
+        m, ctrl = twin.mj, d.ctrl
+        tic = pc()
+        for v, w in commands:
+            ctrl[lv] = v
+            ctrl[lw] = w
+            mujoco.mj_getState(m, d, saved, spec)
+            mujoco.mj_forward(m, d)
+            mujoco.mj_implicit(m, d)
+            mujoco.mj_step(m, d, nstep=steps - 1)
+        alone = pc() - tic
+        a = twin.physics.qpos_adr
+        if not np.array_equal(d.qpos[a:a + 2], result.plants["twin"].pose.array[-1, :2]):
+            raise SystemExit("bench_run_budget: the replay left the run's trajectory")
+        runs.append(in_run)
+        replays.append(alone)
+        ratios.append(in_run / alone)
+    ratios.sort()
+    return {"pairs": pairs, "in_run_s": runs, "alone_s": replays, "ratio_median": ratios[len(ratios) // 2],
+            "ratio_range": [ratios[0], ratios[-1]]}
+
+
 def measure(repeats: int, rate_Hz: int) -> dict:
     sys.path.insert(0, str(Path(__file__).parent))
     from bench_performance import TWIN, _compile_bytecode
@@ -204,6 +285,7 @@ def measure(repeats: int, rate_Hz: int) -> dict:
             rows.append({"twin_run_s": twin_s, "bare_process_s": bare_s, "python_s": python_s,
                          "bare_parts_s": json.loads(bare_parts), "shares": shares(raw.read_text())})
         same_steps = _same_steps(sorted(Path(out).glob("*.npz"))[-1], repeats)
+    same_steps["pairs"] = _physics_pairs(max(7, repeats))
     best = min(rows, key=lambda r: r["twin_run_s"])
     return {"same_steps": same_steps, "repeats": repeats, "rate_Hz": rate_Hz, "best": best,
             "twin_run_s": [r["twin_run_s"] for r in rows], "bare_process_s": [r["bare_process_s"] for r in rows],
@@ -239,7 +321,10 @@ def report(m: dict) -> str:
               f"{same['last_xy_difference_m']:.1g} m of the run's; {physics / same['bare_s']:.2f}x), "
               f"{ms(same['drive_calls_s'])} ms for the same steps through the drive's calls with nothing between "
               f"them (save, the first step split in two, the rest: {same['drive_calls_s'] / same['bare_s']:.2f}x). "
-              f"What the loop's physics costs beyond that is the Python between the calls. What is not "
+              f"What the loop's physics costs beyond that is the Python between the calls. In one process, "
+              f"alternated ({same['pairs']['pairs']} pairs), the run's drive calls cost "
+              f"{same['pairs']['ratio_median']:.2f}x (median; {same['pairs']['ratio_range'][0]:.2f}-"
+              f"{same['pairs']['ratio_range'][1]:.2f}) the same steps through the same calls alone. What is not "
               f"physics: {ms(run - physics)} ms, where 1.3x the bare process leaves {ms(1.3 * bare - stepping)} ms "
               f"for everything but the bare stepping."]
     return "\n".join(lines)
