@@ -5,6 +5,7 @@
     python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
     python bench/bench_batch.py inprocess [--size 50]
     python bench/bench_batch.py period [--sizes 100 1000] [--rounds 40]
+    python bench/bench_batch.py crossover [--sizes 10 25 50 100] [--rounds 4]
 
 - scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core
   (twin.studies.sweep_batch.run_batch: the builds, both excitations, the fits, (a), (b), (c)), its time per variant
@@ -24,6 +25,8 @@
   after variant (what a variant alone costs) and in lock-step (ten steps of each variant in turn), taken in
   alternation round after round (this machine's speed drifts within seconds); for each, the ratio of the sums over
   the variant-after-variant bare physics and the median of the rounds' ratios.
+- crossover: `twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the process pool,
+  alternated round by round, for each S: where batching starts to pay end to end (`--backend auto`'s threshold).
 - montecarlo: `twin sweep` of the Monte-Carlo (durations shortened as given) end to end as a process, batch against
   the local process pool, on the same workers; the two results tables compared row by row.
 
@@ -248,6 +251,38 @@ def threads(size, tracking_s, ident_s) -> dict:
             "batch_speedup": round(one["wall_s"] / two["wall_s"], 3), "bare_speedup": round(b1 / b2, 3)}
 
 
+def crossover(sizes, tracking_s, ident_s, rounds: int) -> list[dict]:
+    """`twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the process pool, for each S
+    of ``sizes``, alternated ``rounds`` times (this machine drifts): where batching starts to pay, end to end as a
+    process (what `--backend auto`'s AUTO_BATCH_MIN stands for)."""
+    raw = yaml.safe_load(SWEEP.read_text())
+    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
+    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
+    raw.pop("expect", None)
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for samples in sizes:
+            raw["random"] = {**raw["random"], "samples": samples}
+            path = Path(tmp) / f"mc{samples}.yaml"
+            path.write_text(yaml.safe_dump(raw))
+            times: dict = {"batch": [], "local": []}
+            for r in range(rounds):
+                for backend in ("batch", "local") if r % 2 == 0 else ("local", "batch"):
+                    folder = Path(tmp) / f"{backend}{samples}-{r}"
+                    tic = time.perf_counter()
+                    subprocess.run([sys.executable, "-m", "twin.cli", "sweep", str(path), "--backend", backend,
+                                    "--workers", "1", "--out", str(folder), "--json"], check=True, capture_output=True)
+                    times[backend].append(time.perf_counter() - tic)
+            ratios = sorted(a / b for a, b in zip(times["local"], times["batch"], strict=True))
+            out.append({"variants": samples, "simulated_s_per_variant": 3 * tracking_s + 2 * ident_s,
+                        "batch_s": [round(t, 2) for t in times["batch"]],
+                        "local_s": [round(t, 2) for t in times["local"]],
+                        "local_over_batch_median": round(statistics.median(ratios), 3),
+                        "local_over_batch_range": [round(ratios[0], 3), round(ratios[-1], 3)]})
+            print(json.dumps(out[-1]), file=sys.stderr)
+    return out
+
+
 def montecarlo(samples, workers, tracking_s, ident_s) -> dict:
     raw = yaml.safe_load(SWEEP.read_text())
     raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
@@ -396,7 +431,7 @@ def main() -> None:
         print(json.dumps(one_size(n, tracking, ident, int(sys.argv[5]) if len(sys.argv) > 5 else 1)))
         return
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("part", choices=["scan", "threads", "montecarlo", "inprocess", "period"])
+    p.add_argument("part", choices=["scan", "threads", "montecarlo", "inprocess", "period", "crossover"])
     p.add_argument("--sizes", type=int, nargs="+", default=None)
     p.add_argument("--rounds", type=int, default=40)
     p.add_argument("--size", type=int, default=100)
@@ -413,6 +448,8 @@ def main() -> None:
         result = inprocess(a.size if a.size != 100 else 50)
     elif a.part == "threads":
         result = threads(a.size, a.tracking, a.identification)
+    elif a.part == "crossover":
+        result = crossover(a.sizes or [10, 25, 50, 100], a.tracking, a.identification, min(a.rounds, 4))
     else:
         result = montecarlo(a.samples, a.workers, a.tracking, a.identification)
     print(json.dumps(result, indent=1))
