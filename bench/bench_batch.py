@@ -58,7 +58,7 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 SWEEP = ROOT / "scenarios" / "sweeps" / "monte_carlo.yaml"
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_twin import settled_data  # noqa: E402
+from bench_twin import data_now, settled_data  # noqa: E402
 
 
 def _spec(samples: int, tracking_s: float, ident_s: float):
@@ -166,7 +166,7 @@ def _replay(tape: _Tape) -> float:
                 continue
             twins_seen.add(j)
             twin.reset(*pose)
-            d = settled_data_at(twin)
+            d = data_now(twin)
             m, ctrl, (lv, lw) = twin.mj, d.ctrl, tuple(int(a) for a in twin.model.loop_actuators)
             cmds = rows[:, j].tolist()
             tic = time.perf_counter()
@@ -176,17 +176,6 @@ def _replay(tape: _Tape) -> float:
                 mujoco.mj_step(m, d, nstep=steps)
             total += time.perf_counter() - tic
     return total / max(1, len(twins_seen))
-
-
-def settled_data_at(twin) -> mujoco.MjData:
-    """A fresh mjData holding the twin's state now (after its reset), as bench_twin.settled_data makes one."""
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.empty(mujoco.mj_stateSize(twin.mj, spec))
-    mujoco.mj_getState(twin.mj, twin.data, state, spec)
-    data = mujoco.MjData(twin.mj)
-    mujoco.mj_setState(twin.mj, data, state, spec)
-    mujoco.mj_forward(twin.mj, data)
-    return data
 
 
 def one_size(n: int, tracking_s: float, ident_s: float, threads: int = 1) -> dict:

@@ -140,6 +140,38 @@ def _timed(argv: list[str]) -> tuple[float, str]:
     return time.perf_counter() - tic, out
 
 
+def _replay(twin, start: tuple, commands: list, steps: int, drive_calls: bool):
+    """The run's steps again from ``start``: for each tick the loop's ctrl set to its command, then the period's
+    steps, in one mj_step call or (``drive_calls``) through PaperPD.run's calls for a chunk it keeps (the state saved,
+    the first step as mj_forward + mj_implicit, mj_step for the rest), with nothing else between the calls. Returns
+    the seconds and the data it ends with."""
+    import mujoco
+    import numpy as np
+    from bench_twin import data_now
+
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    lv, lw = (int(a) for a in twin.model.loop_actuators)
+    twin.reset(*start)
+    d = data_now(twin)
+    m, ctrl = twin.mj, d.ctrl
+    tic = time.perf_counter()
+    if drive_calls:
+        for v, w in commands:
+            ctrl[lv] = v
+            ctrl[lw] = w
+            mujoco.mj_getState(m, d, saved, spec)
+            mujoco.mj_forward(m, d)
+            mujoco.mj_implicit(m, d)
+            mujoco.mj_step(m, d, nstep=steps - 1)
+    else:
+        for v, w in commands:
+            ctrl[lv] = v
+            ctrl[lw] = w
+            mujoco.mj_step(m, d, nstep=steps)
+    return time.perf_counter() - tic, d
+
+
 def _same_steps(results: Path, repeats: int) -> dict:
     """The run's own steps as bare mj_step, in this process: the twin's model from the scenario's start, the loop's
     ctrl set to the command the run sent at each tick (its results file's twin/command), then the period's steps in
@@ -147,9 +179,7 @@ def _same_steps(results: Path, repeats: int) -> dict:
     physics has the run's contacts and solver work, which the bare process's constant command need not have. Also
     through the drive's own calls for a chunk (PaperPD.run: mj_getState, mj_forward + mj_implicit, mj_step for the
     rest) with nothing between them, which leaves the Python between the calls as the rest of the loop's physics."""
-    import mujoco
     import numpy as np
-    from bench_batch import settled_data_at
 
     from twin.io.scenario import load_scenario
     from twin.studies.tracking import scenario_twin
@@ -159,30 +189,11 @@ def _same_steps(results: Path, repeats: int) -> dict:
     commands, last_pose = arrays["twin/command"][:-1].tolist(), arrays["twin/pose"][-1]
     twin = scenario_twin(scenario)
     steps = int(round(scenario.controller.period_s / twin.model.timestep_s))
-    lv, lw = (int(a) for a in twin.model.loop_actuators)
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
     times, as_drive, worst = [], [], 0.0
     for _ in range(repeats):
         for drive_calls in (False, True):
-            twin.reset(*scenario.initial_pose.as_tuple())
-            d = settled_data_at(twin)
-            m, ctrl = twin.mj, d.ctrl
-            tic = time.perf_counter()
-            if drive_calls:  # PaperPD.run's calls for a chunk it keeps: save, the first step split in two, the rest
-                for v, w in commands:
-                    ctrl[lv] = v
-                    ctrl[lw] = w
-                    mujoco.mj_getState(m, d, saved, spec)
-                    mujoco.mj_forward(m, d)
-                    mujoco.mj_implicit(m, d)
-                    mujoco.mj_step(m, d, nstep=steps - 1)
-            else:
-                for v, w in commands:
-                    ctrl[lv] = v
-                    ctrl[lw] = w
-                    mujoco.mj_step(m, d, nstep=steps)
-            (as_drive if drive_calls else times).append(time.perf_counter() - tic)
+            seconds, d = _replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls)
+            (as_drive if drive_calls else times).append(seconds)
             end = d.qpos[twin.physics.qpos_adr:twin.physics.qpos_adr + 2]
             worst = max(worst, float(np.max(np.abs(end - last_pose[:2]))))
     return {"bare_s": min(times), "drive_calls_s": min(as_drive), "last_xy_difference_m": worst}
@@ -197,7 +208,6 @@ def _physics_pairs(pairs: int) -> dict:
     process figures are minutes apart (which put the same ratio at 1.13-1.39 in four sittings)."""
     import mujoco
     import numpy as np
-    from bench_batch import settled_data_at
 
     import twin.robot.paper_drive as paper_drive
     import twin.robot.physics as physics
@@ -227,9 +237,6 @@ def _physics_pairs(pairs: int) -> dict:
     scenario = load_scenario(SCENARIO)
     twin = scenario_twin(scenario)
     steps = int(round(scenario.controller.period_s / twin.model.timestep_s))
-    lv, lw = (int(a) for a in twin.model.loop_actuators)
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
     ratios, runs, replays = [], [], []
     for _ in range(pairs):
         paper_drive.mujoco, physics.mujoco = fake, fake
@@ -240,18 +247,7 @@ def _physics_pairs(pairs: int) -> dict:
             paper_drive.mujoco, physics.mujoco = mujoco, mujoco
         in_run = spent[0]
         commands = result.plants["twin"].command.array[:-1].tolist()
-        twin.reset(*scenario.initial_pose.as_tuple())
-        d = settled_data_at(twin)
-        m, ctrl = twin.mj, d.ctrl
-        tic = pc()
-        for v, w in commands:
-            ctrl[lv] = v
-            ctrl[lw] = w
-            mujoco.mj_getState(m, d, saved, spec)
-            mujoco.mj_forward(m, d)
-            mujoco.mj_implicit(m, d)
-            mujoco.mj_step(m, d, nstep=steps - 1)
-        alone = pc() - tic
+        alone, d = _replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls=True)
         a = twin.physics.qpos_adr
         if not np.array_equal(d.qpos[a:a + 2], result.plants["twin"].pose.array[-1, :2]):
             raise SystemExit("bench_run_budget: the replay left the run's trajectory")

@@ -47,8 +47,13 @@ def settled_data(twin: Twin) -> mujoco.MjData:
     """A fresh mjData holding the settled robot the twin starts from (reset: at the origin, at rest), so that
     a bare loop has the twin's contacts and cost per step; from a bare qpos0 the robot first drops onto its
     wheels, and the cost of a step then varied by 10 % from run to run (measured)."""
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
     twin.reset()
+    return data_now(twin)
+
+
+def data_now(twin: Twin) -> mujoco.MjData:
+    """A fresh mjData holding the twin's state now (its integration state, then mj_forward)."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
     state = np.empty(mujoco.mj_stateSize(twin.mj, spec))
     mujoco.mj_getState(twin.mj, twin.data, state, spec)
     data = mujoco.MjData(twin.mj)
