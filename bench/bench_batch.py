@@ -25,7 +25,7 @@
   after variant (what a variant alone costs) and in lock-step (ten steps of each variant in turn), taken in
   alternation round after round (this machine's speed drifts within seconds); for each, the ratio of the sums over
   the variant-after-variant bare physics and the median of the rounds' ratios.
-- crossover: `twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the process pool,
+- crossover: `twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the unbatched path,
   alternated round by round, for each S: where batching starts to pay end to end (`--backend auto`'s threshold).
 - montecarlo: `twin sweep` of the Monte-Carlo (durations shortened as given) end to end as a process, batch against
   the local process pool, on the same workers; the two results tables compared row by row.
@@ -241,7 +241,8 @@ def threads(size, tracking_s, ident_s) -> dict:
 
 
 def crossover(sizes, tracking_s, ident_s, rounds: int) -> list[dict]:
-    """`twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the process pool, for each S
+    """`twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the unbatched path (at one
+    worker `local` runs the variants one after another in the CLI's own process), for each S
     of ``sizes``, alternated ``rounds`` times (this machine drifts): where batching starts to pay, end to end as a
     process (what `--backend auto`'s AUTO_BATCH_MIN stands for)."""
     raw = yaml.safe_load(SWEEP.read_text())
