@@ -5,7 +5,7 @@
     python bench/bench_batch.py montecarlo [--samples 1000 --workers 2]
     python bench/bench_batch.py inprocess [--size 50]
     python bench/bench_batch.py period [--sizes 100 1000] [--rounds 40]
-    python bench/bench_batch.py crossover [--sizes 10 25 50 100] [--rounds 4]
+    python bench/bench_batch.py crossover [--sizes 10 25 50 100] [--rounds 4] [--workers 1]
 
 - scan: N variants of scenarios/sweeps/monte_carlo.yaml's ranges as one batch on one core
   (twin.studies.sweep_batch.run_batch: the builds, both excitations, the fits, (a), (b), (c)), its time per variant
@@ -240,9 +240,9 @@ def threads(size, tracking_s, ident_s) -> dict:
             "batch_speedup": round(one["wall_s"] / two["wall_s"], 3), "bare_speedup": round(b1 / b2, 3)}
 
 
-def crossover(sizes, tracking_s, ident_s, rounds: int) -> list[dict]:
-    """`twin sweep` of the Monte-Carlo's first S variants on one worker, batch against the unbatched path (at one
-    worker `local` runs the variants one after another in the CLI's own process), for each S
+def crossover(sizes, tracking_s, ident_s, rounds: int, workers: int = 1) -> list[dict]:
+    """`twin sweep` of the Monte-Carlo's first S variants on ``workers`` workers, batch against the unbatched path
+    (`local`: at one worker the variants one after another in the CLI's own process, else a process pool), for each S
     of ``sizes``, alternated ``rounds`` times (this machine drifts): where batching starts to pay, end to end as a
     process (what `--backend auto`'s AUTO_BATCH_MIN stands for)."""
     raw = yaml.safe_load(SWEEP.read_text())
@@ -261,10 +261,12 @@ def crossover(sizes, tracking_s, ident_s, rounds: int) -> list[dict]:
                     folder = Path(tmp) / f"{backend}{samples}-{r}"
                     tic = time.perf_counter()
                     subprocess.run([sys.executable, "-m", "twin.cli", "sweep", str(path), "--backend", backend,
-                                    "--workers", "1", "--out", str(folder), "--json"], check=True, capture_output=True)
+                                    "--workers", str(workers), "--out", str(folder), "--json"], check=True,
+                                   capture_output=True)
                     times[backend].append(time.perf_counter() - tic)
             ratios = sorted(a / b for a, b in zip(times["local"], times["batch"], strict=True))
-            out.append({"variants": samples, "simulated_s_per_variant": 3 * tracking_s + 2 * ident_s,
+            out.append({"variants": samples, "workers": workers,
+                        "simulated_s_per_variant": 3 * tracking_s + 2 * ident_s,
                         "batch_s": [round(t, 2) for t in times["batch"]],
                         "local_s": [round(t, 2) for t in times["local"]],
                         "local_over_batch_median": round(statistics.median(ratios), 3),
@@ -439,7 +441,8 @@ def main() -> None:
     elif a.part == "threads":
         result = threads(a.size, a.tracking, a.identification)
     elif a.part == "crossover":
-        result = crossover(a.sizes or [10, 25, 50, 100], a.tracking, a.identification, min(a.rounds, 4))
+        result = crossover(a.sizes or [10, 25, 50, 100], a.tracking, a.identification, min(a.rounds, 4),
+                           a.workers if "--workers" in sys.argv else 1)
     else:
         result = montecarlo(a.samples, a.workers, a.tracking, a.identification)
     print(json.dumps(result, indent=1))
