@@ -116,10 +116,10 @@ twin.studies.sweep_batch.scenario_unbatchable; the same rows, 1.46x faster than 
 variants on a 2-core machine: docs/performance.md); or one variant per task of a Ray cluster. ``auto`` (the
 default) is ``batch`` where the scenario allows it and the sweep has at least AUTO_BATCH_MIN variants per worker,
 else ``local``."""
-#: The fewest variants per worker for which ``auto`` batches: a judgment, not a measured optimum. On one worker the
-#: batch is faster from ten variants on (1.2x end to end, bench/bench_batch.py crossover); below this the unbatched
-#: path is kept for its rows, which land one by one (progress, and what a kill loses), where a batch's land together
-#: when it ends (docs/performance.md).
+#: The fewest variants per worker for which ``auto`` batches: a judgment, not a measured optimum. The batch is faster
+#: from ten variants a worker on (end to end 1.2x on one worker, 1.1x on two: bench/bench_batch.py crossover); below
+#: this the unbatched path is kept for its rows, which land one by one (progress, and what a kill loses), where a
+#: batch's land together when it ends (docs/performance.md).
 AUTO_BATCH_MIN = 100
 #: The most variants one batch steps together: a batch's rows land together, so a kill loses the batches in flight
 #: (one per worker, each at most this many).
