@@ -17,9 +17,11 @@ controllers, the trace and telemetry rows and the loop itself; then the traces a
 files and the report. A part's milliseconds are its share of the samples times the best wall time of the same
 process run without the profiler, alternated with the bare process (the interpreter, `import mujoco`, the
 compile, 120 s of `mj_step` in ten-step calls), whose own parts are timed inside it. The loop's MuJoCo share is
-set beside the bare process's stepping: the difference is what the physics costs more inside the run (the
-caches the Python between its calls evicts, the first step split in two). The samples are of the best run of
-``--repeats``; the shares of the others are given as a range. Markdown on stdout, for docs/performance.md.
+set beside the bare process's stepping and beside the run's own steps replayed as bare `mj_step` (its commands
+from its results file: the same trajectory), alone and through the drive's calls with nothing between them; and,
+alternated in one process, the run's drive calls (clocked) against that replay: what the physics costs more with
+the loop's Python between its calls. The samples are of the run paired with the best unprofiled one; the shares
+of the others are given as a range. Markdown on stdout, for docs/performance.md.
 """
 
 from __future__ import annotations
