@@ -58,17 +58,23 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 SWEEP = ROOT / "scenarios" / "sweeps" / "monte_carlo.yaml"
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_twin import data_now, settled_data  # noqa: E402
+from bench_twin import replay, settled_data  # noqa: E402
+
+
+def _sweep_doc(samples: int, tracking_s: float, ident_s: float) -> dict:
+    """scenarios/sweeps/monte_carlo.yaml with its scenario's path made absolute, its durations and sample count as
+    given."""
+    raw = yaml.safe_load(SWEEP.read_text())
+    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
+    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
+    raw["random"] = {**raw["random"], "samples": samples}
+    return raw
 
 
 def _spec(samples: int, tracking_s: float, ident_s: float):
     from twin.studies.sweep_spec import parse_sweep
 
-    raw = yaml.safe_load(SWEEP.read_text())
-    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
-    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
-    raw["random"] = {**raw["random"], "samples": samples}
-    return parse_sweep(raw)
+    return parse_sweep(_sweep_doc(samples, tracking_s, ident_s))
 
 
 def _tasks(spec):
@@ -165,16 +171,7 @@ def _replay(tape: _Tape) -> float:
             if not tape.alive.get(run, [True] * len(twins))[j]:
                 continue
             twins_seen.add(j)
-            twin.reset(*pose)
-            d = data_now(twin)
-            m, ctrl, (lv, lw) = twin.mj, d.ctrl, tuple(int(a) for a in twin.model.loop_actuators)
-            cmds = rows[:, j].tolist()
-            tic = time.perf_counter()
-            for v, w in cmds:
-                ctrl[lv] = v
-                ctrl[lw] = w
-                mujoco.mj_step(m, d, nstep=steps)
-            total += time.perf_counter() - tic
+            total += replay(twin, pose, rows[:, j].tolist(), steps)[0]
     return total / max(1, len(twins_seen))
 
 
@@ -245,14 +242,11 @@ def crossover(sizes, tracking_s, ident_s, rounds: int, workers: int = 1) -> list
     (`local`: at one worker the variants one after another in the CLI's own process, else a process pool), for each S
     of ``sizes``, alternated ``rounds`` times (this machine drifts): where batching starts to pay, end to end as a
     process (what `--backend auto`'s AUTO_BATCH_MIN stands for)."""
-    raw = yaml.safe_load(SWEEP.read_text())
-    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
-    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
-    raw.pop("expect", None)
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         for samples in sizes:
-            raw["random"] = {**raw["random"], "samples": samples}
+            raw = _sweep_doc(samples, tracking_s, ident_s)
+            raw.pop("expect", None)
             path = Path(tmp) / f"mc{samples}.yaml"
             path.write_text(yaml.safe_dump(raw))
             times: dict = {"batch": [], "local": []}
@@ -276,10 +270,7 @@ def crossover(sizes, tracking_s, ident_s, rounds: int, workers: int = 1) -> list
 
 
 def montecarlo(samples, workers, tracking_s, ident_s) -> dict:
-    raw = yaml.safe_load(SWEEP.read_text())
-    raw.update(scenario=str(SWEEP.parent / raw["scenario"]), tracking_duration_s=tracking_s)
-    raw["identification"] = {**raw["identification"], "duration_s": ident_s}
-    raw["random"] = {**raw["random"], "samples": samples}
+    raw = _sweep_doc(samples, tracking_s, ident_s)
     raw.pop("expect", None)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -428,7 +419,7 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=40)
     p.add_argument("--size", type=int, default=100)
     p.add_argument("--samples", type=int, default=1000)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=int, default=None, help="montecarlo: 2 unless given; crossover: 1")
     p.add_argument("--tracking", type=float, default=4.0)
     p.add_argument("--identification", type=float, default=3.0)
     a = p.parse_args()
@@ -442,9 +433,9 @@ def main() -> None:
         result = threads(a.size, a.tracking, a.identification)
     elif a.part == "crossover":
         result = crossover(a.sizes or [10, 25, 50, 100], a.tracking, a.identification, min(a.rounds, 4),
-                           a.workers if "--workers" in sys.argv else 1)
+                           a.workers or 1)
     else:
-        result = montecarlo(a.samples, a.workers, a.tracking, a.identification)
+        result = montecarlo(a.samples, a.workers or 2, a.tracking, a.identification)
     print(json.dumps(result, indent=1))
 
 

@@ -142,38 +142,6 @@ def _timed(argv: list[str]) -> tuple[float, str]:
     return time.perf_counter() - tic, out
 
 
-def _replay(twin, start: tuple, commands: list, steps: int, drive_calls: bool):
-    """The run's steps again from ``start``: for each tick the loop's ctrl set to its command, then the period's
-    steps, in one mj_step call or (``drive_calls``) through PaperPD.run's calls for a chunk it keeps (the state saved,
-    the first step as mj_forward + mj_implicit, mj_step for the rest), with nothing else between the calls. Returns
-    the seconds and the data it ends with."""
-    import mujoco
-    import numpy as np
-    from bench_twin import data_now
-
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
-    lv, lw = (int(a) for a in twin.model.loop_actuators)
-    twin.reset(*start)
-    d = data_now(twin)
-    m, ctrl = twin.mj, d.ctrl
-    tic = time.perf_counter()
-    if drive_calls:
-        for v, w in commands:
-            ctrl[lv] = v
-            ctrl[lw] = w
-            mujoco.mj_getState(m, d, saved, spec)
-            mujoco.mj_forward(m, d)
-            mujoco.mj_implicit(m, d)
-            mujoco.mj_step(m, d, nstep=steps - 1)
-    else:
-        for v, w in commands:
-            ctrl[lv] = v
-            ctrl[lw] = w
-            mujoco.mj_step(m, d, nstep=steps)
-    return time.perf_counter() - tic, d
-
-
 def _same_steps(results: Path, repeats: int) -> dict:
     """The run's own steps as bare mj_step, in this process: the twin's model from the scenario's start, the loop's
     ctrl set to the command the run sent at each tick (its results file's twin/command), then the period's steps in
@@ -182,6 +150,7 @@ def _same_steps(results: Path, repeats: int) -> dict:
     through the drive's own calls for a chunk (PaperPD.run: mj_getState, mj_forward + mj_implicit, mj_step for the
     rest) with nothing between them, which leaves the Python between the calls as the rest of the loop's physics."""
     import numpy as np
+    from bench_twin import replay
 
     from twin.io.scenario import load_scenario
     from twin.studies.tracking import scenario_twin
@@ -194,7 +163,7 @@ def _same_steps(results: Path, repeats: int) -> dict:
     times, as_drive, worst = [], [], 0.0
     for _ in range(repeats):
         for drive_calls in (False, True):
-            seconds, d = _replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls)
+            seconds, d = replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls)
             (as_drive if drive_calls else times).append(seconds)
             end = d.qpos[twin.physics.qpos_adr:twin.physics.qpos_adr + 2]
             worst = max(worst, float(np.max(np.abs(end - last_pose[:2]))))
@@ -210,6 +179,7 @@ def _physics_pairs(pairs: int) -> dict:
     process figures are minutes apart (which put the same ratio at 1.13-1.39 in four sittings)."""
     import mujoco
     import numpy as np
+    from bench_twin import replay
 
     import twin.robot.paper_drive as paper_drive
     import twin.robot.physics as physics
@@ -249,7 +219,7 @@ def _physics_pairs(pairs: int) -> dict:
             paper_drive.mujoco, physics.mujoco = mujoco, mujoco
         in_run = spent[0]
         commands = result.plants["twin"].command.array[:-1].tolist()
-        alone, d = _replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls=True)
+        alone, d = replay(twin, scenario.initial_pose.as_tuple(), commands, steps, drive_calls=True)
         a = twin.physics.qpos_adr
         if not np.array_equal(d.qpos[a:a + 2], result.plants["twin"].pose.array[-1, :2]):
             raise SystemExit("bench_run_budget: the replay left the run's trajectory")

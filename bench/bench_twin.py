@@ -62,6 +62,34 @@ def data_now(twin: Twin) -> mujoco.MjData:
     return data
 
 
+def replay(twin: Twin, start: tuple, commands: list, steps: int, drive_calls: bool = False):
+    """A run's steps again, as bare physics, from ``start`` (the twin reset there): for each period the loop's ctrl
+    set to its command, then the period's steps, in one mj_step call or (``drive_calls``) through PaperPD.run's calls
+    for a chunk it keeps (the state saved, the first step as mj_forward + mj_implicit, mj_step for the rest), with
+    nothing else between the calls. Returns the seconds and the data it ends with."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = np.empty(mujoco.mj_stateSize(twin.mj, spec))
+    lv, lw = (int(a) for a in twin.model.loop_actuators)
+    twin.reset(*start)
+    d = data_now(twin)
+    m, ctrl = twin.mj, d.ctrl
+    tic = time.perf_counter()
+    if drive_calls:
+        for v, w in commands:
+            ctrl[lv] = v
+            ctrl[lw] = w
+            mujoco.mj_getState(m, d, saved, spec)
+            mujoco.mj_forward(m, d)
+            mujoco.mj_implicit(m, d)
+            mujoco.mj_step(m, d, nstep=steps - 1)
+    else:
+        for v, w in commands:
+            ctrl[lv] = v
+            ctrl[lw] = w
+            mujoco.mj_step(m, d, nstep=steps)
+    return time.perf_counter() - tic, d
+
+
 def bare_run(twin: Twin, seconds: float, profile) -> float:
     m = twin.mj
     d = settled_data(twin)
